@@ -1,0 +1,28 @@
+//! The delay/loss channel between master and slave, as a seeded, deterministic
+//! model. The simulator and the shim process run exactly this code, so a shim
+//! run can be held against its simulated twin.
+//!
+//! Two parts:
+//! - [`LinkModel`] decides, per sent sample, whether it is lost and when it
+//!   arrives (delay distribution, loss model).
+//! - [`DelayLine`] holds samples in flight in pre-allocated storage and releases
+//!   them when due, applying relay quantisation and the reorder policy for late
+//!   or overtaken samples.
+//!
+//! Neither allocates after construction, so both can run inside a real-time loop.
+
+pub mod delay_line;
+pub mod error;
+pub mod link_model;
+pub mod model;
+mod validate;
+
+pub use delay_line::{DelayLine, Delivery, LinkStats};
+pub use error::LinkError;
+pub use model::{DelayModel, LinkModel, LinkParams, LossModel, ReorderPolicy, Verdict};
+
+/// Seconds to nanoseconds, rounded to the nearest ns. Callers pass validated,
+/// finite, non-negative values; the `as` cast saturates on absurdly large ones.
+pub(crate) fn secs_to_ns(t_s: f64) -> u64 {
+    (t_s * 1e9).round() as u64
+}
