@@ -1,0 +1,31 @@
+//! The `#[repr(C)]` zero-copy sample types exchanged over iceoryx2, their
+//! versioned type names, service names and validation.
+//!
+//! - [`samples`]: `CommandSample`, `FeedbackSample`, `StatusSample`,
+//!   `ControlSample` and their wire enums/flags (layout in `LAYOUT.md`).
+//! - [`services`]: service names and the [`Hop`] enum.
+//! - [`validate`]: [`Validator`], [`Limits`], [`Reject`]: nothing invalid
+//!   reaches an actuator.
+//! - [`ipc`]: per-namespace iceoryx2 config, nodes, ports, dead-node cleanup.
+//! - [`layout`]: field tables and the `LAYOUT.md` generator.
+
+pub mod ipc;
+pub mod layout;
+pub mod samples;
+pub mod services;
+pub mod validate;
+
+pub use ipc::{
+    CleanupReport, DATA_BUFFER, ProtocolError, ServiceQos, cleanup_dead_nodes, ipc_config,
+    make_node, namespace_prefix, open_publisher, open_subscriber,
+};
+pub use layout::{FieldDoc, WireLayout, layout_markdown};
+pub use samples::{
+    CommandSample, ControlCommand, ControlSample, FeedbackSample, ProcState, Role, StatusSample,
+    WirePcMode, sample_flags, status_flags,
+};
+pub use services::{
+    Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE,
+    SERVICE_SLAVE_TO_SHIM, SERVICE_STATUS, service_name,
+};
+pub use validate::{Limits, Reject, RejectCounts, Validator};

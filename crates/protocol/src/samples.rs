@@ -1,0 +1,265 @@
+//! The four sample types. Field order is the wire order; see `LAYOUT.md`.
+
+use crate::layout::wire_struct;
+use iceoryx2::prelude::ZeroCopySend;
+
+wire_struct! {
+    /// Master → shim → slave, published every master cycle (1 kHz).
+    type_name = "telepass::CommandSample::v1";
+    pub struct CommandSample {
+        /// Publisher's sequence number, +1 per sample, restarts at 0 with the process.
+        seq: u64 ["count"],
+        /// CLOCK_MONOTONIC when the master published.
+        t_send_ns: u64 ["ns"],
+        /// Master wheel angle.
+        x_m_rad: f64 ["rad"],
+        /// Master wheel angular velocity.
+        v_m_rad_s: f64 ["rad/s"],
+        /// TDPA: the master's cumulative input energy (0 in other modes).
+        energy_in_j: f64 ["J"],
+        /// CLOCK_MONOTONIC when the shim received it (0 from the master).
+        shim_rx_ns: u64 ["ns"],
+        /// CLOCK_MONOTONIC when the shim republished it (0 from the master).
+        shim_tx_ns: u64 ["ns"],
+        /// Delay the shim's link model drew for this sample (0 from the master).
+        requested_delay_ns: u64 ["ns"],
+        /// Passivity mode: 0 off, 1 ptdpc, 2 tdpa.
+        pc_mode: u32 ["enum"],
+        /// Bit 0: master watchdog active; bit 1: passivity controller acting; bit 2: safe state.
+        flags: u32 ["bits"],
+    }
+}
+
+wire_struct! {
+    /// Slave → shim → master, published every slave cycle (5 Hz).
+    type_name = "telepass::FeedbackSample::v1";
+    pub struct FeedbackSample {
+        /// Publisher's sequence number, +1 per sample, restarts at 0 with the process.
+        seq: u64 ["count"],
+        /// CLOCK_MONOTONIC when the slave published.
+        t_send_ns: u64 ["ns"],
+        /// Load-cell (tie-rod) force reading.
+        f_s_lbf: f64 ["lbf"],
+        /// Actual steering angle of the vehicle.
+        x_a_rad: f64 ["rad"],
+        /// Steering angle commanded to the servo (after the slave's controller).
+        x_sc_rad: f64 ["rad"],
+        /// TDPA: the slave's cumulative input energy (0 in other modes).
+        energy_in_j: f64 ["J"],
+        /// CLOCK_MONOTONIC when the shim received it (0 from the slave).
+        shim_rx_ns: u64 ["ns"],
+        /// CLOCK_MONOTONIC when the shim republished it (0 from the slave).
+        shim_tx_ns: u64 ["ns"],
+        /// Delay the shim's link model drew for this sample (0 from the slave).
+        requested_delay_ns: u64 ["ns"],
+        /// Passivity mode: 0 off, 1 ptdpc, 2 tdpa.
+        pc_mode: u32 ["enum"],
+        /// Bit 0: slave watchdog active; bit 1: passivity controller acting; bit 2: safe state.
+        flags: u32 ["bits"],
+    }
+}
+
+wire_struct! {
+    /// Heartbeat every process publishes on `status` (supervisor and peers listen).
+    type_name = "telepass::StatusSample::v1";
+    pub struct StatusSample {
+        /// CLOCK_MONOTONIC when the heartbeat was written.
+        t_ns: u64 ["ns"],
+        /// Loop cycles completed so far.
+        cycle: u64 ["count"],
+        /// OS process id of the publisher.
+        pid: u32 ["-"],
+        /// 1 master, 2 slave, 3 shim, 4 supervisor.
+        role: u32 ["enum"],
+        /// 0 starting, 1 ready, 2 running, 3 safe_state, 4 stopping, 5 done.
+        state: u32 ["enum"],
+        /// Bit 0: SCHED_FIFO active; bit 1: memory locked; bit 2: a watchdog fired.
+        flags: u32 ["bits"],
+        /// Cycles whose deadline was missed (overruns).
+        missed_deadlines: u64 ["count"],
+        /// Samples rejected by validation, all reasons.
+        rejected: u64 ["count"],
+        /// Run the process belongs to (from `ControlSample::run_id`; 0 before start).
+        run_id: u64 ["-"],
+    }
+}
+
+wire_struct! {
+    /// Supervisor → every process on `control`.
+    type_name = "telepass::ControlSample::v1";
+    pub struct ControlSample {
+        /// Identifies one experiment run; new run id ⇒ peers reset their sequence validators.
+        run_id: u64 ["-"],
+        /// 1 start, 2 stop.
+        command: u32 ["enum"],
+        /// Explicit padding, always 0.
+        _pad: u32 ["-"],
+        /// Common absolute CLOCK_MONOTONIC start time for all loops.
+        start_at_ns: u64 ["ns"],
+        /// Run length after `start_at_ns`.
+        duration_ns: u64 ["ns"],
+    }
+}
+
+/// `CommandSample::flags` / `FeedbackSample::flags` bits.
+pub mod sample_flags {
+    /// The sender's watchdog on its peer's stream has fired.
+    pub const WATCHDOG: u32 = 1 << 0;
+    /// The sender's passivity controller acted in this cycle.
+    pub const PC_ACTIVE: u32 = 1 << 1;
+    /// The sender is in its safe state.
+    pub const SAFE_STATE: u32 = 1 << 2;
+}
+
+/// `StatusSample::flags` bits.
+pub mod status_flags {
+    pub const SCHED_FIFO: u32 = 1 << 0;
+    pub const MEMORY_LOCKED: u32 = 1 << 1;
+    pub const WATCHDOG_FIRED: u32 = 1 << 2;
+}
+
+/// Declares a `u32`-backed wire enum with a checked decoder.
+macro_rules! wire_enum {
+    ($(#[doc = $d:literal])* $name:ident { $($(#[doc = $vd:literal])* $v:ident = $n:literal),+ $(,)? }) => {
+        $(#[doc = $d])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(u32)]
+        pub enum $name { $($(#[doc = $vd])* $v = $n),+ }
+        impl $name {
+            pub const ALL: &'static [$name] = &[$($name::$v),+];
+            pub const fn to_wire(self) -> u32 { self as u32 }
+            pub const fn from_wire(v: u32) -> Option<Self> {
+                match v { $($n => Some($name::$v),)+ _ => None }
+            }
+        }
+    };
+}
+
+wire_enum! {
+    /// `pc_mode` on the wire (mirrors `ptdpc::PcMode`; the runtime maps between them).
+    WirePcMode { Off = 0, Ptdpc = 1, Tdpa = 2 }
+}
+wire_enum! {
+    /// `StatusSample::role`.
+    Role { Master = 1, Slave = 2, Shim = 3, Supervisor = 4 }
+}
+wire_enum! {
+    /// `StatusSample::state`.
+    ProcState { Starting = 0, Ready = 1, Running = 2, SafeState = 3, Stopping = 4, Done = 5 }
+}
+wire_enum! {
+    /// `ControlSample::command`.
+    ControlCommand { Start = 1, Stop = 2 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::WireLayout;
+    use core::mem::{align_of, offset_of, size_of};
+
+    // Hand-written wire contract: if one of these changes, bump the `::vN`.
+    #[test]
+    fn command_layout() {
+        assert_eq!(size_of::<CommandSample>(), 72);
+        assert_eq!(align_of::<CommandSample>(), 8);
+        assert_eq!(offset_of!(CommandSample, seq), 0);
+        assert_eq!(offset_of!(CommandSample, t_send_ns), 8);
+        assert_eq!(offset_of!(CommandSample, x_m_rad), 16);
+        assert_eq!(offset_of!(CommandSample, v_m_rad_s), 24);
+        assert_eq!(offset_of!(CommandSample, energy_in_j), 32);
+        assert_eq!(offset_of!(CommandSample, shim_rx_ns), 40);
+        assert_eq!(offset_of!(CommandSample, shim_tx_ns), 48);
+        assert_eq!(offset_of!(CommandSample, requested_delay_ns), 56);
+        assert_eq!(offset_of!(CommandSample, pc_mode), 64);
+        assert_eq!(offset_of!(CommandSample, flags), 68);
+    }
+
+    #[test]
+    fn feedback_layout() {
+        assert_eq!(size_of::<FeedbackSample>(), 80);
+        assert_eq!(offset_of!(FeedbackSample, seq), 0);
+        assert_eq!(offset_of!(FeedbackSample, t_send_ns), 8);
+        assert_eq!(offset_of!(FeedbackSample, f_s_lbf), 16);
+        assert_eq!(offset_of!(FeedbackSample, x_a_rad), 24);
+        assert_eq!(offset_of!(FeedbackSample, x_sc_rad), 32);
+        assert_eq!(offset_of!(FeedbackSample, energy_in_j), 40);
+        assert_eq!(offset_of!(FeedbackSample, shim_rx_ns), 48);
+        assert_eq!(offset_of!(FeedbackSample, shim_tx_ns), 56);
+        assert_eq!(offset_of!(FeedbackSample, requested_delay_ns), 64);
+        assert_eq!(offset_of!(FeedbackSample, pc_mode), 72);
+        assert_eq!(offset_of!(FeedbackSample, flags), 76);
+    }
+
+    #[test]
+    fn status_and_control_layout() {
+        assert_eq!(size_of::<StatusSample>(), 56);
+        assert_eq!(offset_of!(StatusSample, t_ns), 0);
+        assert_eq!(offset_of!(StatusSample, cycle), 8);
+        assert_eq!(offset_of!(StatusSample, pid), 16);
+        assert_eq!(offset_of!(StatusSample, role), 20);
+        assert_eq!(offset_of!(StatusSample, state), 24);
+        assert_eq!(offset_of!(StatusSample, flags), 28);
+        assert_eq!(offset_of!(StatusSample, missed_deadlines), 32);
+        assert_eq!(offset_of!(StatusSample, rejected), 40);
+        assert_eq!(offset_of!(StatusSample, run_id), 48);
+
+        assert_eq!(size_of::<ControlSample>(), 32);
+        assert_eq!(offset_of!(ControlSample, run_id), 0);
+        assert_eq!(offset_of!(ControlSample, command), 8);
+        assert_eq!(offset_of!(ControlSample, _pad), 12);
+        assert_eq!(offset_of!(ControlSample, start_at_ns), 16);
+        assert_eq!(offset_of!(ControlSample, duration_ns), 24);
+    }
+
+    #[test]
+    fn tables_are_contiguous_and_cover_the_struct() {
+        fn check<T: WireLayout>() {
+            let mut next = 0;
+            for f in T::FIELDS {
+                assert_eq!(f.offset, next, "{} field {}", T::TYPE_NAME, f.name);
+                next += f.size;
+            }
+            assert_eq!(next, T::SIZE, "{}", T::TYPE_NAME);
+        }
+        check::<CommandSample>();
+        check::<FeedbackSample>();
+        check::<StatusSample>();
+        check::<ControlSample>();
+    }
+
+    #[test]
+    fn iceoryx_type_names_are_versioned() {
+        // SAFETY: `type_name` only returns the literal from `#[type_name]`.
+        let names = unsafe {
+            [
+                <CommandSample as ZeroCopySend>::type_name(),
+                <FeedbackSample as ZeroCopySend>::type_name(),
+                <StatusSample as ZeroCopySend>::type_name(),
+                <ControlSample as ZeroCopySend>::type_name(),
+            ]
+        };
+        assert_eq!(
+            names,
+            [
+                "telepass::CommandSample::v1",
+                "telepass::FeedbackSample::v1",
+                "telepass::StatusSample::v1",
+                "telepass::ControlSample::v1",
+            ]
+        );
+        assert_eq!(names[0], CommandSample::TYPE_NAME);
+    }
+
+    #[test]
+    fn wire_enums_round_trip_and_reject_unknown() {
+        for m in WirePcMode::ALL {
+            assert_eq!(WirePcMode::from_wire(m.to_wire()), Some(*m));
+        }
+        assert_eq!(WirePcMode::from_wire(3), None);
+        assert_eq!(Role::from_wire(0), None);
+        assert_eq!(Role::from_wire(3), Some(Role::Shim));
+        assert_eq!(ProcState::from_wire(5), Some(ProcState::Done));
+        assert_eq!(ControlCommand::from_wire(2), Some(ControlCommand::Stop));
+    }
+}

@@ -1,0 +1,100 @@
+//! Service names. Every name is used as `{namespace}/{service}` so parallel
+//! runs (and tests) never share a service.
+
+pub const SERVICE_MASTER_TO_SHIM: &str = "command/master_to_shim";
+pub const SERVICE_SHIM_TO_SLAVE: &str = "command/shim_to_slave";
+pub const SERVICE_SLAVE_TO_SHIM: &str = "feedback/slave_to_shim";
+pub const SERVICE_SHIM_TO_MASTER: &str = "feedback/shim_to_master";
+pub const SERVICE_STATUS: &str = "status";
+pub const SERVICE_CONTROL: &str = "control";
+
+/// The full iceoryx2 service name of `hop` (one of the `SERVICE_*` names) in `namespace`.
+pub fn service_name(namespace: &str, hop: &str) -> String {
+    format!("{namespace}/{hop}")
+}
+
+/// One directed leg of the data path through the shim.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Hop {
+    MasterToShim,
+    ShimToSlave,
+    SlaveToShim,
+    ShimToMaster,
+}
+
+impl Hop {
+    pub const ALL: [Hop; 4] = [
+        Hop::MasterToShim,
+        Hop::ShimToSlave,
+        Hop::SlaveToShim,
+        Hop::ShimToMaster,
+    ];
+
+    /// Short name used in telemetry and logs.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Hop::MasterToShim => "master_to_shim",
+            Hop::ShimToSlave => "shim_to_slave",
+            Hop::SlaveToShim => "slave_to_shim",
+            Hop::ShimToMaster => "shim_to_master",
+        }
+    }
+
+    /// Service name without namespace (one of the `SERVICE_*` constants).
+    pub const fn service(self) -> &'static str {
+        match self {
+            Hop::MasterToShim => SERVICE_MASTER_TO_SHIM,
+            Hop::ShimToSlave => SERVICE_SHIM_TO_SLAVE,
+            Hop::SlaveToShim => SERVICE_SLAVE_TO_SHIM,
+            Hop::ShimToMaster => SERVICE_SHIM_TO_MASTER,
+        }
+    }
+
+    /// True for the hops carrying `CommandSample`, false for `FeedbackSample`.
+    pub const fn is_command(self) -> bool {
+        matches!(self, Hop::MasterToShim | Hop::ShimToSlave)
+    }
+
+    /// Human-readable "publisher → subscriber".
+    pub const fn direction(self) -> &'static str {
+        match self {
+            Hop::MasterToShim => "master → shim",
+            Hop::ShimToSlave => "shim → slave",
+            Hop::SlaveToShim => "slave → shim",
+            Hop::ShimToMaster => "shim → master",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Hop> {
+        Hop::ALL.into_iter().find(|h| h.name() == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_services_agree() {
+        for hop in Hop::ALL {
+            assert!(hop.service().ends_with(hop.name()));
+            assert_eq!(Hop::from_name(hop.name()), Some(hop));
+            let prefix = if hop.is_command() {
+                "command/"
+            } else {
+                "feedback/"
+            };
+            assert!(hop.service().starts_with(prefix));
+        }
+        assert_eq!(Hop::from_name("nope"), None);
+    }
+
+    #[test]
+    fn namespaced_name() {
+        assert_eq!(
+            service_name("run42", Hop::ShimToSlave.service()),
+            "run42/command/shim_to_slave"
+        );
+        assert_eq!(service_name("t", SERVICE_STATUS), "t/status");
+    }
+}
