@@ -1,0 +1,23 @@
+//! Real-time plumbing: absolute-time periodic timer, overrun policy, SCHED_FIFO, pinning,
+//! mlockall, RT environment checks, hdrhistogram recorders.
+//!
+//! Linux only: every module talks to Linux interfaces (`clock_nanosleep`, `sched_*`, `/proc`,
+//! `/sys`). The crate holds no control science; it only gives the runtime's loops a steady clock,
+//! the scheduling they asked for (or an honest record of what they did not get), and
+//! allocation-free latency recording.
+
+#[cfg(not(target_os = "linux"))]
+compile_error!("the `rt` crate supports Linux only");
+
+pub mod check;
+mod error;
+pub mod hist;
+pub mod proc_stats;
+pub mod sched;
+pub mod timer;
+
+pub use check::{RtCheckItem, RtCheckReport, rt_check};
+pub use error::RtError;
+pub use hist::{HlogWriter, IntervalRecorder, LatencyHistogram, Percentiles, render_table};
+pub use sched::{RtApplied, RtRequest, apply};
+pub use timer::{OverrunPolicy, PeriodicTimer, Tick, now_ns, sleep_until_ns};

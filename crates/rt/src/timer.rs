@@ -1,0 +1,312 @@
+//! Absolute-time periodic timer.
+//!
+//! Why absolute time: each deadline is computed as `t0 + k·period` and slept to with
+//! `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`. A relative `sleep(period)` adds the loop
+//! body's run time and the wake-up latency to every cycle, so the loop drifts and its rate is
+//! wrong; on the absolute grid errors never accumulate, and the wake-up latency (woke − deadline,
+//! as rt-tests' cyclictest defines it) is a clean per-cycle measurement.
+//!
+//! Why [`OverrunPolicy::Skip`] is the default: when a cycle overruns, the deadlines it covered
+//! are gone. Running them back to back (catch-up) would step a 1 kHz haptic loop several times
+//! within microseconds on stale inputs, a burst of torque commands the operator feels and the
+//! passivity observer sees as a power spike. Skipping keeps the loop on its phase, and every
+//! skipped deadline is counted (per tick and in total) so the caller can scale its `dt` and the
+//! report can show the overruns, instead of hiding them as lateness.
+//!
+//! `wait()` allocates nothing and makes no syscall but `clock_gettime` (vDSO) and
+//! `clock_nanosleep`.
+
+const NS_PER_S: u64 = 1_000_000_000;
+
+/// What to do when one or more deadlines have already passed when [`PeriodicTimer::wait`] is
+/// called (the loop body overran, or the thread was preempted).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum OverrunPolicy {
+    /// Count every deadline that already passed as missed and sleep to the next future deadline
+    /// on the same grid (`t0 + k·period`).
+    #[default]
+    Skip,
+    /// Return at once for each passed deadline, one per `wait()`, reporting each as late but
+    /// none as missed.
+    CatchUp,
+}
+
+/// One period of a [`PeriodicTimer`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Tick {
+    /// The absolute CLOCK_MONOTONIC deadline this tick was scheduled for.
+    pub deadline_ns: u64,
+    /// CLOCK_MONOTONIC time read right after waking.
+    pub woke_ns: u64,
+    /// `woke_ns − deadline_ns` (0 if the clock read somehow precedes the deadline).
+    pub wakeup_latency_ns: u64,
+    /// Number of ticks returned before this one (0 for the first tick).
+    pub cycle: u64,
+    /// Grid index `k` of this deadline: `deadline_ns = t0 + k·period`. Equals `cycle` until a
+    /// deadline is skipped.
+    pub grid_index: u64,
+    /// Deadlines skipped just before this tick (always 0 under [`OverrunPolicy::CatchUp`]).
+    pub missed: u64,
+}
+
+/// A periodic loop on an absolute CLOCK_MONOTONIC grid.
+#[derive(Debug, Clone)]
+pub struct PeriodicTimer {
+    period_ns: u64,
+    t0_ns: u64,
+    policy: OverrunPolicy,
+    next_index: u64,
+    cycle: u64,
+    missed_total: u64,
+    sleep_errors: u64,
+}
+
+impl PeriodicTimer {
+    /// A timer whose first deadline is one period from now. A zero period is raised to 1 ns so
+    /// the grid stays well defined.
+    pub fn new(period_ns: u64, policy: OverrunPolicy) -> Self {
+        let period_ns = period_ns.max(1);
+        Self::start_at(now_ns().saturating_add(period_ns), period_ns, policy)
+    }
+
+    /// A timer whose first deadline is `t0_ns` (CLOCK_MONOTONIC); e.g. to put several
+    /// processes on one shared grid.
+    pub fn start_at(t0_ns: u64, period_ns: u64, policy: OverrunPolicy) -> Self {
+        Self {
+            period_ns: period_ns.max(1),
+            t0_ns,
+            policy,
+            next_index: 0,
+            cycle: 0,
+            missed_total: 0,
+            sleep_errors: 0,
+        }
+    }
+
+    /// The grid period.
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// The grid origin (deadline of index 0).
+    pub fn t0_ns(&self) -> u64 {
+        self.t0_ns
+    }
+
+    /// The overrun policy in force.
+    pub fn policy(&self) -> OverrunPolicy {
+        self.policy
+    }
+
+    /// The deadline the next `wait()` will aim for, before any skipping.
+    pub fn next_deadline_ns(&self) -> u64 {
+        self.deadline_of(self.next_index)
+    }
+
+    /// Ticks returned so far.
+    pub fn cycles(&self) -> u64 {
+        self.cycle
+    }
+
+    /// Deadlines skipped since the start.
+    pub fn missed_total(&self) -> u64 {
+        self.missed_total
+    }
+
+    /// `clock_nanosleep` failures other than EINTR (should stay 0; such a tick returns early
+    /// rather than stall the loop).
+    pub fn sleep_errors(&self) -> u64 {
+        self.sleep_errors
+    }
+
+    fn deadline_of(&self, index: u64) -> u64 {
+        self.t0_ns
+            .saturating_add(index.saturating_mul(self.period_ns))
+    }
+
+    /// Sleep until the next deadline and describe the wake-up.
+    pub fn wait(&mut self) -> Tick {
+        let mut deadline_ns = self.deadline_of(self.next_index);
+        let mut missed = 0;
+        let now = now_ns();
+        if self.policy == OverrunPolicy::Skip && now >= deadline_ns {
+            // Every grid point at or before `now` is gone: jump to the first one after it.
+            missed = (now - deadline_ns) / self.period_ns + 1;
+            self.next_index = self.next_index.saturating_add(missed);
+            deadline_ns = self.deadline_of(self.next_index);
+        }
+        // Under CatchUp a passed deadline needs no syscall: return at once.
+        if now < deadline_ns && sleep_until_ns(deadline_ns).is_err() {
+            self.sleep_errors += 1;
+        }
+        let woke_ns = now_ns();
+        let tick = Tick {
+            deadline_ns,
+            woke_ns,
+            wakeup_latency_ns: woke_ns.saturating_sub(deadline_ns),
+            cycle: self.cycle,
+            grid_index: self.next_index,
+            missed,
+        };
+        self.missed_total += missed;
+        self.cycle += 1;
+        self.next_index = self.next_index.saturating_add(1);
+        tick
+    }
+}
+
+/// CLOCK_MONOTONIC now, in ns.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        // Cannot happen with a valid clock id and pointer; 0 keeps callers panic-free.
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(NS_PER_S)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+/// Sleep until the absolute CLOCK_MONOTONIC time `t_ns`, retrying on EINTR (a signal must not
+/// shorten a period). Returns at once if `t_ns` has passed.
+pub fn sleep_until_ns(t_ns: u64) -> Result<(), crate::RtError> {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / NS_PER_S) as libc::time_t,
+        tv_nsec: (t_ns % NS_PER_S) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; with TIMER_ABSTIME the remainder pointer is unused
+        // and may be null.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        match rc {
+            0 => return Ok(()),
+            libc::EINTR => continue,
+            errno => return Err(crate::RtError::Clock { errno }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn spin_until(t_ns: u64) {
+        while now_ns() < t_ns {
+            std::hint::spin_loop();
+        }
+    }
+
+    #[test]
+    fn now_is_monotonic_and_nonzero() {
+        let a = now_ns();
+        let b = now_ns();
+        assert!(a > 0);
+        assert!(b >= a);
+    }
+
+    #[test]
+    fn sleep_until_past_returns_ok() {
+        assert!(sleep_until_ns(0).is_ok());
+        let t = now_ns() + 100_000;
+        sleep_until_ns(t).unwrap();
+        assert!(now_ns() >= t);
+    }
+
+    #[test]
+    fn two_hundred_ticks_on_grid() {
+        let mut timer = PeriodicTimer::new(MS, OverrunPolicy::Skip);
+        let t0 = timer.t0_ns();
+        let mut skipped = 0;
+        for expected_cycle in 0..200u64 {
+            let tick = timer.wait();
+            assert_eq!(tick.cycle, expected_cycle);
+            skipped += tick.missed;
+            // A noisy machine may make us miss some; the grid holds regardless.
+            assert_eq!(tick.grid_index, expected_cycle + skipped);
+            assert_eq!(tick.deadline_ns, t0 + tick.grid_index * MS);
+            assert!(tick.woke_ns >= tick.deadline_ns, "woke before deadline");
+            assert_eq!(tick.wakeup_latency_ns, tick.woke_ns - tick.deadline_ns);
+        }
+        assert_eq!(timer.cycles(), 200);
+        assert_eq!(timer.missed_total(), skipped);
+        assert_eq!(timer.sleep_errors(), 0);
+    }
+
+    #[test]
+    fn start_at_sets_the_grid_origin() {
+        let t0 = now_ns() + 2 * MS;
+        let mut timer = PeriodicTimer::start_at(t0, MS, OverrunPolicy::CatchUp);
+        assert_eq!(timer.next_deadline_ns(), t0);
+        let tick = timer.wait();
+        assert_eq!(tick.deadline_ns, t0);
+        assert!(tick.woke_ns >= t0);
+        assert_eq!(timer.next_deadline_ns(), t0 + MS);
+    }
+
+    #[test]
+    fn skip_counts_overrun_and_reanchors_on_grid() {
+        // 10 ms period: the overrun ends mid-period, leaving 5 ms of slack before the fourth
+        // deadline so scheduler noise cannot change the count.
+        let period = 10 * MS;
+        let mut timer = PeriodicTimer::new(period, OverrunPolicy::Skip);
+        let t0 = timer.t0_ns();
+        let first = timer.wait();
+        let base_missed = first.missed;
+        // Overrun: spin 3.5 periods past this tick's deadline, covering 3 deadlines.
+        spin_until(first.deadline_ns + period * 7 / 2);
+        let tick = timer.wait();
+        assert_eq!(tick.missed, 3);
+        assert_eq!(tick.deadline_ns, first.deadline_ns + 4 * period);
+        assert_eq!((tick.deadline_ns - t0) % period, 0);
+        assert_eq!(tick.grid_index, first.grid_index + 4);
+        assert_eq!(tick.cycle, 1);
+        assert_eq!(timer.missed_total(), base_missed + 3);
+        // The next deadline is in the future and still on the grid.
+        let next = timer.next_deadline_ns();
+        assert!(next > now_ns());
+        assert_eq!((next - t0) % period, 0);
+    }
+
+    #[test]
+    fn catch_up_returns_each_missed_deadline_late() {
+        let period = 10 * MS;
+        let mut timer = PeriodicTimer::new(period, OverrunPolicy::CatchUp);
+        let first = timer.wait();
+        let spin_end = first.deadline_ns + period * 7 / 2;
+        spin_until(spin_end);
+        // The three deadlines covered by the overrun come back one per wait, in order, each
+        // late (woken after the overrun ended) and none counted as missed.
+        for k in 1..=3u64 {
+            let tick = timer.wait();
+            assert_eq!(tick.deadline_ns, first.deadline_ns + k * period);
+            assert_eq!(tick.missed, 0);
+            assert!(tick.woke_ns >= spin_end);
+            assert!(tick.wakeup_latency_ns >= spin_end - tick.deadline_ns);
+        }
+        assert_eq!(timer.missed_total(), 0);
+        // Caught up: the fourth is back on the grid.
+        let tick = timer.wait();
+        assert_eq!(tick.deadline_ns, first.deadline_ns + 4 * period);
+        assert!(tick.woke_ns >= tick.deadline_ns);
+    }
+
+    #[test]
+    fn zero_period_is_clamped() {
+        let timer = PeriodicTimer::new(0, OverrunPolicy::Skip);
+        assert_eq!(timer.period_ns(), 1);
+    }
+}
