@@ -1,0 +1,436 @@
+//! The TOML file as written: one serde struct per table, every key optional
+//! with its default. Values are checked by `schema` (types, enum names,
+//! integer ranges) before serde sees them and by `validate` afterwards, so
+//! deserialising into these structs cannot fail on a file that passed the
+//! schema.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct File {
+    pub experiment: ExperimentSection,
+    pub rates: Rates,
+    pub operator: Operator,
+    pub reference: Reference,
+    pub wheel: Wheel,
+    pub steering: Steering,
+    pub road: Road,
+    pub coupling: Coupling,
+    pub ptdpc: PtdpcSection,
+    pub link: LinkSection,
+    pub realtime: Realtime,
+    pub runtime: Runtime,
+    pub output: Output,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct ExperimentSection {
+    pub name: String,
+    pub duration_s: f64,
+    pub seed: u64,
+    pub pc: Vec<String>,
+}
+
+impl Default for ExperimentSection {
+    fn default() -> Self {
+        Self {
+            name: "paper".into(),
+            duration_s: 40.0,
+            seed: 1,
+            pc: vec!["off".into(), "ptdpc".into()],
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Rates {
+    pub master_hz: f64,
+    pub slave_hz: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            master_hz: 1000.0,
+            slave_hz: 5.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Operator {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    pub torque_limit_nm: f64,
+    pub integral_limit_nm: f64,
+}
+
+impl Default for Operator {
+    fn default() -> Self {
+        Self {
+            kp: 5.0,
+            ki: 1.0,
+            kd: 0.9,
+            torque_limit_nm: 5.0,
+            integral_limit_nm: 2.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum WaveformName {
+    Triangle,
+    Sawtooth,
+    Sine,
+    Step,
+    Trace,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Reference {
+    pub waveform: WaveformName,
+    pub amplitude_rad: f64,
+    pub period_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_file: Option<String>,
+}
+
+impl Default for Reference {
+    fn default() -> Self {
+        Self {
+            waveform: WaveformName::Triangle,
+            amplitude_rad: 0.25,
+            period_s: 10.0,
+            trace_file: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Wheel {
+    pub inertia_kg_m2: f64,
+    pub viscous_nm_s_rad: f64,
+    pub motor_torque_limit_nm: f64,
+}
+
+impl Default for Wheel {
+    fn default() -> Self {
+        Self {
+            inertia_kg_m2: 0.0286,
+            viscous_nm_s_rad: 0.02,
+            motor_torque_limit_nm: 5.2,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Steering {
+    pub limit_rad: f64,
+    pub rate_limit_rad_s: f64,
+    pub time_constant_s: f64,
+    pub physics_step_s: f64,
+    pub speed_m_s: f64,
+}
+
+impl Default for Steering {
+    fn default() -> Self {
+        Self {
+            limit_rad: 0.3,
+            rate_limit_rad_s: 0.6,
+            time_constant_s: 0.15,
+            physics_step_s: 0.001,
+            speed_m_s: 0.2,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Road {
+    pub stiffness_lbf_rad: f64,
+    pub damping_lbf_s_rad: f64,
+    pub noise_lbf: f64,
+    pub range_lbf: f64,
+}
+
+impl Default for Road {
+    fn default() -> Self {
+        Self {
+            stiffness_lbf_rad: 300.0,
+            damping_lbf_s_rad: 60.0,
+            noise_lbf: 0.5,
+            range_lbf: 250.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Coupling {
+    pub feedback_gain_nm_per_lbf: f64,
+    pub steering_ratio: f64,
+}
+
+impl Default for Coupling {
+    fn default() -> Self {
+        Self {
+            feedback_gain_nm_per_lbf: 1.0 / 270.0,
+            steering_ratio: 2.0 / 3.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct PtdpcSection {
+    pub master: MasterPc,
+    pub slave: SlavePc,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct MasterPc {
+    pub b: f64,
+    pub min_velocity: f64,
+    pub force_unit: crate::MasterForceUnit,
+}
+
+impl Default for MasterPc {
+    fn default() -> Self {
+        Self {
+            b: 80.0,
+            min_velocity: 1e-3,
+            force_unit: crate::MasterForceUnit::LoadCellLbf,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct SlavePc {
+    pub b: f64,
+    pub min_force: f64,
+    pub v_pc_gain: f64,
+    pub force_unit: crate::SlaveForceUnit,
+    pub velocity_unit: crate::SlaveVelocityUnit,
+}
+
+impl Default for SlavePc {
+    fn default() -> Self {
+        Self {
+            b: 5.0,
+            min_force: 1e-3,
+            v_pc_gain: 2.0,
+            force_unit: crate::SlaveForceUnit::Lbf,
+            velocity_unit: crate::SlaveVelocityUnit::DegPerS,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct LinkSection {
+    pub forward: LinkDir,
+    pub backward: LinkDir,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum DelayName {
+    Constant,
+    Uniform,
+    Normal,
+    Trace,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum LossName {
+    None,
+    Bernoulli,
+    GilbertElliott,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum ReorderName {
+    DeliverAll,
+    DropLate,
+    Fifo,
+}
+
+/// One direction of the link. Every key of every model is accepted (and
+/// validated) whatever model is selected, so switching `delay` by an override
+/// never needs other keys added.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct LinkDir {
+    pub delay: DelayName,
+    pub delay_s: f64,
+    pub min_s: f64,
+    pub max_s: f64,
+    pub mean_s: f64,
+    pub std_s: f64,
+    pub correlation: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_file: Option<String>,
+    pub trace_repeat: bool,
+    pub loss: LossName,
+    pub loss_p: f64,
+    pub p_good_to_bad: f64,
+    pub p_bad_to_good: f64,
+    pub loss_good: f64,
+    pub loss_bad: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub relay_period_s: Option<f64>,
+    pub reorder: ReorderName,
+    pub capacity: usize,
+}
+
+impl Default for LinkDir {
+    fn default() -> Self {
+        Self {
+            delay: DelayName::Normal,
+            delay_s: 0.15,
+            min_s: 0.05,
+            max_s: 0.3,
+            mean_s: 0.15,
+            std_s: 0.03,
+            correlation: 0.5,
+            trace_file: None,
+            trace_repeat: true,
+            loss: LossName::Bernoulli,
+            loss_p: 0.02,
+            p_good_to_bad: 0.01,
+            p_bad_to_good: 0.3,
+            loss_good: 0.0,
+            loss_bad: 0.5,
+            // Absent = no relay quantisation; paper.toml sets the paper's 0.1 s.
+            relay_period_s: None,
+            reorder: ReorderName::DropLate,
+            capacity: 4096,
+        }
+    }
+}
+
+/// `[realtime]`: scheduling of the three processes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Realtime {
+    /// CPU to pin the master loop to; `None` = not pinned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub master_core: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub slave_core: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shim_core: Option<usize>,
+    /// SCHED_FIFO priorities, 1..=99.
+    pub master_priority: u8,
+    pub slave_priority: u8,
+    pub shim_priority: u8,
+    pub mlockall: bool,
+    pub overrun_policy: OverrunPolicy,
+    /// Stack pre-faulted at start so the loop never page-faults on it.
+    pub prefault_stack_kib: usize,
+}
+
+impl Default for Realtime {
+    fn default() -> Self {
+        Self {
+            master_core: None,
+            slave_core: None,
+            shim_core: None,
+            master_priority: 80,
+            slave_priority: 70,
+            shim_priority: 75,
+            mlockall: true,
+            overrun_policy: OverrunPolicy::Skip,
+            prefault_stack_kib: 256,
+        }
+    }
+}
+
+/// What a periodic loop does after missing deadlines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverrunPolicy {
+    /// Drop the missed periods and re-anchor to the next future deadline.
+    Skip,
+    /// Run the missed cycles back to back.
+    CatchUp,
+}
+
+/// `[runtime]`: process supervision, watchdogs, IPC naming.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Runtime {
+    /// iceoryx2 service-name prefix and shared-memory prefix; `[A-Za-z0-9_-]{1,32}`.
+    pub namespace: String,
+    /// Master: feedback older than this trips the watchdog.
+    pub feedback_timeout_s: f64,
+    /// Master: after a trip, ramp the feedback force to zero over this.
+    pub feedback_ramp_s: f64,
+    /// Slave: commands older than this hold the steering and stop the vehicle.
+    pub command_timeout_s: f64,
+    pub restart: RestartPolicy,
+    pub max_restarts: u32,
+    pub heartbeat_hz: f64,
+    pub hlog_interval_s: f64,
+    pub startup_timeout_s: f64,
+}
+
+impl Default for Runtime {
+    fn default() -> Self {
+        Self {
+            namespace: "telepass".into(),
+            feedback_timeout_s: 0.6,
+            feedback_ramp_s: 0.2,
+            command_timeout_s: 1.0,
+            restart: RestartPolicy::OnFailure,
+            max_restarts: 3,
+            heartbeat_hz: 10.0,
+            hlog_interval_s: 1.0,
+            startup_timeout_s: 10.0,
+        }
+    }
+}
+
+/// Whether the supervisor restarts a failed process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RestartPolicy {
+    Never,
+    OnFailure,
+}
+
+/// `[output]`: where a run writes its results.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Output {
+    /// Output directory, as written (relative paths are relative to the
+    /// process's working directory, not to the config file).
+    pub dir: PathBuf,
+    pub telemetry: bool,
+    pub plots: bool,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("out"),
+            telemetry: true,
+            plots: true,
+        }
+    }
+}

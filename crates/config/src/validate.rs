@@ -1,0 +1,359 @@
+//! Second pass: value ranges and cross-key rules on the deserialised file,
+//! and conversion to the crates' parameter types. Types, enum names and
+//! finiteness were already checked by `schema`; the range checks below still
+//! reject non-finite values so they stay correct on their own.
+
+use std::path::Path;
+
+use link::{DelayModel, LinkParams, LossModel, ReorderPolicy};
+use plant::{OperatorParams, ReferenceParams, RoadParams, SteeringParams, Waveform, WheelParams};
+use ptdpc::{MasterPcParams, PcMode, SlavePcParams};
+
+use crate::ctx::Ctx;
+use crate::error::{ConfigError, io_reason};
+use crate::file::{DelayName, File, LinkDir, LossName, ReorderName, WaveformName};
+use crate::units::ObserverUnits;
+use crate::{Experiment, MasterForceUnit, Provenance};
+
+type Result<T> = std::result::Result<T, ConfigError>;
+
+impl Ctx<'_> {
+    fn positive(&self, key: &str, v: f64) -> Result<f64> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be > 0 (got {v})")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<f64> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be >= 0 (got {v})")))
+        }
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be finite (got {v})")))
+        }
+    }
+
+    fn probability(&self, key: &str, v: f64) -> Result<f64> {
+        if (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be in [0, 1] (got {v})")))
+        }
+    }
+
+    /// Read a trace file named by `key`, relative to `base_dir`, and parse it.
+    fn trace<T>(
+        &self,
+        key: &str,
+        name: &str,
+        base_dir: &Path,
+        parse: fn(&str, &str) -> Result<T>,
+    ) -> Result<T> {
+        let path = base_dir.join(name);
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| self.invalid(key, format!("cannot read {shown:?}: {}", io_reason(&e))))?;
+        parse(&text, &shown)
+    }
+}
+
+pub(crate) fn experiment(
+    file: File,
+    ctx: &Ctx<'_>,
+    base_dir: &Path,
+    provenance: Provenance,
+) -> Result<Experiment> {
+    let f = &file;
+    let e = &f.experiment;
+    if e.name.trim().is_empty() {
+        return Err(ctx.invalid("experiment.name", "must not be empty"));
+    }
+    let duration_s = ctx.positive("experiment.duration_s", e.duration_s)?;
+    let pc_modes =
+        e.pc.iter()
+            .map(|m| {
+                PcMode::from_name(m)
+                    .ok_or_else(|| ctx.invalid("experiment.pc", format!("unknown mode \"{m}\"")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+
+    let master_hz = ctx.positive("rates.master_hz", f.rates.master_hz)?;
+    let slave_hz = ctx.positive("rates.slave_hz", f.rates.slave_hz)?;
+    if slave_hz > master_hz {
+        return Err(ctx.invalid_at(
+            &["rates.slave_hz", "rates.master_hz"],
+            format!("must be <= rates.master_hz (got {slave_hz} > {master_hz})"),
+        ));
+    }
+
+    let o = &f.operator;
+    let operator = OperatorParams {
+        kp: ctx.non_negative("operator.kp", o.kp)?,
+        ki: ctx.non_negative("operator.ki", o.ki)?,
+        kd: ctx.non_negative("operator.kd", o.kd)?,
+        torque_limit_nm: ctx.positive("operator.torque_limit_nm", o.torque_limit_nm)?,
+        integral_limit_nm: ctx.non_negative("operator.integral_limit_nm", o.integral_limit_nm)?,
+    };
+
+    let reference = reference(f, ctx, base_dir)?;
+
+    let w = &f.wheel;
+    let wheel = WheelParams {
+        inertia_kg_m2: ctx.positive("wheel.inertia_kg_m2", w.inertia_kg_m2)?,
+        viscous_nm_s_rad: ctx.non_negative("wheel.viscous_nm_s_rad", w.viscous_nm_s_rad)?,
+        motor_torque_limit_nm: ctx
+            .positive("wheel.motor_torque_limit_nm", w.motor_torque_limit_nm)?,
+    };
+
+    let s = &f.steering;
+    let steering = SteeringParams {
+        limit_rad: ctx.positive("steering.limit_rad", s.limit_rad)?,
+        rate_limit_rad_s: ctx.positive("steering.rate_limit_rad_s", s.rate_limit_rad_s)?,
+        time_constant_s: ctx.positive("steering.time_constant_s", s.time_constant_s)?,
+        physics_step_s: ctx.positive("steering.physics_step_s", s.physics_step_s)?,
+        speed_m_s: ctx.non_negative("steering.speed_m_s", s.speed_m_s)?,
+    };
+    // `advance` integrates one slave period in physics steps; a step longer
+    // than the period would skip the servo dynamics entirely.
+    if steering.physics_step_s > 1.0 / slave_hz {
+        return Err(ctx.invalid_at(
+            &["steering.physics_step_s", "rates.slave_hz"],
+            format!(
+                "must be <= the slave period 1/rates.slave_hz = {} s (got {})",
+                1.0 / slave_hz,
+                steering.physics_step_s
+            ),
+        ));
+    }
+
+    let r = &f.road;
+    let road = RoadParams {
+        stiffness_lbf_rad: ctx.non_negative("road.stiffness_lbf_rad", r.stiffness_lbf_rad)?,
+        damping_lbf_s_rad: ctx.non_negative("road.damping_lbf_s_rad", r.damping_lbf_s_rad)?,
+        noise_lbf: ctx.non_negative("road.noise_lbf", r.noise_lbf)?,
+        range_lbf: ctx.positive("road.range_lbf", r.range_lbf)?,
+    };
+
+    let feedback_gain_nm_per_lbf = ctx.non_negative(
+        "coupling.feedback_gain_nm_per_lbf",
+        f.coupling.feedback_gain_nm_per_lbf,
+    )?;
+    let steering_ratio = ctx.positive("coupling.steering_ratio", f.coupling.steering_ratio)?;
+
+    let m = &f.ptdpc.master;
+    let master_pc = MasterPcParams {
+        b: ctx.positive("ptdpc.master.b", m.b)?,
+        min_velocity: ctx.positive("ptdpc.master.min_velocity", m.min_velocity)?,
+    };
+    // The lbf reading divides the feedback torque by the gain.
+    if m.force_unit == MasterForceUnit::LoadCellLbf && feedback_gain_nm_per_lbf == 0.0 {
+        return Err(ctx.invalid_at(
+            &[
+                "coupling.feedback_gain_nm_per_lbf",
+                "ptdpc.master.force_unit",
+            ],
+            "must be > 0 when ptdpc.master.force_unit = \"load_cell_lbf\" (got 0)",
+        ));
+    }
+    let sl = &f.ptdpc.slave;
+    let slave_pc = SlavePcParams {
+        b: ctx.positive("ptdpc.slave.b", sl.b)?,
+        min_force: ctx.positive("ptdpc.slave.min_force", sl.min_force)?,
+        v_pc_gain: ctx.finite("ptdpc.slave.v_pc_gain", sl.v_pc_gain)?,
+    };
+    let units = ObserverUnits {
+        master_force: m.force_unit,
+        slave_force: sl.force_unit,
+        slave_velocity: sl.velocity_unit,
+    };
+
+    let link_forward = link_dir(&f.link.forward, "link.forward", ctx, base_dir)?;
+    let link_backward = link_dir(&f.link.backward, "link.backward", ctx, base_dir)?;
+
+    let realtime = f.realtime.clone();
+    // Integer ranges (priorities 1..=99, cores) were checked by the schema.
+
+    let rt = &f.runtime;
+    let ns = &rt.namespace;
+    let ns_ok = (1..=32).contains(&ns.len())
+        && ns
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if !ns_ok {
+        return Err(ctx.invalid(
+            "runtime.namespace",
+            format!("must be 1..=32 characters of [A-Za-z0-9_-] (got {ns:?})"),
+        ));
+    }
+    ctx.positive("runtime.feedback_timeout_s", rt.feedback_timeout_s)?;
+    ctx.non_negative("runtime.feedback_ramp_s", rt.feedback_ramp_s)?;
+    ctx.positive("runtime.command_timeout_s", rt.command_timeout_s)?;
+    ctx.positive("runtime.heartbeat_hz", rt.heartbeat_hz)?;
+    ctx.positive("runtime.hlog_interval_s", rt.hlog_interval_s)?;
+    ctx.positive("runtime.startup_timeout_s", rt.startup_timeout_s)?;
+    let runtime = rt.clone();
+
+    if f.output.dir.as_os_str().is_empty() {
+        return Err(ctx.invalid("output.dir", "must not be empty"));
+    }
+    let output = f.output.clone();
+
+    Ok(Experiment {
+        origin: ctx.origin.to_string(),
+        name: e.name.clone(),
+        duration_s,
+        seed: e.seed,
+        pc_modes,
+        master_hz,
+        slave_hz,
+        operator,
+        reference,
+        wheel,
+        steering,
+        road,
+        feedback_gain_nm_per_lbf,
+        steering_ratio,
+        master_pc,
+        slave_pc,
+        units,
+        link_forward,
+        link_backward,
+        realtime,
+        runtime,
+        output,
+        provenance: Provenance { file, ..provenance },
+    })
+}
+
+fn reference(f: &File, ctx: &Ctx<'_>, base_dir: &Path) -> Result<ReferenceParams> {
+    let r = &f.reference;
+    let amplitude_rad = ctx.non_negative("reference.amplitude_rad", r.amplitude_rad)?;
+    let period_s = ctx.positive("reference.period_s", r.period_s)?;
+    let waveform = match (r.waveform, &r.trace_file) {
+        (WaveformName::Trace, Some(name)) => Waveform::Trace(ctx.trace(
+            "reference.trace_file",
+            name,
+            base_dir,
+            crate::trace::parse_reference,
+        )?),
+        (WaveformName::Trace, None) => {
+            return Err(ctx.invalid_at(
+                &["reference.trace_file", "reference.waveform"],
+                "required when waveform = \"trace\"",
+            ));
+        }
+        (_, Some(_)) => {
+            return Err(ctx.invalid(
+                "reference.trace_file",
+                "only allowed when waveform = \"trace\"",
+            ));
+        }
+        (WaveformName::Triangle, None) => Waveform::Triangle,
+        (WaveformName::Sawtooth, None) => Waveform::Sawtooth,
+        (WaveformName::Sine, None) => Waveform::Sine,
+        (WaveformName::Step, None) => Waveform::Step,
+    };
+    Ok(ReferenceParams {
+        waveform,
+        amplitude_rad,
+        period_s,
+    })
+}
+
+fn link_dir(d: &LinkDir, p: &str, ctx: &Ctx<'_>, base_dir: &Path) -> Result<LinkParams> {
+    let k = |name: &str| format!("{p}.{name}");
+    // Every key is checked whatever the model, so an override switching the
+    // model never meets an unchecked value.
+    let delay_s = ctx.non_negative(&k("delay_s"), d.delay_s)?;
+    let min_s = ctx.non_negative(&k("min_s"), d.min_s)?;
+    let max_s = ctx.non_negative(&k("max_s"), d.max_s)?;
+    let mean_s = ctx.non_negative(&k("mean_s"), d.mean_s)?;
+    let std_s = ctx.non_negative(&k("std_s"), d.std_s)?;
+    let correlation = d.correlation;
+    if !(0.0..1.0).contains(&correlation) {
+        return Err(ctx.invalid(
+            &k("correlation"),
+            format!("must be in [0, 1) (got {correlation})"),
+        ));
+    }
+    for (name, v) in [
+        ("loss_p", d.loss_p),
+        ("p_good_to_bad", d.p_good_to_bad),
+        ("p_bad_to_good", d.p_bad_to_good),
+        ("loss_good", d.loss_good),
+        ("loss_bad", d.loss_bad),
+    ] {
+        ctx.probability(&k(name), v)?;
+    }
+    let relay_period_s = match d.relay_period_s {
+        Some(v) => Some(ctx.positive(&k("relay_period_s"), v)?),
+        None => None,
+    };
+
+    let delay = match (d.delay, &d.trace_file) {
+        (DelayName::Trace, Some(name)) => DelayModel::Trace {
+            delays_s: ctx.trace(&k("trace_file"), name, base_dir, crate::trace::parse_delays)?,
+            repeat: d.trace_repeat,
+        },
+        (DelayName::Trace, None) => {
+            return Err(ctx.invalid_at(
+                &[k("trace_file").as_str(), k("delay").as_str()],
+                "required when delay = \"trace\"",
+            ));
+        }
+        (_, Some(_)) => {
+            return Err(ctx.invalid(&k("trace_file"), "only allowed when delay = \"trace\""));
+        }
+        (DelayName::Constant, None) => DelayModel::Constant { delay_s },
+        (DelayName::Uniform, None) => {
+            if min_s > max_s {
+                return Err(ctx.invalid_at(
+                    &[k("min_s").as_str(), k("max_s").as_str()],
+                    format!("must be <= {p}.max_s (got {min_s} > {max_s})"),
+                ));
+            }
+            DelayModel::Uniform {
+                min_s,
+                max_s,
+                correlation,
+            }
+        }
+        (DelayName::Normal, None) => DelayModel::Normal {
+            mean_s,
+            std_s,
+            min_s,
+            correlation,
+        },
+    };
+    let loss = match d.loss {
+        LossName::None => LossModel::None,
+        LossName::Bernoulli => LossModel::Bernoulli { p: d.loss_p },
+        LossName::GilbertElliott => LossModel::GilbertElliott {
+            p_good_to_bad: d.p_good_to_bad,
+            p_bad_to_good: d.p_bad_to_good,
+            loss_good: d.loss_good,
+            loss_bad: d.loss_bad,
+        },
+    };
+    let reorder = match d.reorder {
+        ReorderName::DeliverAll => ReorderPolicy::DeliverAll,
+        ReorderName::DropLate => ReorderPolicy::DropLate,
+        ReorderName::Fifo => ReorderPolicy::Fifo,
+    };
+    Ok(LinkParams {
+        delay,
+        loss,
+        relay_period_s,
+        reorder,
+        capacity: d.capacity,
+    })
+}
