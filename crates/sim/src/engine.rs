@@ -1,0 +1,208 @@
+//! Event loop on a virtual clock.
+//!
+//! At each instant, in this order: samples whose link delay has elapsed land
+//! in their receiver's mailbox (newest sequence wins; an older one is
+//! rejected as the real-time validator would); then the slave steps if due;
+//! then the master steps if due. Each side sees a mailbox only at its own
+//! step, which is the zero-order hold of a periodic loop.
+
+use config::Experiment;
+use link::{DelayLine, LinkError, LinkModel, LinkStats, Verdict};
+use plant::PlantError;
+use ptdpc::PcMode;
+use std::time::Instant;
+use teleop::{
+    CommandIn, FeedbackIn, MasterRow, MasterSide, Metrics, MetricsAccumulator, SlaveRow, SlaveSide,
+};
+
+/// Stream ids of the link's random draws; the shim uses the same ones so a
+/// real-time run replays the simulator's delays and losses.
+pub const FORWARD_STREAM: u64 = 1;
+pub const BACKWARD_STREAM: u64 = 2;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("plant model: {0}")]
+    Plant(#[from] PlantError),
+    #[error("link model: {0}")]
+    Link(#[from] LinkError),
+    #[error(
+        "rates must give a period of at least 1 ns (master {master_hz} Hz, slave {slave_hz} Hz)"
+    )]
+    Rate { master_hz: f64, slave_hz: f64 },
+}
+
+/// One simulated run.
+#[derive(Debug, Clone)]
+pub struct SimRun {
+    pub mode: PcMode,
+    pub master: Vec<MasterRow>,
+    pub slave: Vec<SlaveRow>,
+    pub metrics: Metrics,
+    pub forward: LinkStats,
+    pub backward: LinkStats,
+    /// Samples a receiver refused because their sequence went backwards.
+    pub rejected_forward: u64,
+    pub rejected_backward: u64,
+    pub simulated_s: f64,
+    pub wall_s: f64,
+}
+
+/// Periods in integer nanoseconds, so the two loops' instants coincide
+/// exactly (1 kHz and 5 Hz share every 200th tick).
+fn period_ns(hz: f64) -> u64 {
+    (1e9 / hz).round() as u64
+}
+
+/// Runs the experiment once with the given passivity mode. With `record`
+/// false, no telemetry rows are kept (sweeps need only the metrics).
+pub fn simulate(exp: &Experiment, mode: PcMode, record: bool) -> Result<SimRun, SimError> {
+    simulate_with_progress(exp, mode, record, &mut |_| {})
+}
+
+/// As [`simulate`], calling `progress(fraction)` about a hundred times.
+pub fn simulate_with_progress(
+    exp: &Experiment,
+    mode: PcMode,
+    record: bool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimRun, SimError> {
+    let started = Instant::now();
+    let master_ns = period_ns(exp.master_hz);
+    let slave_ns = period_ns(exp.slave_hz);
+    if master_ns == 0 || slave_ns == 0 {
+        return Err(SimError::Rate {
+            master_hz: exp.master_hz,
+            slave_hz: exp.slave_hz,
+        });
+    }
+    let duration_ns = (exp.duration_s * 1e9).round() as u64;
+    let master_dt = master_ns as f64 * 1e-9;
+    let slave_dt = slave_ns as f64 * 1e-9;
+
+    let mut master = MasterSide::new(exp, mode)?;
+    let mut slave = SlaveSide::new(exp, mode)?;
+    let mut acc = MetricsAccumulator::new(
+        master.units(),
+        exp.feedback_gain_nm_per_lbf,
+        exp.steering_ratio,
+    );
+    let mut fwd_model = LinkModel::new(&exp.link_forward, exp.seed, FORWARD_STREAM)?;
+    let mut bwd_model = LinkModel::new(&exp.link_backward, exp.seed, BACKWARD_STREAM)?;
+    let mut fwd_line: DelayLine<CommandIn> = DelayLine::new(&exp.link_forward);
+    let mut bwd_line: DelayLine<FeedbackIn> = DelayLine::new(&exp.link_backward);
+
+    let capacity = |period: u64| {
+        if record {
+            (duration_ns / period + 1) as usize
+        } else {
+            0
+        }
+    };
+    let mut master_rows = Vec::with_capacity(capacity(master_ns));
+    let mut slave_rows = Vec::with_capacity(capacity(slave_ns));
+
+    let (mut t_master, mut t_slave) = (0u64, 0u64);
+    let (mut seq_cmd, mut seq_fb) = (0u64, 0u64);
+    let mut cmd_box = Mailbox::default();
+    let mut fb_box = Mailbox::default();
+    let progress_every = (duration_ns / 100).max(1);
+    let mut next_progress = progress_every;
+
+    loop {
+        let t = t_master.min(t_slave);
+        if t >= duration_ns {
+            break;
+        }
+        while let Some(d) = fwd_line.pop_due(t) {
+            cmd_box.offer(d.seq, d.item);
+        }
+        while let Some(d) = bwd_line.pop_due(t) {
+            fb_box.offer(d.seq, d.item);
+        }
+        let t_s = t as f64 * 1e-9;
+        if t_slave == t {
+            let (row, out) = slave.step(t_s, slave_dt, cmd_box.take().as_ref());
+            acc.on_slave(&row, slave_dt);
+            if record {
+                slave_rows.push(row);
+            }
+            seq_fb += 1;
+            let sample = FeedbackIn {
+                f_s_lbf: out.f_s_lbf,
+                energy_in_j: out.energy_in_j,
+            };
+            send(&mut bwd_model, &mut bwd_line, seq_fb, t, sample);
+            t_slave += slave_ns;
+        }
+        if t_master == t {
+            let (row, out) = master.step(t_s, master_dt, fb_box.take().as_ref());
+            acc.on_master(&row, master_dt);
+            if record {
+                master_rows.push(row);
+            }
+            seq_cmd += 1;
+            let sample = CommandIn {
+                x_m_rad: out.x_m_rad,
+                v_m_rad_s: out.v_m_rad_s,
+                energy_in_j: out.energy_in_j,
+            };
+            send(&mut fwd_model, &mut fwd_line, seq_cmd, t, sample);
+            t_master += master_ns;
+        }
+        if t >= next_progress {
+            progress(t as f64 / duration_ns as f64);
+            next_progress += progress_every;
+        }
+    }
+    progress(1.0);
+
+    Ok(SimRun {
+        mode,
+        master: master_rows,
+        slave: slave_rows,
+        metrics: acc.finish(),
+        forward: fwd_line.stats(),
+        backward: bwd_line.stats(),
+        rejected_forward: cmd_box.rejected,
+        rejected_backward: fb_box.rejected,
+        simulated_s: duration_ns as f64 * 1e-9,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn send<T: Copy>(model: &mut LinkModel, line: &mut DelayLine<T>, seq: u64, t_ns: u64, item: T) {
+    match model.on_send(seq, t_ns) {
+        Verdict::Deliver {
+            at_ns,
+            requested_delay_ns,
+        } => {
+            // A full line counts the overflow itself; the sample is lost.
+            let _ = line.push(seq, t_ns, at_ns, requested_delay_ns, item);
+        }
+        Verdict::Lost => line.record_lost(),
+    }
+}
+
+/// The newest delivered sample, waiting for its receiver's next step.
+#[derive(Debug, Default)]
+struct Mailbox<T> {
+    item: Option<T>,
+    last_seq: u64,
+    rejected: u64,
+}
+
+impl<T: Copy> Mailbox<T> {
+    fn offer(&mut self, seq: u64, item: T) {
+        if seq > self.last_seq {
+            self.last_seq = seq;
+            self.item = Some(item);
+        } else {
+            self.rejected += 1;
+        }
+    }
+
+    fn take(&mut self) -> Option<T> {
+        self.item.take()
+    }
+}

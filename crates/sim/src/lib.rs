@@ -1,0 +1,11 @@
+//! The lockstep simulator: the master and slave step code of `teleop`, the
+//! `link` model in both directions, on a virtual nanosecond clock.
+//!
+//! Deterministic: the same config and seed give bit-identical telemetry.
+//! Faster than real time: nothing waits, nothing allocates in the loop.
+
+pub mod engine;
+pub mod perturb;
+pub mod sweep;
+
+pub use engine::{SimError, SimRun, simulate};

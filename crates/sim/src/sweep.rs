@@ -1,0 +1,287 @@
+//! Stability and tracking over a grid of delay × force-reflection gain (and
+//! any other config keys), for every passivity mode, in parallel.
+//!
+//! How a cell is judged:
+//! - **stable** comes from a step test at the cell's settings: the reference
+//!   is a constant step of the preset's amplitude (the `step` waveform with a
+//!   period twice the run, so it never flips back), the operator PID pulls
+//!   the wheel onto it, and after the first 60 % of the run the residual
+//!   `rms(x_m − x_hd)` over the remaining 40 % is compared with the step
+//!   amplitude. A stable loop settles (the PID's integral removes the offset),
+//!   so the residual is small; a loop that the delayed force reflection
+//!   drives into a self-sustained oscillation keeps a residual of the order
+//!   of the oscillation. Unstable when the residual exceeds
+//!   [`UNSTABLE_RESIDUAL_RATIO`] of the amplitude. The channel's net energy
+//!   in that run is reported beside it (negative = the channel generated
+//!   energy).
+//! - **tracking** comes from the preset's own tracking run at the cell's
+//!   settings: `iae_wheel / ∫|x_hd|`, the wheel's integrated error relative
+//!   to the reference's size (0 = perfect, 1 = as bad as not moving). It
+//!   shows when a controller buys stability by damping the operator into
+//!   immobility.
+
+use crate::engine::{SimError, simulate};
+use config::Experiment;
+use link::DelayModel;
+use plant::Waveform;
+use ptdpc::PcMode;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Residual rms (fraction of the step amplitude) above which a cell is
+/// called unstable. 10 % is far above what noise and load leave in a settled
+/// loop here (well under 1 %) and far below a sustained oscillation.
+pub const UNSTABLE_RESIDUAL_RATIO: f64 = 0.10;
+
+/// One axis of the grid: a named parameter and its values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// `delay_s` (mean one-way delay, both directions), or a dotted config key.
+    pub key: String,
+    pub values: Vec<f64>,
+}
+
+/// Sets the mean one-way delay of both directions, keeping each model's
+/// shape (jitter width, truncation, trace shape scaled).
+pub fn set_mean_delay(exp: &mut Experiment, delay_s: f64) {
+    for link in [&mut exp.link_forward, &mut exp.link_backward] {
+        link.delay = match &link.delay {
+            DelayModel::Constant { .. } => DelayModel::Constant { delay_s },
+            DelayModel::Uniform {
+                min_s,
+                max_s,
+                correlation,
+            } => {
+                let half = 0.5 * (max_s - min_s);
+                let lo = (delay_s - half).max(0.0);
+                DelayModel::Uniform {
+                    min_s: lo,
+                    max_s: lo + 2.0 * half,
+                    correlation: *correlation,
+                }
+            }
+            DelayModel::Normal {
+                std_s,
+                min_s,
+                correlation,
+                ..
+            } => DelayModel::Normal {
+                mean_s: delay_s,
+                std_s: *std_s,
+                min_s: min_s.min(delay_s),
+                correlation: *correlation,
+            },
+            DelayModel::Trace { delays_s, repeat } => {
+                let mean = delays_s.iter().sum::<f64>() / delays_s.len().max(1) as f64;
+                let k = if mean > 0.0 { delay_s / mean } else { 0.0 };
+                DelayModel::Trace {
+                    delays_s: delays_s.iter().map(|d| d * k).collect(),
+                    repeat: *repeat,
+                }
+            }
+        };
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+}
+
+/// The experiment at one grid point.
+pub fn cell_experiment(
+    base: &Experiment,
+    point: &[(String, f64)],
+) -> Result<Experiment, SweepError> {
+    let overrides: Vec<(String, String)> = point
+        .iter()
+        .filter(|(k, _)| k != "delay_s")
+        .map(|(k, v)| (k.clone(), format!("{v:?}")))
+        .collect();
+    let mut exp = if overrides.is_empty() {
+        base.clone()
+    } else {
+        base.with_overrides(&overrides)?
+    };
+    if let Some((_, d)) = point.iter().find(|(k, _)| k == "delay_s") {
+        set_mean_delay(&mut exp, *d);
+    }
+    Ok(exp)
+}
+
+/// The step test of a cell (see the module docs).
+pub fn step_test_experiment(exp: &Experiment) -> Experiment {
+    let mut step = exp.clone();
+    step.reference.waveform = Waveform::Step;
+    step.reference.period_s = 2.0 * exp.duration_s.max(1e-3);
+    step
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CellResult {
+    pub pc: &'static str,
+    pub point: Vec<(String, f64)>,
+    pub stable: bool,
+    pub residual_ratio: f64,
+    pub step_net_channel_j: f64,
+    pub tracking_error_ratio: f64,
+    pub human_effort_nms: f64,
+    pub iae_command_rad_s: f64,
+    pub iae_actual_rad_s: f64,
+    pub master_pc_active_fraction: f64,
+    pub slave_pc_active_fraction: f64,
+}
+
+/// Residual rms of x_m − x_hd over the last 40 % of a recorded run,
+/// relative to the reference amplitude.
+fn residual_ratio(run: &crate::SimRun, amplitude: f64) -> f64 {
+    let n = run.master.len();
+    let tail = &run.master[n * 6 / 10..];
+    if tail.is_empty() || amplitude <= 0.0 {
+        return f64::NAN;
+    }
+    let ms = tail
+        .iter()
+        .map(|r| (r.x_m_rad - r.x_hd_rad).powi(2))
+        .sum::<f64>()
+        / tail.len() as f64;
+    ms.sqrt() / amplitude
+}
+
+pub fn evaluate_cell(
+    base: &Experiment,
+    point: &[(String, f64)],
+    mode: PcMode,
+) -> Result<CellResult, SweepError> {
+    let exp = cell_experiment(base, point)?;
+    let tracking = simulate(&exp, mode, false)?;
+    let step_exp = step_test_experiment(&exp);
+    let step = simulate(&step_exp, mode, true)?;
+    let residual = residual_ratio(&step, exp.reference.amplitude_rad);
+    let m = &tracking.metrics;
+    let tracking_error_ratio = if m.reference_abs_rad_s > 0.0 {
+        m.iae_wheel_rad_s / m.reference_abs_rad_s
+    } else {
+        f64::NAN
+    };
+    Ok(CellResult {
+        pc: mode.name(),
+        point: point.to_vec(),
+        stable: residual.is_finite() && residual <= UNSTABLE_RESIDUAL_RATIO,
+        residual_ratio: residual,
+        step_net_channel_j: step.metrics.channel_energy_j.net_channel_j,
+        tracking_error_ratio,
+        human_effort_nms: m.human_effort_nms,
+        iae_command_rad_s: m.iae_command_rad_s,
+        iae_actual_rad_s: m.iae_actual_rad_s,
+        master_pc_active_fraction: m.master_pc_active_fraction,
+        slave_pc_active_fraction: m.slave_pc_active_fraction,
+    })
+}
+
+/// Every combination of the axes' values (first axis varies slowest).
+pub fn grid_points(axes: &[Axis]) -> Vec<Vec<(String, f64)>> {
+    let mut points: Vec<Vec<(String, f64)>> = vec![Vec::new()];
+    for axis in axes {
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                axis.values.iter().map(move |v| {
+                    let mut q = p.clone();
+                    q.push((axis.key.clone(), *v));
+                    q
+                })
+            })
+            .collect();
+    }
+    points
+}
+
+/// Evaluates every grid point for every mode, in parallel on all cores.
+/// `tick` is called once per finished cell (for a progress bar).
+pub fn run_sweep(
+    base: &Experiment,
+    axes: &[Axis],
+    modes: &[PcMode],
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<CellResult>, SweepError> {
+    let points = grid_points(axes);
+    let jobs: Vec<(PcMode, &Vec<(String, f64)>)> = modes
+        .iter()
+        .flat_map(|m| points.iter().map(move |p| (*m, p)))
+        .collect();
+    jobs.par_iter()
+        .map(|(mode, point)| {
+            let r = evaluate_cell(base, point, *mode);
+            tick();
+            r
+        })
+        .collect()
+}
+
+/// Parses `start:stop:n` (n evenly spaced values, inclusive) or `a,b,c`.
+pub fn parse_values(spec: &str) -> Result<Vec<f64>, String> {
+    let num = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{s:?} is not a finite number"))
+    };
+    let parts: Vec<&str> = spec.split(':').collect();
+    match parts.as_slice() {
+        [a, b, n] => {
+            let (a, b) = (num(a)?, num(b)?);
+            let n: usize = n
+                .trim()
+                .parse()
+                .ok()
+                .filter(|n| *n >= 1)
+                .ok_or_else(|| format!("{n:?} is not a count ≥ 1"))?;
+            if n == 1 {
+                return Ok(vec![a]);
+            }
+            Ok((0..n)
+                .map(|i| a + (b - a) * i as f64 / (n - 1) as f64)
+                .collect())
+        }
+        [_] => spec.split(',').map(num).collect(),
+        _ => Err(format!("{spec:?}: expected start:stop:n or a,b,c")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_specs() {
+        assert_eq!(parse_values("0:1:3").unwrap(), vec![0.0, 0.5, 1.0]);
+        assert_eq!(parse_values("1,2.5").unwrap(), vec![1.0, 2.5]);
+        assert!(parse_values("0:1").is_err());
+        assert!(parse_values("a,b").is_err());
+        assert!(parse_values("0:1:0").is_err());
+        assert!(parse_values("nan").is_err());
+    }
+
+    #[test]
+    fn grid_is_cartesian_product() {
+        let axes = vec![
+            Axis {
+                key: "a".into(),
+                values: vec![1.0, 2.0],
+            },
+            Axis {
+                key: "b".into(),
+                values: vec![3.0, 4.0, 5.0],
+            },
+        ];
+        let g = grid_points(&axes);
+        assert_eq!(g.len(), 6);
+        assert_eq!(g[0], vec![("a".to_string(), 1.0), ("b".to_string(), 3.0)]);
+        assert_eq!(g[5], vec![("a".to_string(), 2.0), ("b".to_string(), 5.0)]);
+    }
+}

@@ -1,0 +1,127 @@
+//! The master side: operator model, haptic wheel and master passivity
+//! controller, one step per master period (1 kHz by default).
+
+use crate::telemetry::MasterRow;
+use crate::units::UnitMap;
+use crate::watchdog::Watchdog;
+use config::Experiment;
+use plant::{Operator, PlantError, Reference, Wheel};
+use ptdpc::{MasterPc, MasterPcInput, PcMode};
+
+/// The newest feedback sample as the master received it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FeedbackIn {
+    /// Load-cell reading at the slave (lbf, positive resists positive steering).
+    pub f_s_lbf: f64,
+    /// TDPA: the slave's cumulative input energy, master-side joules.
+    pub energy_in_j: f64,
+}
+
+/// What the master publishes after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommandOut {
+    pub x_m_rad: f64,
+    pub v_m_rad_s: f64,
+    /// TDPA: the master's cumulative input energy, master-side joules.
+    pub energy_in_j: f64,
+    /// The feedback watchdog is holding the feedback at (or ramping to) zero.
+    pub watchdog: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct MasterSide {
+    reference: Reference,
+    operator: Operator,
+    wheel: Wheel,
+    pc: MasterPc,
+    units: UnitMap,
+    watchdog: Watchdog,
+    latest: Option<FeedbackIn>,
+}
+
+impl MasterSide {
+    pub fn new(exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
+        Ok(Self {
+            reference: Reference::new(exp.reference.clone())?,
+            operator: Operator::new(exp.operator)?,
+            wheel: Wheel::new(exp.wheel)?,
+            pc: MasterPc::new(mode, exp.master_pc),
+            units: UnitMap::from_experiment(exp),
+            watchdog: Watchdog::new(exp.runtime.feedback_timeout_s, exp.runtime.feedback_ramp_s),
+            latest: None,
+        })
+    }
+
+    pub fn mode(&self) -> PcMode {
+        self.pc.mode()
+    }
+
+    /// Reference angle x_hd at `t_s` (for the slave's ideal path as well).
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// One master period ending at `t_s`. `feedback` is a sample that arrived
+    /// since the previous step (already validated), if any; otherwise the last
+    /// one is held (zero-order hold), subject to the watchdog.
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        feedback: Option<&FeedbackIn>,
+    ) -> (MasterRow, CommandOut) {
+        if let Some(fb) = feedback {
+            self.latest = Some(*fb);
+            self.watchdog.heard(t_s);
+        }
+        let hold = self.watchdog.factor(t_s, dt_s);
+        let x_hd = self.reference.at(t_s);
+        let x_hd_rate = self.reference.rate(t_s);
+        let state = self.wheel.state();
+        let f_h = self
+            .operator
+            .step(x_hd, x_hd_rate, state.x_rad, state.v_rad_s, dt_s);
+
+        let fb = self.latest.unwrap_or_default();
+        let f_mc = fb.f_s_lbf * hold * self.units.master_force_per_lbf;
+        let remote_energy = fb.energy_in_j / self.units.master_obs_to_channel_j;
+        let pc = self.pc.step(&MasterPcInput {
+            v_m: state.v_rad_s,
+            f_mc,
+            dt_s,
+            remote_energy_in_j: remote_energy,
+        });
+        let f_fb_nm = pc.f_fb * self.units.master_nm_per_obs;
+        let (_, motor_torque_nm) = self.wheel.step(f_h, f_fb_nm, dt_s);
+
+        let row = MasterRow {
+            t_s,
+            x_hd_rad: x_hd,
+            x_m_rad: state.x_rad,
+            v_m_rad_s: state.v_rad_s,
+            f_h_nm: f_h,
+            f_mc,
+            po_m: pc.po,
+            f_pc: pc.f_pc,
+            f_fb: pc.f_fb,
+            motor_torque_nm,
+            pc_active: u8::from(pc.active),
+            watchdog: u8::from(self.watchdog.tripped()),
+            feedback_age_s: self.watchdog.age_s(t_s),
+        };
+        // The command carries the state the observer used, so the slave's
+        // flow variable is exactly the master's.
+        let out = CommandOut {
+            x_m_rad: state.x_rad,
+            v_m_rad_s: state.v_rad_s,
+            energy_in_j: pc.energy_in_j * self.units.master_obs_to_channel_j,
+            watchdog: self.watchdog.tripped(),
+        };
+        (row, out)
+    }
+
+    /// The unit reading this side was built with.
+    pub fn units(&self) -> &UnitMap {
+        &self.units
+    }
+}

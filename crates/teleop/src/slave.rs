@@ -1,0 +1,168 @@
+//! The slave side: slave passivity controller, vehicle steering servo and
+//! load cell, one step per slave period (5 Hz by default).
+//!
+//! The vehicle itself is continuous: each step first advances the steering
+//! from the previous step's time to this one under the command held since
+//! then (zero-order hold), then reads the load cell, takes the newest
+//! command, runs the observer/controller and sets the next command.
+
+use crate::telemetry::SlaveRow;
+use crate::units::UnitMap;
+use crate::watchdog::Watchdog;
+use config::Experiment;
+use plant::{LoadCell, PlantError, Reference, Steering};
+use ptdpc::{PcMode, SlavePc, SlavePcInput};
+
+/// The newest command sample as the slave received it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommandIn {
+    pub x_m_rad: f64,
+    pub v_m_rad_s: f64,
+    /// TDPA: the master's cumulative input energy, master-side joules.
+    pub energy_in_j: f64,
+}
+
+/// What the slave publishes after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FeedbackOut {
+    pub f_s_lbf: f64,
+    pub x_a_rad: f64,
+    pub x_sc_rad: f64,
+    /// TDPA: the slave's cumulative input energy, master-side joules.
+    pub energy_in_j: f64,
+    /// The command watchdog holds the steering and stops the vehicle.
+    pub watchdog: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct SlaveSide {
+    reference: Reference,
+    steering: Steering,
+    load_cell: LoadCell,
+    pc: SlavePc,
+    units: UnitMap,
+    ratio: f64,
+    limit_rad: f64,
+    cruise_speed_m_s: f64,
+    watchdog: Watchdog,
+    latest: Option<CommandIn>,
+    /// The controller's contribution to this step's command (rad, vehicle).
+    pc_offset_rad: f64,
+    x_sc_rad: f64,
+    speed_cmd_m_s: f64,
+    last_t_s: Option<f64>,
+}
+
+impl SlaveSide {
+    pub fn new(exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
+        Ok(Self {
+            reference: Reference::new(exp.reference.clone())?,
+            steering: Steering::new(exp.steering)?,
+            load_cell: LoadCell::new(exp.road, exp.seed)?,
+            pc: SlavePc::new(mode, exp.slave_pc),
+            units: UnitMap::from_experiment(exp),
+            ratio: exp.steering_ratio,
+            limit_rad: exp.steering.limit_rad,
+            cruise_speed_m_s: exp.steering.speed_m_s,
+            // The slave's watchdog holds the steering at once (no ramp).
+            watchdog: Watchdog::new(exp.runtime.command_timeout_s, 0.0),
+            latest: None,
+            pc_offset_rad: 0.0,
+            x_sc_rad: 0.0,
+            speed_cmd_m_s: exp.steering.speed_m_s,
+            last_t_s: None,
+        })
+    }
+
+    pub fn mode(&self) -> PcMode {
+        self.pc.mode()
+    }
+
+    /// One slave step at `t_s`. `command` is a sample that arrived since the
+    /// previous step (already validated), if any.
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        command: Option<&CommandIn>,
+    ) -> (SlaveRow, FeedbackOut) {
+        let elapsed = self.last_t_s.map_or(0.0, |last| (t_s - last).max(0.0));
+        self.last_t_s = Some(t_s);
+        let state = self
+            .steering
+            .advance(self.x_sc_rad, self.speed_cmd_m_s, elapsed);
+        let f_s_lbf = self.load_cell.read(&state);
+
+        if let Some(c) = command {
+            self.latest = Some(*c);
+            self.watchdog.heard(t_s);
+        }
+        let stale = self.watchdog.factor(t_s, dt_s) < 1.0;
+        let cmd = self.latest.unwrap_or_default();
+        // Safe state: hold the last commanded angle, stop the vehicle, and
+        // treat the flow as zero so the controller cannot act on stale data.
+        let v_sc_rad_s = if stale {
+            0.0
+        } else {
+            cmd.v_m_rad_s * self.ratio
+        };
+        let x_sc_without_pc = cmd.x_m_rad * self.ratio;
+
+        let v_obs = v_sc_rad_s * self.units.slave_velocity_per_rad_s;
+        let f_obs = f_s_lbf * self.units.slave_force_per_lbf;
+        let pc = self.pc.step(&SlavePcInput {
+            v_sc: v_obs,
+            f_s: f_obs,
+            dt_s,
+            remote_energy_in_j: cmd.energy_in_j / self.units.slave_obs_to_channel_j,
+        });
+        // Exactly v_sc when the controller did not act, so an idle controller
+        // shows zero contribution rather than unit-conversion rounding.
+        let v_cmd_rad_s = if pc.active {
+            pc.v_cmd / self.units.slave_velocity_per_rad_s
+        } else {
+            v_sc_rad_s
+        };
+        if !stale {
+            // The vehicle is position-commanded. Eq. 12 corrects this step's
+            // velocity, so its share of the command is that correction over
+            // one slave period. It is deliberately not accumulated: an
+            // integrated correction lets x_sc drift from the master without
+            // bound (measured on paper.toml: 6.6x the command error).
+            self.pc_offset_rad = (v_cmd_rad_s - v_sc_rad_s) * dt_s;
+            self.x_sc_rad =
+                (x_sc_without_pc + self.pc_offset_rad).clamp(-self.limit_rad, self.limit_rad);
+        }
+        self.speed_cmd_m_s = if stale { 0.0 } else { self.cruise_speed_m_s };
+
+        let row = SlaveRow {
+            t_s,
+            x_d_rad: self.reference.at(t_s) * self.ratio,
+            v_sc_rad_s,
+            f_s: f_obs,
+            po_s: pc.po,
+            v_pc: pc.v_pc,
+            v_cmd_rad_s,
+            x_sc_rad: self.x_sc_rad,
+            x_sc_without_pc_rad: x_sc_without_pc,
+            x_a_rad: state.x_a_rad,
+            wheel_force_lbf: f_s_lbf,
+            vehicle_speed_m_s: state.speed_m_s,
+            pc_active: u8::from(pc.active),
+            watchdog: u8::from(stale),
+            command_age_s: self.watchdog.age_s(t_s),
+        };
+        let out = FeedbackOut {
+            f_s_lbf,
+            x_a_rad: state.x_a_rad,
+            x_sc_rad: self.x_sc_rad,
+            energy_in_j: pc.energy_in_j * self.units.slave_obs_to_channel_j,
+            watchdog: stale,
+        };
+        (row, out)
+    }
+
+    pub fn units(&self) -> &UnitMap {
+        &self.units
+    }
+}

@@ -1,0 +1,319 @@
+//! `telepass sweep`: stability/tracking grid, or `--perturb` robustness study.
+
+use super::common::{LazyProgress, load_experiment, pc_modes};
+use anyhow::{Context, Result, bail};
+use ptdpc::PcMode;
+use report::OutputDir;
+use sim::perturb::{PerturbSpec, run_perturb};
+use sim::sweep::{Axis, CellResult, parse_values, run_sweep};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// Experiment TOML (default: the embedded paper.toml preset).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Mean one-way delay values (s), both directions: `start:stop:n` or `a,b,c`.
+    #[arg(long, default_value = "0.05:0.5:10")]
+    delays: String,
+    /// Force-reflection gain values (Nm per lbf): `start:stop:n` or `a,b,c`.
+    #[arg(long, default_value = "0.001:0.03:10")]
+    gains: String,
+    /// Extra axis over any config key, e.g. `--axis ptdpc.master.b=20,80,320`. Repeatable.
+    #[arg(long = "axis", value_name = "KEY=VALUES")]
+    axes: Vec<String>,
+    /// Modes to sweep (off, ptdpc, tdpa, or all; default all).
+    #[arg(long, value_name = "MODE", default_value = "all")]
+    pc: String,
+    /// Run length of each cell (s); default: the preset's duration.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Robustness study instead of a grid: random plant/link draws around the preset.
+    #[arg(long)]
+    perturb: bool,
+    /// --perturb: number of draws.
+    #[arg(long, default_value_t = 100)]
+    draws: usize,
+    /// --perturb: relative plant parameter spread (0.25 = ±25 %).
+    #[arg(long, default_value_t = 0.25)]
+    spread: f64,
+    /// --perturb: mean one-way delay range (s), `min:max`.
+    #[arg(long, default_value = "0.1:0.3")]
+    delay_range: String,
+    /// Output folder (default: <output.dir>/sweep).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+pub fn run(args: SweepArgs) -> Result<ExitCode> {
+    let mut exp = load_experiment(args.config.as_deref())?;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration {d}: must be a positive number of seconds");
+        }
+        exp.duration_s = d;
+    }
+    let out_dir = args.out.clone().unwrap_or_else(|| {
+        exp.output
+            .dir
+            .join(if args.perturb { "perturb" } else { "sweep" })
+    });
+    let out = OutputDir::create(&out_dir)
+        .with_context(|| format!("creating output folder {}", out_dir.display()))?;
+    if args.perturb {
+        perturb(&args, &exp, &out)?;
+    } else {
+        grid(&args, &exp, &out)?;
+    }
+    let final_dir = out.finish()?;
+    println!("wrote {}", final_dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn counter(label: &str, total: usize) -> (Mutex<(usize, LazyProgress)>, usize) {
+    (Mutex::new((0, LazyProgress::new(label))), total.max(1))
+}
+
+fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<()> {
+    let modes = if args.pc == "all" {
+        PcMode::ALL.to_vec()
+    } else {
+        pc_modes(Some(&args.pc), exp)?
+    };
+    let mut axes = vec![
+        Axis {
+            key: "delay_s".into(),
+            values: parse_values(&args.delays).map_err(|e| anyhow::anyhow!("--delays {e}"))?,
+        },
+        Axis {
+            key: "coupling.feedback_gain_nm_per_lbf".into(),
+            values: parse_values(&args.gains).map_err(|e| anyhow::anyhow!("--gains {e}"))?,
+        },
+    ];
+    for spec in &args.axes {
+        let (key, values) = spec
+            .split_once('=')
+            .with_context(|| format!("--axis {spec:?}: expected KEY=VALUES"))?;
+        let values = parse_values(values).map_err(|e| anyhow::anyhow!("--axis {key}: {e}"))?;
+        // Fail now, naming the key, rather than in the middle of the sweep.
+        exp.with_overrides(&[(key.to_string(), format!("{:?}", values[0]))])
+            .map_err(anyhow::Error::msg)?;
+        axes.push(Axis {
+            key: key.into(),
+            values,
+        });
+    }
+    let cells: usize = axes.iter().map(|a| a.values.len()).product::<usize>() * modes.len();
+    let (progress, total) = counter("sweep", cells);
+    let tick = || {
+        if let Ok(mut p) = progress.lock() {
+            p.0 += 1;
+            let f = p.0 as f64 / total as f64;
+            p.1.set(f);
+        }
+    };
+    let started = std::time::Instant::now();
+    let results = run_sweep(exp, &axes, &modes, &tick)?;
+    if let Ok(mut p) = progress.lock() {
+        p.1.finish();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    write_grid_csv(&out.path("sweep.csv"), &axes, &results)?;
+    for mode in &modes {
+        heatmaps(out, &axes, &results, mode.name())?;
+    }
+    print_grid_summary(&axes, &modes, &results);
+    println!(
+        "{} cells × 2 runs of {:.0} s each in {:.2} s wall",
+        results.len(),
+        exp.duration_s,
+        wall
+    );
+    Ok(())
+}
+
+fn write_grid_csv(path: &std::path::Path, axes: &[Axis], results: &[CellResult]) -> Result<()> {
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+    );
+    let keys: Vec<&str> = axes.iter().map(|a| a.key.as_str()).collect();
+    writeln!(
+        f,
+        "pc,{},stable,residual_ratio,step_net_channel_j,tracking_error_ratio,human_effort_nms,iae_command_rad_s,iae_actual_rad_s,master_pc_active_fraction,slave_pc_active_fraction",
+        keys.join(",")
+    )?;
+    for r in results {
+        let point: Vec<String> = r.point.iter().map(|(_, v)| format!("{v}")).collect();
+        writeln!(
+            f,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            r.pc,
+            point.join(","),
+            r.stable,
+            r.residual_ratio,
+            r.step_net_channel_j,
+            r.tracking_error_ratio,
+            r.human_effort_nms,
+            r.iae_command_rad_s,
+            r.iae_actual_rad_s,
+            r.master_pc_active_fraction,
+            r.slave_pc_active_fraction
+        )?;
+    }
+    f.flush()?;
+    Ok(())
+}
+
+/// One heat map per mode over the first two axes (extra axes: one map per
+/// combination is too many; the CSV holds them all, the map uses the first
+/// value of every extra axis).
+fn heatmaps(out: &OutputDir, axes: &[Axis], results: &[CellResult], mode: &str) -> Result<()> {
+    let (xs, ys) = (&axes[0].values, &axes[1].values);
+    let mut cells = vec![f64::NAN; xs.len() * ys.len()];
+    let mut unstable = vec![false; xs.len() * ys.len()];
+    for r in results.iter().filter(|r| r.pc == mode) {
+        let extra_first = r
+            .point
+            .iter()
+            .skip(2)
+            .zip(axes.iter().skip(2))
+            .all(|((_, v), a)| a.values.first() == Some(v));
+        if !extra_first {
+            continue;
+        }
+        let ix = xs.iter().position(|x| *x == r.point[0].1);
+        let iy = ys.iter().position(|y| *y == r.point[1].1);
+        if let (Some(ix), Some(iy)) = (ix, iy) {
+            cells[iy * xs.len() + ix] = r.tracking_error_ratio;
+            unstable[iy * xs.len() + ix] = !r.stable;
+        }
+    }
+    report::plot_heatmap_with_marks(
+        &out.path(&format!("heatmap_{mode}.png")),
+        &format!("{mode}: wheel tracking error ratio (X = unstable)"),
+        "mean one-way delay (s)",
+        xs,
+        "force reflection gain (Nm/lbf)",
+        ys,
+        &cells,
+        "∫|x_m − x_hd| / ∫|x_hd|",
+        &unstable,
+    )?;
+    Ok(())
+}
+
+fn print_grid_summary(axes: &[Axis], modes: &[PcMode], results: &[CellResult]) {
+    println!(
+        "highest stable force-reflection gain per delay (step test, residual ≤ 10 % of amplitude):"
+    );
+    print!("{:>10}", "delay_s");
+    for m in modes {
+        print!("{:>12}", m.name());
+    }
+    println!();
+    for d in &axes[0].values {
+        print!("{d:>10.3}");
+        for m in modes {
+            let best = results
+                .iter()
+                .filter(|r| r.pc == m.name() && r.point[0].1 == *d && r.stable)
+                .map(|r| r.point[1].1)
+                .fold(f64::NAN, f64::max);
+            if best.is_nan() {
+                print!("{:>12}", "none");
+            } else {
+                print!("{best:>12.4}");
+            }
+        }
+        println!();
+    }
+    for m in modes {
+        let mine: Vec<&CellResult> = results.iter().filter(|r| r.pc == m.name()).collect();
+        let stable = mine.iter().filter(|r| r.stable).count();
+        let mut tracking: Vec<f64> = mine.iter().map(|r| r.tracking_error_ratio).collect();
+        tracking.sort_by(f64::total_cmp);
+        let median = tracking
+            .get(tracking.len() / 2)
+            .copied()
+            .unwrap_or(f64::NAN);
+        println!(
+            "{:>6}: {stable}/{} cells stable, median tracking error ratio {median:.3}",
+            m.name(),
+            mine.len()
+        );
+    }
+}
+
+fn perturb(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<()> {
+    let (lo, hi) = args
+        .delay_range
+        .split_once(':')
+        .and_then(|(a, b)| Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)))
+        .filter(|(a, b)| a.is_finite() && b.is_finite() && *a >= 0.0 && a <= b)
+        .with_context(|| {
+            format!(
+                "--delay-range {:?}: expected min:max seconds",
+                args.delay_range
+            )
+        })?;
+    if !(args.spread.is_finite() && (0.0..1.0).contains(&args.spread)) {
+        bail!("--spread {}: must be in [0, 1)", args.spread);
+    }
+    if args.draws == 0 {
+        bail!("--draws must be at least 1");
+    }
+    let spec = PerturbSpec {
+        draws: args.draws,
+        spread: args.spread,
+        delay_min_s: lo,
+        delay_max_s: hi,
+        seed: exp.seed,
+    };
+    let (progress, total) = counter("perturb", spec.draws);
+    let tick = || {
+        if let Ok(mut p) = progress.lock() {
+            p.0 += 1;
+            let f = p.0 as f64 / total as f64;
+            p.1.set(f);
+        }
+    };
+    let (draws, summary) = run_perturb(exp, &spec, &tick)?;
+    if let Ok(mut p) = progress.lock() {
+        p.1.finish();
+    }
+    let mut w = csv_writer(&out.path("perturb.csv"))?;
+    for d in &draws {
+        w.serialize(d)?;
+    }
+    w.flush()?;
+    let json = serde_json::json!({ "config": exp.resolved_json(), "summary": summary });
+    std::fs::write(
+        out.path("perturb.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    println!(
+        "{} draws (plant ±{:.0} %, mean delay {lo}–{hi} s) on {}:",
+        summary.draws,
+        summary.spread * 100.0,
+        exp.origin
+    );
+    println!(
+        "  PTDPC lowers human effort in {:.0} % of draws (median ratio on/off {:.3})",
+        summary.fraction_lower_effort * 100.0,
+        summary.median_effort_ratio
+    );
+    println!(
+        "  PTDPC lowers command error in {:.0} % of draws (median ratio on/off {:.3})",
+        summary.fraction_lower_error * 100.0,
+        summary.median_iae_ratio
+    );
+    println!("  both in {:.0} % of draws", summary.fraction_both * 100.0);
+    Ok(())
+}
+
+fn csv_writer(path: &std::path::Path) -> Result<csv::Writer<std::fs::File>> {
+    csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))
+}
