@@ -77,6 +77,9 @@ struct Entry<T> {
 pub struct DelayLine<T: Copy> {
     /// Sorted by `seq` (equal seqs in push order); `len() <= capacity`.
     held: Vec<Entry<T>>,
+    /// Earliest `due_ns` among `held`, kept up to date so that polling an
+    /// idle line (the simulator and the shim poll every cycle) is O(1).
+    earliest_due_ns: Option<u64>,
     capacity: usize,
     policy: ReorderPolicy,
     relay_period_ns: Option<u64>,
@@ -98,6 +101,7 @@ impl<T: Copy> DelayLine<T> {
     pub fn new(params: &LinkParams) -> Self {
         Self {
             held: Vec::with_capacity(params.capacity),
+            earliest_due_ns: None,
             capacity: params.capacity,
             policy: params.reorder,
             relay_period_ns: params
@@ -134,6 +138,7 @@ impl<T: Copy> DelayLine<T> {
         // Usually an append; `insert` below capacity never reallocates.
         let idx = self.held.partition_point(|e| e.seq <= seq);
         self.held.insert(idx, entry);
+        self.earliest_due_ns = Some(self.earliest_due_ns.map_or(due_ns, |e| e.min(due_ns)));
         Ok(())
     }
 
@@ -148,9 +153,7 @@ impl<T: Copy> DelayLine<T> {
     pub fn next_due_ns(&self) -> Option<u64> {
         let earliest_ns = match self.policy {
             ReorderPolicy::Fifo => self.held.first()?.due_ns,
-            ReorderPolicy::DeliverAll | ReorderPolicy::DropLate => {
-                self.held.iter().map(|e| e.due_ns).min()?
-            }
+            ReorderPolicy::DeliverAll | ReorderPolicy::DropLate => self.earliest_due_ns?,
         };
         Some(match self.relay_period_ns {
             None => match self.policy {
@@ -179,9 +182,10 @@ impl<T: Copy> DelayLine<T> {
             let entry = match self.relay_period_ns {
                 None => self.take_next()?,
                 Some(_) => {
-                    let entry = self.take_newest_due_by(at_ns)?;
+                    let entry = self.take_newest_due_by(at_ns);
                     self.last_tick_ns = Some(at_ns);
-                    entry
+                    self.refresh_earliest();
+                    entry?
                 }
             };
             let late = self.max_released_seq.is_some_and(|m| entry.seq <= m);
@@ -220,7 +224,13 @@ impl<T: Copy> DelayLine<T> {
                     .0
             }
         };
-        (idx < self.held.len()).then(|| self.held.remove(idx))
+        let entry = (idx < self.held.len()).then(|| self.held.remove(idx));
+        self.refresh_earliest();
+        entry
+    }
+
+    fn refresh_earliest(&mut self) {
+        self.earliest_due_ns = self.held.iter().map(|e| e.due_ns).min();
     }
 
     /// With relay, at tick `tick_ns`: removes every sample due by the tick and

@@ -110,7 +110,8 @@ fn libm_ln(x: f64) -> f64 {
     let mut term = z;
     let mut sum = 0.0;
     let mut k = 1.0;
-    for _ in 0..30 {
+    // |z| <= 1/3, so 15 terms leave an error below z^31/31 < 1e-16.
+    for _ in 0..15 {
         sum += term / k;
         term *= z2;
         k += 2.0;
@@ -130,7 +131,8 @@ fn libm_cos(x: f64) -> f64 {
     let r2 = r * r;
     let mut term = 1.0;
     let mut sum = 1.0;
-    for n in 1..20 {
+    // |r| <= pi: the 15th term is below pi^30/30! < 1e-17.
+    for n in 1..15 {
         let k = (2 * n) as f64;
         term *= -r2 / ((k - 1.0) * k);
         sum += term;
