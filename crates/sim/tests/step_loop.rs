@@ -1,0 +1,144 @@
+//! The simulator's step loop allocates nothing and is bit-for-bit
+//! deterministic.
+//!
+//! Allocation is counted by a global allocator on this test thread only
+//! (other test threads in this binary don't disturb the count). A run
+//! allocates during set-up (link trace, delay lines, row buffers); the loop
+//! must not, so a 4× longer run must allocate exactly as often.
+
+use config::Experiment;
+use ptdpc::PcMode;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs_of(f: impl FnOnce()) -> u64 {
+    let before = ALLOCS.with(Cell::get);
+    f();
+    ALLOCS.with(Cell::get) - before
+}
+
+fn preset(duration_s: f64) -> Experiment {
+    let mut e = Experiment::embedded_default().unwrap();
+    e.duration_s = duration_s;
+    e
+}
+
+#[test]
+fn step_loop_does_not_allocate() {
+    for mode in PcMode::ALL {
+        for record in [false, true] {
+            let (short, long) = (preset(10.0), preset(40.0));
+            let a = allocs_of(|| {
+                sim::simulate(&short, mode, record).unwrap();
+            });
+            let b = allocs_of(|| {
+                sim::simulate(&long, mode, record).unwrap();
+            });
+            assert_eq!(
+                a, b,
+                "{mode:?} record={record}: 10 s run made {a} allocations, 40 s run {b}"
+            );
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_telemetry_different_seed_differs() {
+    let e = preset(20.0);
+    let a = sim::simulate(&e, PcMode::Ptdpc, true).unwrap();
+    let b = sim::simulate(&e, PcMode::Ptdpc, true).unwrap();
+    assert_eq!(a.master, b.master);
+    assert_eq!(a.slave, b.slave);
+    assert_eq!(a.metrics, b.metrics);
+    let mut e2 = e.clone();
+    e2.seed += 1;
+    let c = sim::simulate(&e2, PcMode::Ptdpc, true).unwrap();
+    assert_ne!(
+        a.slave, c.slave,
+        "the seed must drive the link and the load-cell noise"
+    );
+}
+
+#[test]
+fn rows_cover_the_run_at_both_rates() {
+    let e = preset(10.0);
+    let r = sim::simulate(&e, PcMode::Off, true).unwrap();
+    assert_eq!(r.master.len(), 10_000);
+    assert_eq!(r.slave.len(), 50);
+    assert_eq!(r.metrics.master_steps, 10_000);
+    assert!((r.slave[1].t_s - r.slave[0].t_s - 0.2).abs() < 1e-12);
+    // Link accounting balances in both directions.
+    assert!(r.forward.is_balanced() && r.backward.is_balanced());
+    assert_eq!(r.forward.sent(), 10_000);
+    assert_eq!(r.backward.sent(), 50);
+}
+
+#[test]
+fn off_mode_never_acts_and_controllers_do_on_the_paper_preset() {
+    let e = preset(40.0);
+    let off = sim::simulate(&e, PcMode::Off, true).unwrap();
+    assert!(off.master.iter().all(|r| r.f_pc == 0.0 && r.f_fb == r.f_mc));
+    assert!(
+        off.slave
+            .iter()
+            .all(|r| r.v_pc == 0.0 && r.x_sc_rad == r.x_sc_without_pc_rad)
+    );
+    let on = sim::simulate(&e, PcMode::Ptdpc, true).unwrap();
+    assert!(on.metrics.master_pc_active_fraction > 0.0);
+    assert!(on.metrics.channel_energy_j.master_pc_dissipated_j > 0.0);
+    // Every acting master step cancels its observed power exactly (eq. 11).
+    for r in on.master.iter().filter(|r| r.pc_active == 1) {
+        let p_ctr = r.f_pc * r.v_m_rad_s;
+        assert!(
+            (r.po_m + p_ctr).abs() <= 1e-9 * r.po_m.abs().max(1e-12),
+            "{r:?}"
+        );
+    }
+}
+
+#[test]
+fn a_zero_delay_lossless_link_tracks_better_than_the_paper_link() {
+    let paper = preset(40.0);
+    let fast = paper
+        .with_overrides(&[
+            ("link.forward.delay".into(), "constant".into()),
+            ("link.forward.delay_s".into(), "0.0".into()),
+            ("link.forward.loss".into(), "none".into()),
+            ("link.forward.relay_period_s".into(), "none".into()),
+            ("link.backward.delay".into(), "constant".into()),
+            ("link.backward.delay_s".into(), "0.0".into()),
+            ("link.backward.loss".into(), "none".into()),
+            ("link.backward.relay_period_s".into(), "none".into()),
+        ])
+        .unwrap();
+    let slow = sim::simulate(&paper, PcMode::Off, false).unwrap().metrics;
+    let quick = sim::simulate(&fast, PcMode::Off, false).unwrap().metrics;
+    assert!(
+        quick.iae_command_rad_s < slow.iae_command_rad_s,
+        "{quick:?} vs {slow:?}"
+    );
+    assert_eq!(quick.iae_command_rad_s, quick.iae_command_without_pc_rad_s);
+}
