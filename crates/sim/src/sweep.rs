@@ -6,11 +6,12 @@
 //!   is a constant step of the preset's amplitude (the `step` waveform with a
 //!   period twice the run, so it never flips back), the operator PID pulls
 //!   the wheel onto it, and after the first 60 % of the run the residual
-//!   `rms(x_m − x_hd)` over the remaining 40 % is compared with the step
-//!   amplitude. A stable loop settles (the PID's integral removes the offset),
-//!   so the residual is small; a loop that the delayed force reflection
-//!   drives into a self-sustained oscillation keeps a residual of the order
-//!   of the oscillation. Unstable when the residual exceeds
+//!   over the remaining 40 % is compared with the step
+//!   amplitude, where the residual is the wheel angle's standard deviation
+//!   about its own mean over that window. A stable loop settles, so the
+//!   residual is small (a steady offset does not count); a loop that the
+//!   delayed force reflection drives into a self-sustained oscillation keeps
+//!   a residual of the order of the oscillation. Unstable when the residual exceeds
 //!   [`UNSTABLE_RESIDUAL_RATIO`] of the amplitude. The channel's net energy
 //!   in that run is reported beside it (negative = the channel generated
 //!   energy).
@@ -135,20 +136,21 @@ pub struct CellResult {
     pub slave_pc_active_fraction: f64,
 }
 
-/// Residual rms of x_m − x_hd over the last 40 % of a recorded run,
-/// relative to the reference amplitude.
+/// Oscillation left in the step test: the standard deviation of the wheel
+/// angle about its own mean over the last 40 % of a recorded run, relative
+/// to the step amplitude. Taking the deviation about the mean (not about the
+/// reference) keeps a steady offset, e.g. an operator who cannot push through
+/// a stiff reflected force, from being mistaken for instability.
 fn residual_ratio(run: &crate::SimRun, amplitude: f64) -> f64 {
     let n = run.master.len();
     let tail = &run.master[n * 6 / 10..];
     if tail.is_empty() || amplitude <= 0.0 {
         return f64::NAN;
     }
-    let ms = tail
-        .iter()
-        .map(|r| (r.x_m_rad - r.x_hd_rad).powi(2))
-        .sum::<f64>()
-        / tail.len() as f64;
-    ms.sqrt() / amplitude
+    let len = tail.len() as f64;
+    let mean = tail.iter().map(|r| r.x_m_rad).sum::<f64>() / len;
+    let var = tail.iter().map(|r| (r.x_m_rad - mean).powi(2)).sum::<f64>() / len;
+    var.sqrt() / amplitude
 }
 
 pub fn evaluate_cell(
