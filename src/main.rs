@@ -7,6 +7,11 @@ use std::process::ExitCode;
 
 mod cmd;
 
+/// The pool allocator of the real-time processes: forwards to the system
+/// allocator until `telepass master|slave|shim` reserves its pre-faulted pool.
+#[global_allocator]
+pub(crate) static ALLOC: rtalloc::RtAlloc = rtalloc::RtAlloc::new();
+
 #[derive(Debug, Parser)]
 #[command(
     name = "telepass",
@@ -26,6 +31,14 @@ enum Command {
     Sweep(cmd::sweep::SweepArgs),
     /// Report what this machine offers for real-time work, with fixes.
     RtCheck(cmd::rt_check::RtCheckArgs),
+    /// Run the experiment for real: shim, slave and master processes, supervised.
+    Run(cmd::run::RunArgs),
+    /// The 1 kHz master process (wheel, operator, master passivity controller).
+    Master(cmd::process::ProcessArgs),
+    /// The 5 Hz slave process (vehicle steering, load cell, slave passivity controller).
+    Slave(cmd::process::ProcessArgs),
+    /// The delay/loss link process between master and slave.
+    Shim(cmd::process::ProcessArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +47,10 @@ fn main() -> ExitCode {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Sweep(a) => cmd::sweep::run(a),
         Command::RtCheck(a) => cmd::rt_check::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
+        Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
+        Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),
     };
     match result {
         Ok(code) => code,

@@ -1,6 +1,8 @@
 //! One module per subcommand, plus the pieces they share.
 
 pub mod common;
+pub mod process;
 pub mod rt_check;
+pub mod run;
 pub mod sim;
 pub mod sweep;

@@ -1,0 +1,56 @@
+//! The runtime's error type. Setup and teardown only: inside a loop a fault
+//! becomes a counter, a flag and a safe state, never an `Err`.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("iceoryx2: {0}")]
+    Protocol(#[from] protocol::ProtocolError),
+    #[error("iceoryx2 {what}: {reason}")]
+    Ipc { what: &'static str, reason: String },
+    #[error("plant model: {0}")]
+    Plant(#[from] plant::PlantError),
+    #[error("link model: {0}")]
+    Link(#[from] link::LinkError),
+    #[error("real-time setup: {0}")]
+    Rt(#[from] rt::RtError),
+    #[error("report output: {0}")]
+    Report(#[from] report::ReportError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    #[error("rate {hz} Hz gives no whole-nanosecond period")]
+    Rate { hz: f64 },
+    #[error("timed out after {waited_s:.1} s waiting for {what}")]
+    Timeout { what: String, waited_s: f64 },
+    #[error("stopped by a signal before the run started")]
+    Interrupted,
+    #[error("could not start {role}: {source}")]
+    Spawn {
+        role: &'static str,
+        source: std::io::Error,
+    },
+    #[error("{role} exited before it was ready ({exit})")]
+    EarlyExit { role: &'static str, exit: String },
+    #[error("invalid duration {text:?}: {reason}")]
+    Duration { text: String, reason: &'static str },
+    #[error("{0}")]
+    Other(String),
+}
+
+impl RuntimeError {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        RuntimeError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,58 @@
+//! What a process is told on its command line, beyond the experiment config.
+
+use std::path::PathBuf;
+
+use ptdpc::PcMode;
+
+/// Options of one `telepass master|slave|shim` process.
+#[derive(Debug, Clone)]
+pub struct ProcessOpts {
+    pub pc: PcMode,
+    /// iceoryx2 namespace (service-name and shared-memory prefix).
+    pub namespace: String,
+    /// Only a start command with this run id is obeyed; `None` (by hand):
+    /// any start command that is not already over.
+    pub run_id: Option<u64>,
+    /// Where `<role>-<incarnation>.{json,csv,hlog}` are written.
+    pub result_dir: PathBuf,
+    /// 0 for the first start, +1 per restart by the supervisor.
+    pub incarnation: u32,
+    /// Without a supervisor: wait until the two peers are ready, then issue
+    /// the start command (unless one is already there) and start.
+    pub start_now: bool,
+    /// Expected run length, for pre-allocating the telemetry rows. The start
+    /// command's duration decides when the loop stops.
+    pub duration_s: f64,
+    /// The process's global allocator, to count allocations that reached the
+    /// system allocator in the steady state.
+    pub alloc: Option<&'static rtalloc::RtAlloc>,
+    /// Keep and write the telemetry rows (master and slave).
+    pub write_rows: bool,
+}
+
+impl ProcessOpts {
+    /// Defaults for a process run by hand in `namespace`.
+    pub fn new(pc: PcMode, namespace: impl Into<String>, result_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            pc,
+            namespace: namespace.into(),
+            run_id: None,
+            result_dir: result_dir.into(),
+            incarnation: 0,
+            start_now: false,
+            duration_s: 0.0,
+            alloc: None,
+            write_rows: true,
+        }
+    }
+}
+
+/// The three process roles, with their file and log names.
+pub fn role_name(role: protocol::Role) -> &'static str {
+    match role {
+        protocol::Role::Master => "master",
+        protocol::Role::Slave => "slave",
+        protocol::Role::Shim => "shim",
+        protocol::Role::Supervisor => "supervisor",
+    }
+}

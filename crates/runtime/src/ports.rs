@@ -1,0 +1,219 @@
+//! iceoryx2 ports of a process: publishing in place, heartbeats on `status`,
+//! the start/stop commands on `control`, and the wait for the start.
+
+use std::time::Duration;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{Node, ZeroCopySend, ipc};
+use protocol::{
+    ControlCommand, ControlSample, ProcState, Role, SERVICE_CONTROL, SERVICE_STATUS, ServiceQos,
+    StatusSample, open_publisher, open_subscriber,
+};
+
+use crate::{ProcessOpts, RuntimeError, signals};
+
+pub type Pub<T> = Publisher<ipc::Service, T, ()>;
+pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+
+/// Writes `value` straight into a loaned shared-memory slot and sends it.
+/// Returns false when iceoryx2 refused the loan or the send (counted by the
+/// caller; the loop goes on).
+#[inline]
+pub fn publish<T: core::fmt::Debug + ZeroCopySend + Copy>(p: &Pub<T>, value: T) -> bool {
+    match p.loan_uninit() {
+        Ok(slot) => slot.write_payload(value).send().is_ok(),
+        Err(_) => false,
+    }
+}
+
+/// The start command, as every process of a run sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Start {
+    pub run_id: u64,
+    pub start_at_ns: u64,
+    pub duration_ns: u64,
+}
+
+/// Heartbeat publisher and control subscriber.
+#[derive(Debug)]
+pub struct Ctl {
+    status: Pub<StatusSample>,
+    control: Sub<ControlSample>,
+    role: Role,
+    pid: u32,
+    pub run_id: u64,
+    pub flags: u32,
+    period_ns: u64,
+    next_ns: u64,
+}
+
+impl Ctl {
+    pub fn open(
+        node: &Node<ipc::Service>,
+        namespace: &str,
+        role: Role,
+        heartbeat_hz: f64,
+    ) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            status: open_publisher(node, namespace, SERVICE_STATUS, &ServiceQos::STATUS)?,
+            control: open_subscriber(node, namespace, SERVICE_CONTROL, &ServiceQos::CONTROL)?,
+            role,
+            pid: std::process::id(),
+            run_id: 0,
+            flags: 0,
+            period_ns: (1e9 / heartbeat_hz.max(0.1)) as u64,
+            next_ns: 0,
+        })
+    }
+
+    /// Publishes a heartbeat now.
+    pub fn beat_now(
+        &mut self,
+        now_ns: u64,
+        state: ProcState,
+        cycle: u64,
+        missed: u64,
+        rejected: u64,
+    ) -> bool {
+        self.next_ns = now_ns.saturating_add(self.period_ns);
+        publish(
+            &self.status,
+            StatusSample {
+                t_ns: now_ns,
+                cycle,
+                pid: self.pid,
+                role: self.role.to_wire(),
+                state: state.to_wire(),
+                flags: self.flags,
+                missed_deadlines: missed,
+                rejected,
+                run_id: self.run_id,
+            },
+        )
+    }
+
+    /// Whether a heartbeat is due at `now_ns`.
+    #[inline]
+    pub fn due(&self, now_ns: u64) -> bool {
+        now_ns >= self.next_ns
+    }
+
+    /// Drains the control subscriber; true when a stop for this run arrived.
+    pub fn stop_commanded(&mut self) -> bool {
+        let mut stop = false;
+        while let Ok(Some(s)) = self.control.receive() {
+            let c = *s.payload();
+            if c.command == ControlCommand::Stop.to_wire() && c.run_id == self.run_id {
+                stop = true;
+            }
+        }
+        stop
+    }
+
+    /// Announces readiness until a start command for this run arrives.
+    ///
+    /// With `opts.start_now` (no supervisor), it also watches the peers'
+    /// heartbeats and, once the two other roles are ready, issues the start
+    /// command itself (`start_at` 50 ms ahead); the returned publisher holds
+    /// it in the control service's history for peers that join later, so it
+    /// must live as long as the run.
+    pub fn wait_for_start(
+        &mut self,
+        node: &Node<ipc::Service>,
+        opts: &ProcessOpts,
+        default_duration_ns: u64,
+        timeout_s: f64,
+    ) -> Result<(Start, Option<Pub<ControlSample>>), RuntimeError> {
+        let peers = if opts.start_now {
+            Some(open_subscriber::<StatusSample>(
+                node,
+                &opts.namespace,
+                SERVICE_STATUS,
+                &ServiceQos::STATUS,
+            )?)
+        } else {
+            None
+        };
+        let mut seen = [false; 3];
+        let mut leader: Option<Pub<ControlSample>> = None;
+        let began = rt::now_ns();
+        loop {
+            if signals::stop_requested() {
+                return Err(RuntimeError::Interrupted);
+            }
+            let now = rt::now_ns();
+            if now >= self.next_ns {
+                self.beat_now(now, ProcState::Ready, 0, 0, 0);
+                self.next_ns = now + 20_000_000;
+            }
+            while let Ok(Some(s)) = self.control.receive() {
+                let c = *s.payload();
+                let ours = opts.run_id.is_none_or(|id| id == c.run_id);
+                let live = c.start_at_ns.saturating_add(c.duration_ns) > now;
+                if c.command == ControlCommand::Start.to_wire() && ours && live {
+                    self.run_id = c.run_id;
+                    let start = Start {
+                        run_id: c.run_id,
+                        start_at_ns: c.start_at_ns,
+                        duration_ns: c.duration_ns,
+                    };
+                    return Ok((start, leader));
+                }
+            }
+            if let Some(sub) = &peers {
+                while let Ok(Some(s)) = sub.receive() {
+                    let st = *s.payload();
+                    let ready = ProcState::from_wire(st.state)
+                        .is_some_and(|p| matches!(p, ProcState::Ready | ProcState::Running));
+                    if let Some(i) = role_index(st.role)
+                        && ready
+                        && st.role != self.role.to_wire()
+                    {
+                        seen[i] = true;
+                    }
+                }
+                let own = role_index(self.role.to_wire());
+                let all = seen.iter().enumerate().all(|(i, s)| *s || Some(i) == own);
+                if all && leader.is_none() {
+                    let p = open_publisher::<ControlSample>(
+                        node,
+                        &opts.namespace,
+                        SERVICE_CONTROL,
+                        &ServiceQos::CONTROL,
+                    )?;
+                    let start_at_ns = rt::now_ns() + 50_000_000;
+                    publish(
+                        &p,
+                        ControlSample {
+                            run_id: opts.run_id.unwrap_or(start_at_ns),
+                            command: ControlCommand::Start.to_wire(),
+                            _pad: 0,
+                            start_at_ns,
+                            duration_ns: default_duration_ns,
+                        },
+                    );
+                    leader = Some(p);
+                }
+            }
+            let waited_s = (now - began) as f64 * 1e-9;
+            if opts.run_id.is_some() && waited_s > timeout_s {
+                return Err(RuntimeError::Timeout {
+                    what: "the start command".into(),
+                    waited_s,
+                });
+            }
+            // Polling interval of the (not yet real-time) start-up phase.
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
+fn role_index(role: u32) -> Option<usize> {
+    match Role::from_wire(role)? {
+        Role::Master => Some(0),
+        Role::Slave => Some(1),
+        Role::Shim => Some(2),
+        Role::Supervisor => None,
+    }
+}

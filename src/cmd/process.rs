@@ -1,0 +1,135 @@
+//! `telepass master|slave|shim`: one real-time process each. Started by
+//! `telepass run`, or by hand (see `--start-now`).
+
+use super::common::load_experiment;
+use anyhow::{Context, Result, bail};
+use runtime::{ProcessOpts, ProcessResult, RuntimeError};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Which process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Which {
+    Master,
+    Slave,
+    Shim,
+}
+
+impl Which {
+    fn name(self) -> &'static str {
+        match self {
+            Which::Master => "master",
+            Which::Slave => "slave",
+            Which::Shim => "shim",
+        }
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ProcessArgs {
+    /// Experiment TOML (default: the embedded paper.toml preset). Use the same one for all three.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Passivity mode: off, ptdpc or tdpa (default: the preset's first).
+    #[arg(long, value_name = "MODE")]
+    pc: Option<String>,
+    /// iceoryx2 namespace (default: the preset's runtime.namespace).
+    #[arg(long, value_name = "NS")]
+    namespace: Option<String>,
+    /// Obey only the start command of this run (set by `telepass run`).
+    #[arg(long, value_name = "N")]
+    run_id: Option<u64>,
+    /// Folder for <role>-<incarnation>.{json,csv,hlog} (default: <output.dir>/processes).
+    #[arg(long, value_name = "DIR")]
+    result_dir: Option<PathBuf>,
+    /// Restart count (set by `telepass run` when it restarts a crashed process).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    incarnation: u32,
+    /// Without a supervisor: once the two other processes are ready, issue the
+    /// start command and start (give it to one of the three, e.g. the last one started).
+    #[arg(long)]
+    start_now: bool,
+    /// Run length, e.g. 40, 40s, 500ms, 10m, 1h (default: the preset's).
+    #[arg(long, value_name = "D")]
+    duration: Option<String>,
+}
+
+/// Allocator pool for the loop's remaining small allocations (iceoryx2's
+/// one per loan): ≈ 2 MiB, pre-faulted, reserved before mlockall.
+fn reserve_pool(which: Which) {
+    if let Err(e) = crate::ALLOC.reserve(&rtalloc::PoolConfig::default()) {
+        eprintln!(
+            "{}: warning: allocator pool not reserved: {e}",
+            which.name()
+        );
+    }
+}
+
+pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
+    reserve_pool(which);
+    let exp = load_experiment(args.config.as_deref())?;
+    let pc = match args.pc.as_deref() {
+        None => *exp
+            .pc_modes
+            .first()
+            .context("the preset lists no pc mode")?,
+        Some(name) => match ptdpc::PcMode::from_name(name) {
+            Some(m) => m,
+            None => bail!("--pc {name:?}: expected off, ptdpc or tdpa"),
+        },
+    };
+    let duration_s = match args.duration.as_deref() {
+        Some(d) => runtime::parse_duration_s(d)?,
+        None => exp.duration_s,
+    };
+    let namespace = args
+        .namespace
+        .unwrap_or_else(|| exp.runtime.namespace.clone());
+    let result_dir = args
+        .result_dir
+        .unwrap_or_else(|| exp.output.dir.join("processes"));
+    let opts = ProcessOpts {
+        run_id: args.run_id,
+        incarnation: args.incarnation,
+        start_now: args.start_now,
+        duration_s,
+        alloc: Some(&crate::ALLOC),
+        write_rows: exp.output.telemetry,
+        ..ProcessOpts::new(pc, namespace, result_dir)
+    };
+    let outcome = match which {
+        Which::Master => runtime::master::run(&exp, &opts),
+        Which::Slave => runtime::slave::run(&exp, &opts),
+        Which::Shim => runtime::shim::run(&exp, &opts),
+    };
+    match outcome {
+        Ok(r) => {
+            print_summary(which, &r, &opts);
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(RuntimeError::Interrupted) => {
+            eprintln!("{}: stopped before the run started", which.name());
+            Ok(ExitCode::from(130))
+        }
+        Err(e) => Err(e).with_context(|| format!("{} process", which.name())),
+    }
+}
+
+fn print_summary(which: Which, r: &ProcessResult, opts: &ProcessOpts) {
+    let t = &r.loop_timing;
+    println!(
+        "{}: {} cycles at {:.1} Hz, {} missed, wake-up p99 {:.1} µs max {:.1} µs, stopped by {}",
+        which.name(),
+        t.cycles,
+        t.rate_hz,
+        t.missed_deadlines,
+        t.wakeup_latency.percentiles_us.p99,
+        t.wakeup_latency.percentiles_us.max,
+        r.stopped_by
+    );
+    println!(
+        "{}: results in {}",
+        which.name(),
+        runtime::result_path(&opts.result_dir, which.name(), opts.incarnation, "json").display()
+    );
+}

@@ -1,0 +1,173 @@
+//! `telepass run`: the experiment for real, as three supervised processes.
+//! Writes the same report.json, CSVs and plots as `telepass sim`, plus the
+//! timing of every loop and hop, what real-time settings were applied, and
+//! any process faults.
+
+use super::common::{load_experiment, pc_modes};
+use anyhow::{Context, Result};
+use report::{ChannelEnergy, OutputDir, Report, RunSummary};
+use runtime::{ModeRun, SupervisorOpts};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Experiment TOML (default: the embedded paper.toml preset).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Passivity mode(s): off, ptdpc, tdpa, or all (default: the preset's list, off then ptdpc).
+    #[arg(long, value_name = "MODE")]
+    pc: Option<String>,
+    /// Run length per mode: seconds or with a unit, e.g. 40, 40s, 500ms, 10m, 1h (default: the preset's).
+    #[arg(long, value_name = "D")]
+    duration: Option<String>,
+    /// Output folder for report.json, CSVs, plots and the processes' files (default: the preset's output.dir).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// iceoryx2 namespace, so parallel deployments never meet (default: the preset's runtime.namespace).
+    #[arg(long, value_name = "NS")]
+    namespace: Option<String>,
+}
+
+/// The report's run summary of one real-time mode (same keys as `sim`, plus `timing`).
+fn summary(run: &ModeRun) -> RunSummary {
+    let m = &run.metrics;
+    let e = &m.channel_energy_j;
+    let mut extra = serde_json::Map::new();
+    extra.insert(
+        "metrics".into(),
+        serde_json::to_value(m).unwrap_or_default(),
+    );
+    extra.insert("link".into(), run.link.clone());
+    if run.interrupted {
+        extra.insert("interrupted".into(), serde_json::Value::Bool(true));
+    }
+    RunSummary {
+        pc: run.mode.name().to_string(),
+        human_effort_nms: m.human_effort_nms,
+        iae_command_rad_s: m.iae_command_rad_s,
+        iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
+        iae_actual_rad_s: m.iae_actual_rad_s,
+        channel_energy_j: ChannelEnergy {
+            master_port_in_j: e.master_port_in_j,
+            slave_port_out_j: e.slave_port_out_j,
+            master_pc_dissipated_j: e.master_pc_dissipated_j,
+            slave_pc_dissipated_j: e.slave_pc_dissipated_j,
+            net_channel_j: e.net_channel_j,
+        },
+        simulated_s: run.simulated_s,
+        wall_s: run.wall_s,
+        timing: Some(run.timing.clone()),
+        extra,
+    }
+}
+
+/// `realtime`: per process, what was asked for, what the kernel gave, and
+/// what was not applied (first incarnation of the first mode; the others
+/// run with the same settings).
+fn realtime_json(runs: &[ModeRun]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    if let Some(run) = runs.first() {
+        for p in run.processes.iter().filter(|p| p.incarnation == 0) {
+            out.insert(
+                p.role.clone(),
+                serde_json::to_value(&p.realtime).unwrap_or_default(),
+            );
+        }
+    }
+    serde_json::Value::Object(out)
+}
+
+pub fn run(args: RunArgs) -> Result<ExitCode> {
+    let mut exp = load_experiment(args.config.as_deref())?;
+    if let Some(d) = args.duration.as_deref() {
+        let s = runtime::parse_duration_s(d)?;
+        exp = exp
+            .with_overrides(&[("experiment.duration_s".into(), format!("{s}"))])
+            .map_err(anyhow::Error::msg)?;
+    }
+    let modes = pc_modes(args.pc.as_deref(), &exp)?;
+    let namespace = args
+        .namespace
+        .unwrap_or_else(|| exp.runtime.namespace.clone());
+    let out_dir = args.out.unwrap_or_else(|| exp.output.dir.clone());
+    let out = OutputDir::create(&out_dir)
+        .with_context(|| format!("creating output folder {}", out_dir.display()))?;
+    let config = match &args.config {
+        Some(p) => {
+            Some(std::fs::canonicalize(p).with_context(|| format!("resolving {}", p.display()))?)
+        }
+        None => None,
+    };
+    let opts = SupervisorOpts {
+        exe: std::env::current_exe().context("locating the telepass binary")?,
+        config,
+        namespace,
+        duration_s: exp.duration_s,
+    };
+    let runs = runtime::supervisor::run(&exp, &opts, &modes, &|m| {
+        out.path(m.name()).join("processes")
+    })
+    .context("running the real-time processes")?;
+
+    let mut summaries = Vec::new();
+    let mut faults = Vec::new();
+    for run in &runs {
+        let dir = out.path(run.mode.name());
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        if exp.output.telemetry {
+            report::write_master_csv(dir.join("master.csv"), &run.master)?;
+            report::write_slave_csv(dir.join("slave.csv"), &run.slave)?;
+        }
+        summaries.push(summary(run));
+        faults.extend(run.faults.iter().cloned());
+    }
+    if exp.output.plots && !runs.is_empty() {
+        let plots = out.path("plots");
+        std::fs::create_dir_all(&plots)?;
+        for run in &runs {
+            report::plot_run(&plots, run.mode.name(), &run.master, &run.slave)?;
+        }
+        let series: Vec<(&str, &[teleop::SlaveRow])> = runs
+            .iter()
+            .map(|r| (r.mode.name(), r.slave.as_slice()))
+            .collect();
+        report::plot_comparison(&plots, &series)?;
+    }
+    let mut extra = serde_json::Map::new();
+    extra.insert("realtime".into(), realtime_json(&runs));
+    extra.insert("faults".into(), serde_json::to_value(&faults)?);
+    let report = Report {
+        config: exp.resolved_json(),
+        runs: summaries,
+        extra,
+    };
+    report::write_report_json(out.path("report.json"), &report)?;
+    println!("{}", report::render_metrics_table(&report.runs));
+    for run in &runs {
+        println!("timing, pc = {}:", run.mode.name());
+        let rows: Vec<(&str, &rt::Percentiles)> =
+            run.tables.iter().map(|(n, p)| (n.as_str(), p)).collect();
+        println!("{}", rt::render_table(&rows));
+    }
+    for f in &faults {
+        println!(
+            "fault: {} ({}) at {:.3} s: {}; restarted at {}; safe state {:.3} s",
+            f.process,
+            f.pc,
+            f.at_s,
+            f.exit,
+            f.restarted_at_s
+                .map_or_else(|| "never".to_string(), |t| format!("{t:.3} s")),
+            f.safe_state_s
+        );
+    }
+    let interrupted = runs.iter().any(|r| r.interrupted) || runtime::signals::stop_requested();
+    let final_dir = out.finish()?;
+    println!("wrote {}", final_dir.display());
+    Ok(if interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
