@@ -1,6 +1,8 @@
 //! `telepass sim` end to end through the real binary: outputs and their
 //! schema, and bad input rejected with one clear message and no output.
 
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -6,6 +6,8 @@
 //! allocates during set-up (link trace, delay lines, row buffers); the loop
 //! must not, so a 4× longer run must allocate exactly as often.
 
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
 use config::Experiment;
 use ptdpc::PcMode;
 use std::alloc::{GlobalAlloc, Layout, System};
