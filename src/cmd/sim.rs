@@ -91,8 +91,8 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
         let dir = out.path(mode.name());
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         if exp.output.telemetry {
-            report::write_master_csv(&dir.join("master.csv"), &run.master)?;
-            report::write_slave_csv(&dir.join("slave.csv"), &run.slave)?;
+            report::write_master_csv(dir.join("master.csv"), &run.master)?;
+            report::write_slave_csv(dir.join("slave.csv"), &run.slave)?;
         }
         summaries.push(summary(&run));
         runs.push(run);
@@ -114,7 +114,7 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
         runs: summaries,
         extra: serde_json::Map::new(),
     };
-    report::write_report_json(&out.path("report.json"), &report)?;
+    report::write_report_json(out.path("report.json"), &report)?;
     println!("{}", report::render_metrics_table(&report.runs));
     let final_dir = out.finish()?;
     println!("wrote {}", final_dir.display());

@@ -192,7 +192,7 @@ fn heatmaps(out: &OutputDir, axes: &[Axis], results: &[CellResult], mode: &str) 
         }
     }
     report::plot_heatmap_with_marks(
-        &out.path(&format!("heatmap_{mode}.png")),
+        out.path(format!("heatmap_{mode}.png")),
         &format!("{mode}: wheel tracking error ratio (X = unstable)"),
         "mean one-way delay (s)",
         xs,
