@@ -3,6 +3,7 @@
 //! wheel, master passivity controller), publish a command sample.
 
 use config::Experiment;
+use iceoryx2::port::update_connections::UpdateConnections;
 use protocol::{
     CommandSample, FeedbackSample, Hop, ProcState, Role, SERVICE_MASTER_TO_SHIM,
     SERVICE_SHIM_TO_MASTER, ServiceQos, open_publisher, open_subscriber, sample_flags,
@@ -58,6 +59,10 @@ pub fn run_with<D: MasterDevice>(
     let default_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
     let (start, _leader) =
         ctl.wait_for_start(&setup.node, opts, default_ns, exp.runtime.startup_timeout_s)?;
+    // Every peer was ready (its ports exist): connect now, in the start's
+    // lead time, so the first cycles do not map the peers' shared memory.
+    let _ = cmd_pub.update_connections();
+    let _ = fb_sub.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
     let n_total = start.duration_ns / period;
     let k0 = join_index(start.start_at_ns, period, rt::now_ns());
@@ -72,6 +77,18 @@ pub fn run_with<D: MasterDevice>(
     let mut stopped_by = "duration";
     let mut trips = 0u64;
     let mut tripped = false;
+    // Samples queued while this process was starting (a restart joining a
+    // run in progress) waited for the process, not for IPC: validate them,
+    // keep the newest, leave them out of the latency histogram.
+    let mut carry: Option<FeedbackSample> = None;
+    while let Ok(Some(s)) = fb_sub.receive() {
+        let v = *s.payload();
+        drop(s);
+        rx.received += 1;
+        if rx.validator.check_feedback(&v, &rx.limits).is_ok() {
+            carry = Some(v);
+        }
+    }
 
     loop {
         let tick = timer.wait();
@@ -86,7 +103,7 @@ pub fn run_with<D: MasterDevice>(
         steady.on_cycle(tick.cycle, opts.alloc);
         timing.on_wake(tick.deadline_ns, tick.woke_ns, tick.missed);
 
-        let mut newest: Option<FeedbackSample> = None;
+        let mut newest: Option<FeedbackSample> = carry.take();
         loop {
             match fb_sub.receive() {
                 Ok(Some(s)) => {

@@ -9,6 +9,7 @@
 //! within the wake-up latency of its due time, not on the next tick.
 
 use config::Experiment;
+use iceoryx2::port::update_connections::UpdateConnections;
 use link::{DelayLine, LinkModel, Verdict};
 use protocol::{
     CommandSample, FeedbackSample, Hop, ProcState, Role, SERVICE_MASTER_TO_SHIM,
@@ -63,6 +64,12 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     let default_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
     let (start, _leader) =
         ctl.wait_for_start(node, opts, default_ns, exp.runtime.startup_timeout_s)?;
+    // Every peer was ready (its ports exist): connect now, in the start's
+    // lead time, so the first cycles do not map the peers' shared memory.
+    let _ = fwd_in.update_connections();
+    let _ = fwd_out.update_connections();
+    let _ = bwd_in.update_connections();
+    let _ = bwd_out.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
     let t0 = start.start_at_ns;
     let end = t0.saturating_add(start.duration_ns);

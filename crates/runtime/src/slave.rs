@@ -9,6 +9,7 @@
 //! deadline).
 
 use config::Experiment;
+use iceoryx2::port::update_connections::UpdateConnections;
 use protocol::{
     CommandSample, FeedbackSample, Hop, ProcState, Role, SERVICE_SHIM_TO_SLAVE,
     SERVICE_SLAVE_TO_SHIM, ServiceQos, open_publisher, open_subscriber, sample_flags,
@@ -72,6 +73,10 @@ pub fn run_with<D: SlaveDevice>(
     let default_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
     let (start, _leader) =
         ctl.wait_for_start(&setup.node, opts, default_ns, exp.runtime.startup_timeout_s)?;
+    // Every peer was ready (its ports exist): connect now, in the start's
+    // lead time, so the first cycles do not map the peers' shared memory.
+    let _ = fb_pub.update_connections();
+    let _ = cmd_sub.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
     let n_steps = start.duration_ns / step_ns;
     let s0 = join_index(start.start_at_ns, step_ns, rt::now_ns());
@@ -87,6 +92,15 @@ pub fn run_with<D: SlaveDevice>(
     let mut stopped_by = "duration";
     let mut trips = 0u64;
     let mut tripped = false;
+    // Commands queued while this process was starting (see the master).
+    while let Ok(Some(sample)) = cmd_sub.receive() {
+        let v = *sample.payload();
+        drop(sample);
+        rx.received += 1;
+        if rx.validator.check_command(&v, &rx.limits).is_ok() {
+            pending = Some(v);
+        }
+    }
 
     loop {
         let tick = timer.wait();

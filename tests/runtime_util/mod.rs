@@ -1,0 +1,212 @@
+//! Shared pieces of the runtime integration tests: unique namespaces,
+//! scratch folders, short deterministic configs, the real binary, and a
+//! heartbeat watcher on the `status` service (the readiness signal).
+
+#![allow(dead_code, clippy::unwrap_used)] // each test file uses a subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{Node, ipc};
+use protocol::{ProcState, Role, SERVICE_STATUS, ServiceQos, StatusSample};
+
+pub const BIN: &str = env!("CARGO_BIN_EXE_telepass");
+
+/// A namespace no other test (or concurrent test run) uses.
+pub fn ns(name: &str) -> String {
+    format!("t{}_{name}", std::process::id())
+}
+
+pub fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("telepass-rt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Sets `key = value` in `[section]` of a TOML text (the key must exist).
+pub fn set(text: &str, section: &str, key: &str, value: &str) -> String {
+    let mut out = Vec::new();
+    let mut in_section = false;
+    let mut done = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            in_section = t.starts_with(&format!("[{section}]"));
+        }
+        let is_key = t.starts_with(&format!("{key} ")) || t.starts_with(&format!("{key}="));
+        if in_section && is_key && !done {
+            out.push(format!("{key} = {value}"));
+            done = true;
+        } else {
+            out.push(line.to_string());
+        }
+    }
+    assert!(done, "no {key} in [{section}]");
+    out.join("\n") + "\n"
+}
+
+/// rt-config/deterministic.toml with `duration_s` and the given overrides,
+/// written into `dir`.
+pub fn det_config(dir: &Path, duration_s: f64, overrides: &[(&str, &str, &str)]) -> PathBuf {
+    let base = concat!(env!("CARGO_MANIFEST_DIR"), "/rt-config/deterministic.toml");
+    let mut text = std::fs::read_to_string(base).unwrap();
+    text = set(&text, "experiment", "duration_s", &duration_s.to_string());
+    for (section, key, value) in overrides {
+        text = set(&text, section, key, value);
+    }
+    let path = dir.join("experiment.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+pub fn telepass(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("run telepass")
+}
+
+pub fn spawn(args: &[&str]) -> Child {
+    Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("spawn telepass")
+}
+
+pub fn wait_output(child: Child) -> Output {
+    child.wait_with_output().expect("wait for telepass")
+}
+
+pub fn report(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+/// Watches the heartbeats of a namespace.
+pub struct Watcher {
+    _node: Node<ipc::Service>,
+    sub: Subscriber<ipc::Service, StatusSample, ()>,
+}
+
+impl Watcher {
+    pub fn new(namespace: &str) -> Self {
+        let node = protocol::make_node(namespace, "test_watcher").unwrap();
+        let sub = protocol::open_subscriber(&node, namespace, SERVICE_STATUS, &ServiceQos::STATUS)
+            .unwrap();
+        Self { _node: node, sub }
+    }
+
+    /// Blocks until a heartbeat of `role` satisfies `pred` (or panics after
+    /// `timeout`), returning it. Polls the subscriber every millisecond.
+    pub fn wait_for(
+        &self,
+        role: Role,
+        timeout: Duration,
+        pred: impl Fn(&StatusSample) -> bool,
+    ) -> StatusSample {
+        let began = Instant::now();
+        loop {
+            while let Some(s) = self.sub.receive().unwrap() {
+                let st = *s.payload();
+                if st.role == role.to_wire() && pred(&st) {
+                    return st;
+                }
+            }
+            assert!(
+                began.elapsed() < timeout,
+                "no matching {role:?} heartbeat within {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Waits until `role` is running its loop with at least `cycles` done.
+    pub fn running(&self, role: Role, cycles: u64) -> StatusSample {
+        self.wait_for(role, Duration::from_secs(30), |st| {
+            let state = ProcState::from_wire(st.state);
+            matches!(state, Some(ProcState::Running | ProcState::SafeState)) && st.cycle >= cycles
+        })
+    }
+}
+
+pub fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+pub fn col(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap()
+}
+
+/// The run's common start time: waits for the start command on `control`
+/// (delivered from the supervisor's history to a late subscriber too).
+pub fn start_at_ns(node: &Node<ipc::Service>, namespace: &str) -> u64 {
+    use protocol::{ControlCommand, ControlSample, SERVICE_CONTROL};
+    let sub = protocol::open_subscriber::<ControlSample>(
+        node,
+        namespace,
+        SERVICE_CONTROL,
+        &ServiceQos::CONTROL,
+    )
+    .unwrap();
+    let began = Instant::now();
+    loop {
+        while let Some(s) = sub.receive().unwrap() {
+            if s.payload().command == ControlCommand::Start.to_wire() {
+                return s.payload().start_at_ns;
+            }
+        }
+        assert!(
+            began.elapsed() < Duration::from_secs(30),
+            "no start command"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// CLOCK_MONOTONIC now (the processes' clock).
+pub fn mono_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: valid out-pointer; CLOCK_MONOTONIC exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `t_ns` (a point on the
+/// run's timeline, e.g. to place a fault just before a slave step).
+pub fn sleep_until_mono(t_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: valid timespec; TIMER_ABSTIME ignores the remainder pointer.
+    while unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    } == libc::EINTR
+    {}
+}
+
+impl Watcher {
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self._node
+    }
+}
