@@ -75,7 +75,7 @@ impl Rng {
         // 1 - uniform() is in (0, 1], so ln never sees zero.
         let u1 = 1.0 - self.uniform();
         let u2 = self.uniform();
-        libm_sqrt(-2.0 * libm_ln(u1)) * libm_cos(core::f64::consts::TAU * u2)
+        sqrt(-2.0 * ln(u1)) * cos_2pi(u2)
     }
 
     /// Normal draw with the given mean and standard deviation.
@@ -84,11 +84,13 @@ impl Rng {
     }
 }
 
-// `core` has no transcendental functions; these small, exact-enough versions
-// keep the crate `no_std` without pulling in libm. They are used only for
-// noise generation, where 1e-15 relative accuracy is far beyond what matters.
+// `core` has no transcendental functions; these small versions keep the
+// crate `no_std` and bit-identical on every platform (no libm differences).
+// They serve noise generation only: ~1e-14 relative accuracy is far beyond
+// what matters, and they are cheap (the link draws one normal per sample, so
+// this sits on the simulator's hot path).
 
-fn libm_sqrt(x: f64) -> f64 {
+fn sqrt(x: f64) -> f64 {
     if x <= 0.0 {
         return 0.0;
     }
@@ -100,44 +102,63 @@ fn libm_sqrt(x: f64) -> f64 {
     y
 }
 
-fn libm_ln(x: f64) -> f64 {
-    // x = m * 2^e with m in [1, 2); ln x = e ln2 + ln m, ln m by atanh series.
+/// Natural log for finite x > 0 (normal numbers).
+fn ln(x: f64) -> f64 {
+    // x = m * 2^e with m in [sqrt(1/2), sqrt(2)); ln m = 2 atanh(z) with
+    // z = (m-1)/(m+1), |z| <= 0.172, so the series to z^15 errs < 1e-14.
     let bits = x.to_bits();
-    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
-    let z = (m - 1.0) / (m + 1.0);
-    let z2 = z * z;
-    let mut term = z;
-    let mut sum = 0.0;
-    let mut k = 1.0;
-    // |z| <= 1/3, so 15 terms leave an error below z^31/31 < 1e-16.
-    for _ in 0..15 {
-        sum += term / k;
-        term *= z2;
-        k += 2.0;
+    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
+    if m > core::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
     }
-    e as f64 * core::f64::consts::LN_2 + 2.0 * sum
+    let z = (m - 1.0) / (m + 1.0);
+    let w = z * z;
+    let series = 1.0
+        + w * (1.0 / 3.0
+            + w * (1.0 / 5.0
+                + w * (1.0 / 7.0
+                    + w * (1.0 / 9.0 + w * (1.0 / 11.0 + w * (1.0 / 13.0 + w * (1.0 / 15.0)))))));
+    e as f64 * core::f64::consts::LN_2 + 2.0 * z * series
 }
 
-fn libm_cos(x: f64) -> f64 {
-    // Reduce to [-pi, pi], then Taylor series (converges fast there).
-    let tau = core::f64::consts::TAU;
-    let mut r = x - tau * ((x / tau) as i64 as f64);
-    if r > core::f64::consts::PI {
-        r -= tau;
-    } else if r < -core::f64::consts::PI {
-        r += tau;
-    }
+/// cos(2 pi u) for u in [0, 1).
+fn cos_2pi(u: f64) -> f64 {
+    // Quadrant k = round(4u), remainder r in [-pi/4, pi/4]:
+    // cos(k pi/2 + r) is ±cos r or ±sin r; Taylor to r^14 / r^15 errs < 1e-15.
+    let v = 4.0 * u;
+    let k = (v + 0.5) as i64; // u >= 0, so truncation rounds
+    let r = (v - k as f64) * core::f64::consts::FRAC_PI_2;
     let r2 = r * r;
-    let mut term = 1.0;
-    let mut sum = 1.0;
-    // |r| <= pi: the 15th term is below pi^30/30! < 1e-17.
-    for n in 1..15 {
-        let k = (2 * n) as f64;
-        term *= -r2 / ((k - 1.0) * k);
-        sum += term;
+    let cos_r = 1.0
+        - r2 / 2.0
+            * (1.0
+                - r2 / 12.0
+                    * (1.0
+                        - r2 / 30.0
+                            * (1.0
+                                - r2 / 56.0
+                                    * (1.0
+                                        - r2 / 90.0 * (1.0 - r2 / 132.0 * (1.0 - r2 / 182.0))))));
+    let sin_r = r
+        * (1.0
+            - r2 / 6.0
+                * (1.0
+                    - r2 / 20.0
+                        * (1.0
+                            - r2 / 42.0
+                                * (1.0
+                                    - r2 / 72.0
+                                        * (1.0
+                                            - r2 / 110.0
+                                                * (1.0 - r2 / 156.0 * (1.0 - r2 / 210.0)))))));
+    match k & 3 {
+        0 => cos_r,
+        1 => -sin_r,
+        2 => -cos_r,
+        _ => sin_r,
     }
-    sum
 }
 
 #[cfg(test)]
@@ -158,13 +179,29 @@ mod tests {
 
     #[test]
     fn math_helpers_match_std() {
-        for &x in &[1e-12, 0.01, 0.5, 1.0, 1.7, 3.0, 100.0, 1e9] {
-            assert!((libm_sqrt(x) - x.sqrt()).abs() <= 1e-12 * x.sqrt().max(1.0));
-            assert!((libm_ln(x) - x.ln()).abs() < 1e-12, "ln {x}");
+        for &x in &[
+            1e-300, 1e-12, 0.01, 0.5, 0.7071, 0.7072, 1.0, 1.4142, 1.4143, 1.7, 3.0, 100.0, 1e9,
+        ] {
+            assert!((sqrt(x) - x.sqrt()).abs() <= 1e-12 * x.sqrt().max(1.0));
+            assert!(
+                (ln(x) - x.ln()).abs() < 1e-12 * x.ln().abs().max(1.0),
+                "ln {x}"
+            );
         }
-        for i in -100..100 {
-            let x = i as f64 * 0.173;
-            assert!((libm_cos(x) - x.cos()).abs() < 1e-12, "cos {x}");
+        let mut r = Rng::new(3);
+        for i in 0..10_000 {
+            let u = if i < 9_000 {
+                r.uniform()
+            } else {
+                (i - 9_000) as f64 / 1000.0
+            };
+            let want = (core::f64::consts::TAU * u).cos();
+            assert!((cos_2pi(u) - want).abs() < 1e-13, "cos 2pi {u}");
+            let x = r.uniform();
+            assert!(
+                (ln(x) - x.ln()).abs() < 1e-13 * x.ln().abs().max(1.0),
+                "ln {x}"
+            );
         }
     }
 
