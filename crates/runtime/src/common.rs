@@ -285,6 +285,13 @@ mod tests {
     }
 
     #[test]
+    fn row_sizes_match_the_documented_memory_cost() {
+        // README: 96 B per master row, 112 B per slave row.
+        assert_eq!(size_of::<teleop::MasterRow>(), 96);
+        assert_eq!(size_of::<teleop::SlaveRow>(), 112);
+    }
+
+    #[test]
     fn row_buf_keeps_up_to_capacity() {
         let mut b = RowBuf::<u32>::new(3);
         for v in 1..=5 {

@@ -74,11 +74,11 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     let t0 = start.start_at_ns;
     let end = t0.saturating_add(start.duration_ns);
     let joined = rt::now_ns().saturating_sub(t0);
-    let mut next_poll = if joined == 0 {
-        t0
-    } else {
-        t0 + joined.div_ceil(POLL_NS) * POLL_NS
-    };
+    // The poll grid sits half a tick after the senders' grid: they publish
+    // a few tens of µs after their deadlines, so polling on their grid
+    // would find each sample just missed and hold it a whole tick.
+    let poll0 = t0 + POLL_NS / 2;
+    let mut next_poll = poll0 + joined.div_ceil(POLL_NS) * POLL_NS;
     let mut steady = Steady::new(WARMUP_WAKES);
     let mut stopped_by = "duration";
 
@@ -105,8 +105,8 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
         steady.on_cycle(timing.cycles(), opts.alloc);
         let mut missed = 0;
         if woke >= next_poll {
-            let k = (woke - t0) / POLL_NS + 1;
-            let next = t0 + k * POLL_NS;
+            let k = woke.saturating_sub(poll0) / POLL_NS + 1;
+            let next = poll0 + k * POLL_NS;
             missed = (next - next_poll) / POLL_NS - 1;
             next_poll = next;
         }
