@@ -1,0 +1,998 @@
+//! IPC latency between two pinned processes: the runtime's typed services
+//! (master command out, slave feedback back) against bare iceoryx2 with a
+//! `u64`, UDP on loopback and a Unix datagram socket, busy-polling and
+//! event-driven, all in one run. Harness-less: prints a table and writes
+//! `target/telepass-bench/ipc_latency.json` plus one `.hlog` per path.
+//!
+//! `cargo bench --bench ipc_latency` (`-- --quick` for 10× fewer rounds).
+//! Each path runs in 5 blocks alternated with the others, merged.
+//! `TELEPASS_IPC_PRIO=N` sets the SCHED_FIFO priority (default 80, 0 = none).
+//!
+//! The ping process (core 1) spawns its own binary again as the echo peer
+//! (core 0) once per path. Round trip = ping's send-to-receive time; one way
+//! = the echo's receive time minus the ping's send stamp carried in the
+//! payload (one CLOCK_MONOTONIC on one machine), sent back in the reply.
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, SystemTime};
+
+use anyhow::{Context, Result, anyhow, bail};
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::{
+    CallbackProgression, FileName, Node, NodeBuilder, NodeName, NodeState, SemanticString,
+    ServiceName, ipc,
+};
+use protocol::{
+    CommandSample, FeedbackSample, Limits, SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_MASTER,
+    ServiceQos, Validator, WirePcMode, make_node, namespace_prefix, open_publisher,
+    open_subscriber, service_name,
+};
+use rt::{HlogWriter, LatencyHistogram, RtRequest};
+use runtime::ports::{Pub, Sub, publish};
+
+const ECHO_ENV: &str = "TELEPASS_IPC_ECHO";
+const NS_ENV: &str = "TELEPASS_IPC_NS";
+const ROUNDS_ENV: &str = "TELEPASS_IPC_ROUNDS";
+const SOCK_ENV: &str = "TELEPASS_IPC_SOCK";
+const PRIO_ENV: &str = "TELEPASS_IPC_PRIO";
+const PING_CORE: usize = 1;
+const ECHO_CORE: usize = 0;
+const DEFAULT_PRIO: u8 = 80;
+/// Blocks per path, run alternately (each with a fresh echo and its own warm-up).
+const PASSES: usize = 5;
+/// Histogram ceiling: a reply slower than 1 s saturates (and is counted).
+const HIST_MAX_NS: u64 = 1_000_000_000;
+/// A peer silent this long is dead: fail the path instead of hanging.
+const PEER_TIMEOUT: Duration = Duration::from_secs(5);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PathKind {
+    Telepass,
+    Iox,
+    TelepassEvent,
+    IoxEvent,
+    Udp,
+    Unix,
+}
+
+impl PathKind {
+    const ALL: [PathKind; 6] = [
+        PathKind::Telepass,
+        PathKind::Iox,
+        PathKind::TelepassEvent,
+        PathKind::IoxEvent,
+        PathKind::Udp,
+        PathKind::Unix,
+    ];
+
+    const fn name(self) -> &'static str {
+        match self {
+            PathKind::Telepass => "telepass",
+            PathKind::Iox => "iceoryx2_u64",
+            PathKind::TelepassEvent => "telepass_event",
+            PathKind::IoxEvent => "iceoryx2_u64_event",
+            PathKind::Udp => "udp_loopback",
+            PathKind::Unix => "unix_datagram",
+        }
+    }
+
+    fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == s)
+    }
+
+    /// Busy-polling paths are cheap per round; blocking ones sleep twice per round.
+    const fn rounds(self, quick: bool) -> usize {
+        let n = match self {
+            PathKind::Telepass | PathKind::Iox => 100_000,
+            _ => 20_000,
+        };
+        if quick { n / 10 } else { n }
+    }
+
+    const fn evented(self) -> bool {
+        matches!(self, PathKind::TelepassEvent | PathKind::IoxEvent)
+    }
+}
+
+// ---------------------------------------------------------------- helpers
+
+fn now_ns() -> u64 {
+    rt::now_ns()
+}
+
+fn prio() -> u8 {
+    std::env::var(PRIO_ENV)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_PRIO)
+}
+
+/// Pin + SCHED_FIFO (+ mlockall) the calling thread the way the runtime's
+/// processes do; what the kernel refused is returned, not fatal.
+fn apply_rt(core: usize) -> rt::RtApplied {
+    let cores = online_cpus();
+    let p = prio();
+    rt::apply(&RtRequest {
+        core: (cores > core).then_some(core),
+        priority: (p > 0).then_some(p),
+        mlockall: true,
+        prefault_stack_kib: 256,
+    })
+}
+
+/// Online CPUs (not the calling thread's mask, which pinning narrows).
+fn online_cpus() -> usize {
+    // SAFETY: sysconf takes a constant and has no other effect.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    usize::try_from(n).unwrap_or(1).max(1)
+}
+
+/// The echo inherits the ping's single-core mask, and `rt::apply` (rightly)
+/// refuses to pin outside the inherited set: reopen it to every online CPU.
+fn widen_affinity() {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET indexes within
+    // CPU_SETSIZE; sched_setaffinity only reads the set.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for cpu in 0..online_cpus().min(libc::CPU_SETSIZE as usize) {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
+fn describe_rt(a: &rt::RtApplied) -> String {
+    format!(
+        "{} prio {} core {}",
+        a.policy,
+        a.priority.map_or("-".into(), |p| p.to_string()),
+        a.core.map_or("-".into(), |c| c.to_string())
+    )
+}
+
+/// Busy-polls `f` until it yields, failing after [`PEER_TIMEOUT`]. The clock
+/// is read only every 4096 polls so the poll loop stays tight.
+#[inline]
+fn poll<T>(mut f: impl FnMut() -> Result<Option<T>>) -> Result<T> {
+    let deadline = now_ns() + PEER_TIMEOUT.as_nanos() as u64;
+    let mut spins = 0u32;
+    loop {
+        if let Some(v) = f()? {
+            return Ok(v);
+        }
+        spins = spins.wrapping_add(1);
+        if spins.is_multiple_of(4096) && now_ns() > deadline {
+            bail!("peer silent for {PEER_TIMEOUT:?}");
+        }
+    }
+}
+
+/// Sleeps on the listener until notified, then takes the sample; a wake-up
+/// without a sample (stale event) waits again.
+#[inline]
+fn wait_event<T>(
+    listener: &Listener<ipc::Service>,
+    mut f: impl FnMut() -> Result<Option<T>>,
+) -> Result<T> {
+    let deadline = now_ns() + PEER_TIMEOUT.as_nanos() as u64;
+    loop {
+        listener
+            .timed_wait(|_| {}, PEER_TIMEOUT)
+            .map_err(|e| anyhow!("listener wait: {e:?}"))?;
+        if let Some(v) = f()? {
+            return Ok(v);
+        }
+        if now_ns() > deadline {
+            bail!("peer silent for {PEER_TIMEOUT:?}");
+        }
+    }
+}
+
+fn event_ports(
+    node: &Node<ipc::Service>,
+    tx_name: &str,
+    rx_name: &str,
+) -> Result<(Notifier<ipc::Service>, Listener<ipc::Service>)> {
+    let open = |name: &str| -> Result<_> {
+        let sn = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&sn)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("event service {name}: {e:?}"))
+    };
+    let notifier = open(tx_name)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow!("notifier {tx_name}: {e:?}"))?;
+    let listener = open(rx_name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow!("listener {rx_name}: {e:?}"))?;
+    Ok((notifier, listener))
+}
+
+fn notify(n: &Notifier<ipc::Service>) -> Result<()> {
+    n.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+    Ok(())
+}
+
+/// The bare-iceoryx2 paths use iceoryx2's default config with only a
+/// run-unique prefix, so the end-of-run cleanup can find every file.
+fn bare_config(ns: &str) -> Result<Config> {
+    let mut c = Config::default();
+    let prefix = format!("tpbare_{ns}_");
+    c.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("prefix {prefix}: {e:?}"))?;
+    Ok(c)
+}
+
+fn bare_node(ns: &str, name: &str) -> Result<Node<ipc::Service>> {
+    let nn = NodeName::new(name).map_err(|e| anyhow!("node name: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&nn)
+        .config(&bare_config(ns)?)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("node: {e:?}"))
+}
+
+type BarePorts = (
+    iceoryx2::port::publisher::Publisher<ipc::Service, u64, ()>,
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, u64, ()>,
+);
+
+/// Publisher on `tx`, subscriber on `rx`, iceoryx2 default QoS.
+fn bare_ports(node: &Node<ipc::Service>, tx: &str, rx: &str) -> Result<BarePorts> {
+    let open = |name: &str| -> Result<_> {
+        let sn = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        node.service_builder(&sn)
+            .publish_subscribe::<u64>()
+            .open_or_create()
+            .map_err(|e| anyhow!("service {name}: {e:?}"))
+    };
+    let p = open(tx)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow!("publisher {tx}: {e:?}"))?;
+    let s = open(rx)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow!("subscriber {rx}: {e:?}"))?;
+    Ok((p, s))
+}
+
+fn send_u64(p: &iceoryx2::port::publisher::Publisher<ipc::Service, u64, ()>, v: u64) -> Result<()> {
+    let slot = p.loan_uninit().map_err(|e| anyhow!("loan: {e:?}"))?;
+    slot.write_payload(v)
+        .send()
+        .map_err(|e| anyhow!("send: {e:?}"))?;
+    Ok(())
+}
+
+fn recv_u64(
+    s: &iceoryx2::port::subscriber::Subscriber<ipc::Service, u64, ()>,
+) -> Result<Option<u64>> {
+    match s.receive() {
+        Ok(Some(sample)) => Ok(Some(*sample.payload())),
+        Ok(None) => Ok(None),
+        Err(e) => Err(anyhow!("receive: {e:?}")),
+    }
+}
+
+const IOX_PING: &str = "bench/u64/ping";
+const IOX_PONG: &str = "bench/u64/pong";
+const EV_PING: &str = "bench/event/ping";
+const EV_PONG: &str = "bench/event/pong";
+
+fn sock_paths(ns: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir();
+    (
+        dir.join(format!("{ns}_ping.sock")),
+        dir.join(format!("{ns}_echo.sock")),
+    )
+}
+
+// ---------------------------------------------------------------- echo side
+
+fn echo_main(kind: PathKind) -> Result<()> {
+    let ns = std::env::var(NS_ENV).context("namespace env")?;
+    let rounds: usize = std::env::var(ROUNDS_ENV)
+        .context("rounds env")?
+        .parse()
+        .context("rounds")?;
+    widen_affinity();
+    let applied = apply_rt(ECHO_CORE);
+    for w in &applied.not_applied {
+        eprintln!("echo: not applied: {w}");
+    }
+    let ready = |extra: &str| {
+        println!("ready\t{}\t{extra}", describe_rt(&applied));
+    };
+    match kind {
+        PathKind::Telepass | PathKind::TelepassEvent => {
+            let node = make_node(&ns, "ipc_echo")?;
+            let cmd_sub: Sub<CommandSample> =
+                open_subscriber(&node, &ns, SERVICE_MASTER_TO_SHIM, &ServiceQos::DATA)?;
+            let fb_pub: Pub<FeedbackSample> =
+                open_publisher(&node, &ns, SERVICE_SHIM_TO_MASTER, &ServiceQos::DATA)?;
+            let ev = if kind.evented() {
+                Some(event_ports(
+                    &node,
+                    &service_name(&ns, EV_PONG),
+                    &service_name(&ns, EV_PING),
+                )?)
+            } else {
+                None
+            };
+            let (mut validator, limits) = (Validator::new(), Limits::default());
+            ready("");
+            // The receive path of the runtime: copy out, release the slot, validate.
+            let take = || -> Result<Option<(CommandSample, u64)>> {
+                match cmd_sub.receive() {
+                    Ok(Some(s)) => {
+                        let t_rx = now_ns();
+                        let v = *s.payload();
+                        drop(s);
+                        Ok(Some((v, t_rx)))
+                    }
+                    Ok(None) => Ok(None),
+                    Err(e) => Err(anyhow!("receive: {e:?}")),
+                }
+            };
+            for _ in 0..rounds {
+                let (cmd, t_rx) = match &ev {
+                    Some((_, l)) => wait_event(l, take)?,
+                    None => poll(take)?,
+                };
+                // A rejected command is still answered (the ping counts it from
+                // the flag), so one bad sample cannot stall the run.
+                let ok = validator.check_command(&cmd, &limits).is_ok();
+                let fb = FeedbackSample {
+                    seq: cmd.seq,
+                    t_send_ns: now_ns(),
+                    f_s_lbf: 1.0,
+                    x_a_rad: cmd.x_m_rad,
+                    x_sc_rad: cmd.x_m_rad,
+                    energy_in_j: 0.0,
+                    shim_rx_ns: t_rx,
+                    shim_tx_ns: 0,
+                    // Bench use of the field: the forward leg's measured delay.
+                    requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
+                    pc_mode: cmd.pc_mode,
+                    flags: if ok {
+                        0
+                    } else {
+                        protocol::sample_flags::SAFE_STATE
+                    },
+                };
+                if !publish(&fb_pub, fb) {
+                    bail!("echo: feedback publish refused");
+                }
+                if let Some((n, _)) = &ev {
+                    notify(n)?;
+                }
+            }
+        }
+        PathKind::Iox | PathKind::IoxEvent => {
+            let node = bare_node(&ns, "ipc_echo")?;
+            let (p, s) = bare_ports(&node, IOX_PONG, IOX_PING)?;
+            let ev = if kind.evented() {
+                Some(event_ports(&node, EV_PONG, EV_PING)?)
+            } else {
+                None
+            };
+            ready("");
+            let take =
+                || -> Result<Option<(u64, u64)>> { Ok(recv_u64(&s)?.map(|v| (v, now_ns()))) };
+            for _ in 0..rounds {
+                let (t_tx, t_rx) = match &ev {
+                    Some((_, l)) => wait_event(l, take)?,
+                    None => poll(take)?,
+                };
+                send_u64(&p, t_rx.saturating_sub(t_tx))?;
+                if let Some((n, _)) = &ev {
+                    notify(n)?;
+                }
+            }
+        }
+        PathKind::Udp => {
+            let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
+            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+            ready(&sock.local_addr()?.port().to_string());
+            let mut buf = [0u8; 8];
+            for _ in 0..rounds {
+                let (n, from) = sock.recv_from(&mut buf)?;
+                let t_rx = now_ns();
+                if n != 8 {
+                    bail!("udp echo: {n}-byte datagram");
+                }
+                let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
+                sock.send_to(&d.to_le_bytes(), from)?;
+            }
+        }
+        PathKind::Unix => {
+            let (ping_path, echo_path) = sock_paths(&std::env::var(SOCK_ENV).context("sock env")?);
+            let _ = std::fs::remove_file(&echo_path);
+            let sock = UnixDatagram::bind(&echo_path)?;
+            sock.connect(&ping_path)?;
+            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+            ready("");
+            let mut buf = [0u8; 8];
+            for _ in 0..rounds {
+                let n = sock.recv(&mut buf)?;
+                let t_rx = now_ns();
+                if n != 8 {
+                    bail!("unix echo: {n}-byte datagram");
+                }
+                let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
+                sock.send(&d.to_le_bytes())?;
+            }
+            let _ = std::fs::remove_file(&echo_path);
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------- ping side
+
+struct Measured {
+    kind: PathKind,
+    rtt: LatencyHistogram,
+    one_way: LatencyHistogram,
+    rejected: u64,
+    mismatched: u64,
+    echo_rt: String,
+    wall_s: f64,
+}
+
+impl Measured {
+    fn merge(&mut self, other: &Measured) {
+        self.rtt.merge(&other.rtt);
+        self.one_way.merge(&other.one_way);
+        self.rejected += other.rejected;
+        self.mismatched += other.mismatched;
+        self.wall_s += other.wall_s;
+    }
+}
+
+/// Records after `warmup` rounds: RTT from the ping's clock, one-way as sent back.
+struct Recorder {
+    warmup: usize,
+    round: usize,
+    rtt: LatencyHistogram,
+    one_way: LatencyHistogram,
+}
+
+impl Recorder {
+    fn new(kind: PathKind, warmup: usize) -> Result<Self> {
+        Ok(Self {
+            warmup,
+            round: 0,
+            rtt: LatencyHistogram::new(&format!("{}_rtt", kind.name()), HIST_MAX_NS)?,
+            one_way: LatencyHistogram::new(&format!("{}_one_way", kind.name()), HIST_MAX_NS)?,
+        })
+    }
+
+    #[inline]
+    fn record(&mut self, rtt_ns: u64, one_way_ns: u64) {
+        if self.round >= self.warmup {
+            self.rtt.record(rtt_ns);
+            self.one_way.record(one_way_ns);
+        }
+        self.round += 1;
+    }
+}
+
+struct Peer {
+    child: Child,
+    echo_rt: String,
+    extra: String,
+}
+
+fn spawn_echo(kind: PathKind, ns: &str, rounds: usize) -> Result<Peer> {
+    let mut child = Command::new(std::env::current_exe()?)
+        .env(ECHO_ENV, kind.name())
+        .env(NS_ENV, ns)
+        .env(SOCK_ENV, ns)
+        .env(ROUNDS_ENV, rounds.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .context("spawning the echo peer")?;
+    let out = child.stdout.take().context("echo stdout")?;
+    let mut line = String::new();
+    BufReader::new(out).read_line(&mut line)?;
+    let mut it = line.trim_end().split('\t');
+    if it.next() != Some("ready") {
+        let _ = child.kill();
+        let _ = child.wait();
+        bail!("echo peer for {} did not become ready", kind.name());
+    }
+    let echo_rt = it.next().unwrap_or_default().to_owned();
+    let extra = it.next().unwrap_or_default().to_owned();
+    Ok(Peer {
+        child,
+        echo_rt,
+        extra,
+    })
+}
+
+fn finish_peer(mut peer: Peer) -> Result<String> {
+    let status = peer.child.wait()?;
+    if !status.success() {
+        bail!("echo peer exited with {status}");
+    }
+    Ok(peer.echo_rt)
+}
+
+fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
+    let warmup = (n / 10).max(100);
+    let total = n + warmup;
+    let mut rec = Recorder::new(kind, warmup)?;
+    let (mut rejected, mut mismatched) = (0u64, 0u64);
+    let started = std::time::Instant::now();
+    let echo_rt = match kind {
+        PathKind::Telepass | PathKind::TelepassEvent => {
+            let node = make_node(ns, "ipc_ping")?;
+            let cmd_pub: Pub<CommandSample> =
+                open_publisher(&node, ns, SERVICE_MASTER_TO_SHIM, &ServiceQos::DATA)?;
+            let fb_sub: Sub<FeedbackSample> =
+                open_subscriber(&node, ns, SERVICE_SHIM_TO_MASTER, &ServiceQos::DATA)?;
+            let ev = if kind.evented() {
+                Some(event_ports(
+                    &node,
+                    &service_name(ns, EV_PING),
+                    &service_name(ns, EV_PONG),
+                )?)
+            } else {
+                None
+            };
+            let peer = spawn_echo(kind, ns, total)?;
+            let (mut validator, limits) = (Validator::new(), Limits::default());
+            let take = || -> Result<Option<FeedbackSample>> {
+                match fb_sub.receive() {
+                    Ok(Some(s)) => {
+                        let v = *s.payload();
+                        drop(s);
+                        Ok(Some(v))
+                    }
+                    Ok(None) => Ok(None),
+                    Err(e) => Err(anyhow!("receive: {e:?}")),
+                }
+            };
+            for seq in 0..total as u64 {
+                let t_tx = now_ns();
+                let cmd = CommandSample {
+                    seq,
+                    t_send_ns: t_tx,
+                    x_m_rad: 0.1,
+                    v_m_rad_s: -0.5,
+                    energy_in_j: 0.0,
+                    shim_rx_ns: 0,
+                    shim_tx_ns: 0,
+                    requested_delay_ns: 0,
+                    pc_mode: WirePcMode::Ptdpc.to_wire(),
+                    flags: 0,
+                };
+                if !publish(&cmd_pub, cmd) {
+                    bail!("command publish refused");
+                }
+                let fb = match &ev {
+                    Some((notifier, listener)) => {
+                        notify(notifier)?;
+                        wait_event(listener, take)?
+                    }
+                    None => poll(take)?,
+                };
+                let t_rx = now_ns();
+                if validator.check_feedback(&fb, &limits).is_err()
+                    || fb.flags & protocol::sample_flags::SAFE_STATE != 0
+                {
+                    rejected += 1;
+                }
+                if fb.seq != seq {
+                    mismatched += 1;
+                }
+                rec.record(t_rx - t_tx, fb.requested_delay_ns);
+            }
+            finish_peer(peer)?
+        }
+        PathKind::Iox | PathKind::IoxEvent => {
+            let node = bare_node(ns, "ipc_ping")?;
+            let (p, s) = bare_ports(&node, IOX_PING, IOX_PONG)?;
+            let ev = if kind.evented() {
+                Some(event_ports(&node, EV_PING, EV_PONG)?)
+            } else {
+                None
+            };
+            let peer = spawn_echo(kind, ns, total)?;
+            let take = || recv_u64(&s);
+            for _ in 0..total {
+                let t_tx = now_ns();
+                send_u64(&p, t_tx)?;
+                let one_way = match &ev {
+                    Some((notifier, listener)) => {
+                        notify(notifier)?;
+                        wait_event(listener, take)?
+                    }
+                    None => poll(take)?,
+                };
+                let t_rx = now_ns();
+                rec.record(t_rx - t_tx, one_way);
+            }
+            finish_peer(peer)?
+        }
+        PathKind::Udp => {
+            let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
+            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+            let peer = spawn_echo(kind, ns, total)?;
+            sock.connect(format!("127.0.0.1:{}", peer.extra))?;
+            let mut buf = [0u8; 8];
+            for _ in 0..total {
+                let t_tx = now_ns();
+                sock.send(&t_tx.to_le_bytes())?;
+                let got = sock.recv(&mut buf)?;
+                let t_rx = now_ns();
+                if got != 8 {
+                    bail!("udp: {got}-byte reply");
+                }
+                rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
+            }
+            finish_peer(peer)?
+        }
+        PathKind::Unix => {
+            let (ping_path, echo_path) = sock_paths(ns);
+            let _ = std::fs::remove_file(&ping_path);
+            let sock = UnixDatagram::bind(&ping_path)?;
+            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+            let peer = spawn_echo(kind, ns, total)?;
+            sock.connect(&echo_path)?;
+            let mut buf = [0u8; 8];
+            for _ in 0..total {
+                let t_tx = now_ns();
+                sock.send(&t_tx.to_le_bytes())?;
+                let got = sock.recv(&mut buf)?;
+                let t_rx = now_ns();
+                if got != 8 {
+                    bail!("unix: {got}-byte reply");
+                }
+                rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
+            }
+            let r = finish_peer(peer);
+            let _ = std::fs::remove_file(&ping_path);
+            r?
+        }
+    };
+    Ok(Measured {
+        kind,
+        rtt: rec.rtt,
+        one_way: rec.one_way,
+        rejected,
+        mismatched,
+        echo_rt,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+// ---------------------------------------------------------------- report
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Pcts {
+    p50: u64,
+    p99: u64,
+    p999: u64,
+    max: u64,
+}
+
+fn pcts(h: &LatencyHistogram) -> Pcts {
+    let h = h.histogram();
+    Pcts {
+        p50: h.value_at_quantile(0.5),
+        p99: h.value_at_quantile(0.99),
+        p999: h.value_at_quantile(0.999),
+        max: h.max(),
+    }
+}
+
+fn pcts_json(p: &Pcts) -> serde_json::Value {
+    serde_json::json!({ "p50": p.p50, "p99": p.p99, "p999": p.p999, "max": p.max })
+}
+
+fn ratio(a: u64, b: u64) -> f64 {
+    if b == 0 {
+        f64::NAN
+    } else {
+        a as f64 / b as f64
+    }
+}
+
+fn read_trim(path: &str) -> String {
+    std::fs::read_to_string(path)
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_default()
+}
+
+fn machine(ping_rt: &str) -> serde_json::Value {
+    let cpu = read_trim("/proc/cpuinfo")
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_default();
+    serde_json::json!({
+        "hostname": read_trim("/proc/sys/kernel/hostname"),
+        "kernel": read_trim("/proc/sys/kernel/osrelease"),
+        "kernel_version": read_trim("/proc/sys/kernel/version"),
+        "cpu": cpu,
+        "cpus": online_cpus(),
+        "ping_core": PING_CORE,
+        "echo_core": ECHO_CORE,
+        "ping_sched": ping_rt,
+    })
+}
+
+/// UTC ISO-8601 from the system clock (days-to-civil, Howard Hinnant).
+fn utc_now() -> String {
+    let secs = SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.2}", ns as f64 / 1e3)
+}
+
+/// Removes every iceoryx2 file of this run's two prefixes (all peers have
+/// exited, so nothing of another run can match) and returns how many were
+/// left behind by the processes themselves.
+fn cleanup(ns: &str) -> Result<Vec<String>> {
+    let _ = protocol::cleanup_dead_nodes(ns);
+    let bare = bare_config(ns)?;
+    let _ = Node::<ipc::Service>::list(&bare, |s| {
+        if let NodeState::Dead(v) = s {
+            let _ = v.try_remove_stale_resources();
+        }
+        CallbackProgression::Continue
+    });
+    let prefixes = [namespace_prefix(ns)?, format!("tpbare_{ns}_")];
+    let mut left = Vec::new();
+    fn walk(dir: &Path, prefixes: &[String], left: &mut Vec<String>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, prefixes, left);
+            } else if let Some(name) = p.file_name().and_then(|n| n.to_str())
+                && prefixes.iter().any(|pre| name.starts_with(pre.as_str()))
+            {
+                left.push(p.display().to_string());
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+    walk(Path::new("/dev/shm"), &prefixes, &mut left);
+    walk(Path::new("/tmp/iceoryx2"), &prefixes, &mut left);
+    Ok(left)
+}
+
+fn ping_main(quick: bool) -> Result<()> {
+    let ns = format!("tp_ipc_bench_{}", std::process::id());
+    let applied = apply_rt(PING_CORE);
+    let ping_rt = describe_rt(&applied);
+    println!(
+        "ipc_latency: {} round trips per busy path, {} per blocking path, in {PASSES} alternated \
+         blocks (warm-up +10 % each)",
+        PathKind::Telepass.rounds(quick),
+        PathKind::Udp.rounds(quick)
+    );
+    println!("ping: {ping_rt}");
+    for w in &applied.not_applied {
+        println!("  not applied: {w}");
+    }
+
+    // Paths alternate in PASSES blocks so a drift of the machine (other load,
+    // frequency, cache state) spreads over all of them instead of biasing the
+    // ratios against whichever path ran first.
+    let mut results: Vec<Measured> = Vec::new();
+    let mut failed: Vec<&str> = Vec::new();
+    for _ in 0..PASSES {
+        for kind in PathKind::ALL {
+            if failed.contains(&kind.name()) {
+                continue;
+            }
+            match measure(kind, &ns, kind.rounds(quick) / PASSES) {
+                Ok(m) => match results.iter_mut().find(|r| r.kind == kind) {
+                    Some(acc) => acc.merge(&m),
+                    None => results.push(m),
+                },
+                Err(e) => {
+                    eprintln!("{}: FAILED: {e:#}", kind.name());
+                    failed.push(kind.name());
+                }
+            }
+        }
+    }
+    results.retain(|m| !failed.contains(&m.kind.name()));
+    let left = cleanup(&ns)?;
+
+    let base = results
+        .iter()
+        .find(|m| m.kind == PathKind::Telepass)
+        .map(|m| pcts(&m.rtt))
+        .unwrap_or_default();
+    let by = |k: PathKind| results.iter().find(|m| m.kind == k).map(|m| pcts(&m.rtt));
+
+    println!(
+        "\n{:<20} {:>7} | {:>8} {:>8} {:>8} {:>9} | {:>8} {:>8} {:>8} {:>9} | {:>7} {:>7}",
+        "path (µs)",
+        "n",
+        "rtt p50",
+        "p99",
+        "p99.9",
+        "max",
+        "1way p50",
+        "p99",
+        "p99.9",
+        "max",
+        "×tp p50",
+        "×tp p99"
+    );
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/telepass-bench");
+    std::fs::create_dir_all(&dir)?;
+    let start = SystemTime::now();
+    let mut paths = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for m in &results {
+        let (r, o) = (pcts(&m.rtt), pcts(&m.one_way));
+        let (q50, q99) = (ratio(r.p50, base.p50), ratio(r.p99, base.p99));
+        println!(
+            "{:<20} {:>7} | {:>8} {:>8} {:>8} {:>9} | {:>8} {:>8} {:>8} {:>9} | {:>7.2} {:>7.2}",
+            m.kind.name(),
+            m.rtt.count(),
+            us(r.p50),
+            us(r.p99),
+            us(r.p999),
+            us(r.max),
+            us(o.p50),
+            us(o.p99),
+            us(o.p999),
+            us(o.max),
+            q50,
+            q99
+        );
+        paths.insert(
+            m.kind.name().into(),
+            serde_json::json!({
+                "rtt_ns": pcts_json(&r),
+                "one_way_ns": pcts_json(&o),
+                "samples": m.rtt.count(),
+                "saturated": m.rtt.saturated() + m.one_way.saturated(),
+                "rejected": m.rejected,
+                "seq_mismatched": m.mismatched,
+                "echo_sched": m.echo_rt,
+                "wall_s": m.wall_s,
+            }),
+        );
+        ratios.insert(
+            m.kind.name().into(),
+            serde_json::json!({ "p50": q50, "p99": q99 }),
+        );
+        let mut w = HlogWriter::new(
+            dir.join(format!("ipc_latency_{}.hlog", m.kind.name())),
+            start,
+        )?;
+        w.write_interval(&m.rtt, 0.0, m.wall_s, Some("rtt"))?;
+        w.write_interval(&m.one_way, 0.0, m.wall_s, Some("one_way"))?;
+        w.flush()?;
+    }
+    for m in results.iter().filter(|m| m.rejected + m.mismatched > 0) {
+        println!(
+            "{}: {} rejected by the validator, {} out of sequence",
+            m.kind.name(),
+            m.rejected,
+            m.mismatched
+        );
+    }
+
+    // Targets (figures, not assertions): within 15 % of bare iceoryx2, ≥ 5× faster than UDP.
+    let mut targets = serde_json::Map::new();
+    println!("\ntargets:");
+    for (tp, iox) in [
+        (PathKind::Telepass, PathKind::Iox),
+        (PathKind::TelepassEvent, PathKind::IoxEvent),
+    ] {
+        if let (Some(a), Some(b)) = (by(tp), by(iox)) {
+            let (r50, r99) = (ratio(a.p50, b.p50), ratio(a.p99, b.p99));
+            let met = r50 <= 1.15 && r99 <= 1.15;
+            println!(
+                "  {} vs {}: p50 ×{r50:.3}, p99 ×{r99:.3} (target ≤ 1.15) → {}",
+                tp.name(),
+                iox.name(),
+                if met { "met" } else { "NOT met" }
+            );
+            targets.insert(
+                format!("{}_within_15pct_of_{}", tp.name(), iox.name()),
+                serde_json::json!({ "p50_ratio": r50, "p99_ratio": r99, "met": met }),
+            );
+        }
+    }
+    for tp in [PathKind::Telepass, PathKind::TelepassEvent] {
+        if let (Some(a), Some(u)) = (by(tp), by(PathKind::Udp)) {
+            let (s50, s99) = (ratio(u.p50, a.p50), ratio(u.p99, a.p99));
+            let met = s50 >= 5.0 && s99 >= 5.0;
+            println!(
+                "  {} vs udp_loopback: {s50:.1}× faster at p50, {s99:.1}× at p99 (target ≥ 5×) → {}",
+                tp.name(),
+                if met { "met" } else { "NOT met" }
+            );
+            targets.insert(
+                format!("{}_5x_faster_than_udp_loopback", tp.name()),
+                serde_json::json!({ "p50_speedup": s50, "p99_speedup": s99, "met": met }),
+            );
+        }
+    }
+    println!(
+        "iceoryx2 files left behind by the run (removed now): {}",
+        left.len()
+    );
+    for f in &left {
+        println!("  {f}");
+    }
+
+    let json = serde_json::json!({
+        "bench": "ipc_latency",
+        "quick": quick,
+        "paths": paths,
+        "ratios": ratios,
+        "ratio_basis": "path / telepass, round-trip percentiles",
+        "targets": targets,
+        "one_way": "echo receive time minus ping send stamp, CLOCK_MONOTONIC, ping→echo leg",
+        "failed": failed,
+        "iceoryx2_files_left": left,
+        "machine": machine(&ping_rt),
+        "date": utc_now(),
+    });
+    let out = dir.join("ipc_latency.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&json)?)?;
+    println!("wrote {} and ipc_latency_<path>.hlog", out.display());
+    if !failed.is_empty() {
+        bail!("paths failed: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+fn main() {
+    let r = match std::env::var(ECHO_ENV) {
+        Ok(name) => match PathKind::from_name(&name) {
+            Some(kind) => echo_main(kind),
+            None => Err(anyhow!("unknown path {name:?}")),
+        },
+        Err(_) => ping_main(std::env::args().any(|a| a == "--quick")),
+    };
+    if let Err(e) = r {
+        eprintln!("ipc_latency: {e:#}");
+        std::process::exit(1);
+    }
+}
