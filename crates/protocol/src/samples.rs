@@ -7,7 +7,7 @@ wire_struct! {
     /// Master → shim → slave, published every master cycle (1 kHz).
     type_name = "telepass::CommandSample::v1";
     pub struct CommandSample {
-        /// Publisher's sequence number, +1 per sample, restarts at 0 with the process.
+        /// Sender loop index on the common run timeline + 1; a restarted process continues it.
         seq: u64 ["count"],
         /// CLOCK_MONOTONIC when the master published.
         t_send_ns: u64 ["ns"],
@@ -34,7 +34,7 @@ wire_struct! {
     /// Slave → shim → master, published every slave cycle (5 Hz).
     type_name = "telepass::FeedbackSample::v1";
     pub struct FeedbackSample {
-        /// Publisher's sequence number, +1 per sample, restarts at 0 with the process.
+        /// Sender loop index on the common run timeline + 1; a restarted process continues it.
         seq: u64 ["count"],
         /// CLOCK_MONOTONIC when the slave published.
         t_send_ns: u64 ["ns"],
