@@ -165,6 +165,7 @@ fn cos_2pi(u: f64) -> f64 {
 mod tests {
     extern crate std;
     use super::*;
+    use core::f64::consts::SQRT_2;
 
     #[test]
     fn same_seed_same_stream() {
@@ -179,14 +180,21 @@ mod tests {
 
     #[test]
     fn math_helpers_match_std() {
-        for &x in &[
-            1e-300, 1e-12, 0.01, 0.5, 0.7071, 0.7072, 1.0, 1.4142, 1.4143, 1.7, 3.0, 100.0, 1e9,
-        ] {
+        for &x in &[1e-300, 1e-12, 0.01, 0.5, 1.0, 1.7, 3.0, 100.0, 1e9] {
             assert!((sqrt(x) - x.sqrt()).abs() <= 1e-12 * x.sqrt().max(1.0));
             assert!(
                 (ln(x) - x.ln()).abs() < 1e-12 * x.ln().abs().max(1.0),
                 "ln {x}"
             );
+        }
+        // Either side of the sqrt(2) range split.
+        for x in [
+            SQRT_2 * 0.5 - 1e-9,
+            SQRT_2 * 0.5 + 1e-9,
+            SQRT_2 - 1e-9,
+            SQRT_2 + 1e-9,
+        ] {
+            assert!((ln(x) - x.ln()).abs() < 1e-13, "ln {x}");
         }
         let mut r = Rng::new(3);
         for i in 0..10_000 {
