@@ -210,3 +210,57 @@ impl Watcher {
         &self._node
     }
 }
+
+/// Sends `sig` to `pid` (panics when the process does not exist).
+pub fn signal(pid: u32, sig: libc::c_int) {
+    // SAFETY: kill takes a pid and a signal number only.
+    assert_eq!(
+        unsafe { libc::kill(pid as i32, sig) },
+        0,
+        "kill({pid}, {sig})"
+    );
+}
+
+/// `telepass run` of one mode in `namespace`, writing into `out`.
+pub fn spawn_run(config: &Path, out: &Path, namespace: &str, pc: &str) -> Child {
+    spawn(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--pc",
+        pc,
+        "--out",
+        out.to_str().unwrap(),
+        "--namespace",
+        namespace,
+    ])
+}
+
+/// Safe-state stretches `(from_s, to_s)` of a CSV's `watchdog` column
+/// (`to_s` = None: still set on the last row).
+pub fn watchdog_spans(path: &Path) -> Vec<(f64, Option<f64>)> {
+    let (h, rows) = csv_rows(path);
+    let (t, wd) = (col(&h, "t_s"), col(&h, "watchdog"));
+    let mut out = Vec::new();
+    let mut open = None;
+    for r in &rows {
+        match (open, r[wd] != 0.0) {
+            (None, true) => open = Some(r[t]),
+            (Some(from), false) => {
+                out.push((from, Some(r[t])));
+                open = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(from) = open {
+        out.push((from, None));
+    }
+    out
+}
+
+/// The namespace's iceoryx2 files still present (shared memory and files
+/// under iceoryx2's root path).
+pub fn leftovers(namespace: &str) -> Vec<PathBuf> {
+    protocol::namespace_leftovers(namespace).unwrap()
+}

@@ -7,14 +7,19 @@
 //! - [`validate`]: [`Validator`], [`Limits`], [`Reject`]: nothing invalid
 //!   reaches an actuator.
 //! - [`ipc`]: per-namespace iceoryx2 config, nodes, ports, dead-node cleanup.
+//! - [`cleanup`]: end-of-run removal of everything a namespace left behind.
 //! - [`layout`]: field tables and the `LAYOUT.md` generator.
 
+pub mod cleanup;
 pub mod ipc;
 pub mod layout;
 pub mod samples;
 pub mod services;
 pub mod validate;
 
+pub use cleanup::{
+    NamespaceCleanup, SHM_DIR, cleanup_namespace, listed_nodes, namespace_leftovers,
+};
 pub use ipc::{
     CleanupReport, DATA_BUFFER, ProtocolError, ServiceQos, cleanup_dead_nodes, ipc_config,
     make_node, namespace_prefix, open_publisher, open_subscriber,

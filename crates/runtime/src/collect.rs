@@ -30,6 +30,8 @@ pub struct Fault {
     pub restarted_at_s: Option<f64>,
     /// How long the surviving side(s) held their safe state (watchdog column).
     pub safe_state_s: f64,
+    /// Each survivor's safe state after this fault (filled by the supervisor).
+    pub safe_states: Vec<crate::supervisor::SafeState>,
 }
 
 /// Everything one mode's real-time run produced.

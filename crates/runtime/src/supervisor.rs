@@ -15,9 +15,11 @@ use protocol::{
 };
 use ptdpc::PcMode;
 
+use serde::Serialize;
+
 use crate::collect::{self, Fault, ModeRun};
 use crate::ports::{Pub, Sub, publish};
-use crate::{RuntimeError, signals};
+use crate::{RuntimeError, period_ns, signals};
 
 /// How the supervisor starts its children.
 #[derive(Debug, Clone)]
@@ -56,6 +58,32 @@ pub fn run(
     for sig in signals::install() {
         eprintln!("run: warning: could not install a {sig} handler");
     }
+    let runs = run_modes(exp, opts, modes, result_dir);
+    // Every child has exited and the supervisor's node is dropped: remove
+    // what the namespace still holds (dead nodes of children killed without
+    // a restart, iceoryx2's management segment) so a run leaves nothing in
+    // /dev/shm or iceoryx2's root path.
+    match protocol::cleanup_namespace(&opts.namespace) {
+        Ok(c) if c.remaining_nodes > 0 => eprintln!(
+            "run: note: {} other iceoryx2 node(s) still use namespace {:?}; left its shared resources in place",
+            c.remaining_nodes, opts.namespace
+        ),
+        Ok(c) if c.dead_failed > 0 => eprintln!(
+            "run: warning: {} dead iceoryx2 node(s) could not be cleaned up",
+            c.dead_failed
+        ),
+        Ok(_) => {}
+        Err(e) => eprintln!("run: warning: namespace cleanup failed: {e}"),
+    }
+    runs
+}
+
+fn run_modes(
+    exp: &Experiment,
+    opts: &SupervisorOpts,
+    modes: &[PcMode],
+    result_dir: &dyn Fn(PcMode) -> PathBuf,
+) -> Result<Vec<ModeRun>, RuntimeError> {
     let node = make_node(
         &opts.namespace,
         &format!("supervisor_{}", std::process::id()),
@@ -188,6 +216,7 @@ fn run_mode(
                         exit: describe_exit(&st),
                         restarted_at_s: None,
                         safe_state_s: 0.0,
+                        safe_states: Vec::new(),
                     });
                     let may_restart = exp.runtime.restart == RestartPolicy::OnFailure
                         && p.restarts < exp.runtime.max_restarts
@@ -228,7 +257,7 @@ fn run_mode(
         std::thread::sleep(POLL);
     }
     let incarnations: Vec<(&str, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
-    collect::collect(
+    let mut run = collect::collect(
         exp,
         mode,
         dir,
@@ -236,7 +265,108 @@ fn run_mode(
         faults,
         interrupted,
         wall.elapsed().as_secs_f64(),
-    )
+    )?;
+    let master_dt = period_ns(exp.master_hz)? as f64 * 1e-9;
+    let slave_dt = period_ns(exp.slave_hz)? as f64 * 1e-9;
+    annotate_safe_states(&mut run, master_dt, slave_dt);
+    Ok(run)
+}
+
+/// One stretch of a side's safe state, from its telemetry's `watchdog`
+/// column: the master's feedback watchdog (feedback ramped to zero) or the
+/// slave's command watchdog (steering held, vehicle stopped).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SafeState {
+    /// "master" or "slave".
+    pub side: String,
+    /// Run time of the first row with the watchdog set, s.
+    pub from_s: f64,
+    /// Run time of the first row after it with the watchdog clear; `None`:
+    /// still set on the side's last row.
+    pub to_s: Option<f64>,
+    /// `to_s − from_s`, or up to the end of the last row when it never cleared.
+    pub duration_s: f64,
+    /// In a fault entry: `from_s` − the fault's `at_s` (how long the
+    /// survivor took to enter its safe state after the supervisor saw the
+    /// death; the watchdog bound limits it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub after_fault_s: Option<f64>,
+}
+
+/// Every safe-state stretch in `rows` (`(t_s, watchdog)` in time order, one
+/// row per `dt_s`).
+pub fn safe_state_spans(
+    side: &str,
+    rows: impl Iterator<Item = (f64, u8)>,
+    dt_s: f64,
+) -> Vec<SafeState> {
+    let mut out = Vec::new();
+    let mut open: Option<f64> = None;
+    let mut last_t = None;
+    for (t, wd) in rows {
+        last_t = Some(t);
+        match (open, wd != 0) {
+            (None, true) => open = Some(t),
+            (Some(from_s), false) => {
+                out.push(SafeState {
+                    side: side.into(),
+                    from_s,
+                    to_s: Some(t),
+                    duration_s: t - from_s,
+                    after_fault_s: None,
+                });
+                open = None;
+            }
+            _ => {}
+        }
+    }
+    if let (Some(from_s), Some(t1)) = (open, last_t) {
+        out.push(SafeState {
+            side: side.into(),
+            from_s,
+            to_s: None,
+            duration_s: t1 + dt_s - from_s,
+            after_fault_s: None,
+        });
+    }
+    out
+}
+
+/// Adds `timing.safe_states` (every stretch per side, faults or not, e.g. a
+/// frozen link) and, to each fault, the survivors' first stretch that was
+/// still on at or after the fault (same rule as `safe_state_s`).
+fn annotate_safe_states(run: &mut ModeRun, master_dt: f64, slave_dt: f64) {
+    let master = safe_state_spans(
+        "master",
+        run.master.iter().map(|r| (r.t_s, r.watchdog)),
+        master_dt,
+    );
+    let slave = safe_state_spans(
+        "slave",
+        run.slave.iter().map(|r| (r.t_s, r.watchdog)),
+        slave_dt,
+    );
+    for f in run.faults.iter_mut() {
+        let survivors: &[(&[SafeState], f64)] = match f.process.as_str() {
+            "slave" => &[(&master, master_dt)],
+            "master" => &[(&slave, slave_dt)],
+            _ => &[(&master, master_dt), (&slave, slave_dt)],
+        };
+        for (spans, dt) in survivors {
+            if let Some(s) = spans.iter().find(|s| s.from_s + dt >= f.at_s) {
+                f.safe_states.push(SafeState {
+                    after_fault_s: Some(s.from_s - f.at_s),
+                    ..s.clone()
+                });
+            }
+        }
+    }
+    if let serde_json::Value::Object(o) = &mut run.timing {
+        o.insert(
+            "safe_states".into(),
+            serde_json::json!({ "master": master, "slave": slave }),
+        );
+    }
 }
 
 /// Waits for a `Ready` heartbeat from each child's pid.
@@ -341,5 +471,23 @@ pub fn describe_exit(st: &ExitStatus) -> String {
             }
         }
         None => "unknown".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spans_from_the_watchdog_column() {
+        let rows = [(0.0, 0), (0.2, 1), (0.4, 1), (0.6, 0), (0.8, 1), (1.0, 1)];
+        let s = safe_state_spans("slave", rows.into_iter(), 0.2);
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].from_s, s[0].to_s), (0.2, Some(0.6)));
+        assert!((s[0].duration_s - 0.4).abs() < 1e-12);
+        // Still set on the last row: held to the end of that row.
+        assert_eq!((s[1].from_s, s[1].to_s), (0.8, None));
+        assert!((s[1].duration_s - 0.4).abs() < 1e-12);
+        assert!(safe_state_spans("m", [(0.0, 0)].into_iter(), 1e-3).is_empty());
     }
 }

@@ -1,0 +1,295 @@
+//! kill -9 of the slave, the shim and the master at a chosen point of the
+//! run's timeline, each followed by the supervisor's restart. Each test
+//! proves from report.json and the survivors' telemetry that
+//! - the death is reported (signal 9) and the process restarted;
+//! - each survivor entered its safe state within its watchdog's bound after
+//!   the kill and left it after the restart (`faults[].safe_states`);
+//! - the restarted process cleaned the dead node's iceoryx2 resources and
+//!   was not blocked by them;
+//! - nothing of the namespace is left in /dev/shm or iceoryx2's root path.
+//!
+//! The kill moments are chosen so the outage must trip the watchdog whatever
+//! the restart latency (a restart is ≈ 0.2 s here); the reasoning is given in
+//! each test.
+
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+mod runtime_util;
+use runtime_util::*;
+
+use std::path::{Path, PathBuf};
+
+use protocol::Role;
+use serde_json::Value;
+
+const MASTER_DT_S: f64 = 1e-3;
+/// Supervisor poll (2 ms) plus scheduling slack on a loaded 2-core box.
+const SLACK_S: f64 = 0.02;
+
+struct Killed {
+    out: PathBuf,
+    fault: Value,
+    report: Value,
+    namespace: String,
+}
+
+/// Runs `telepass run` (ptdpc, 5 s) with `overrides`, kills `role` at
+/// `kill_at_s` on the run's timeline, and returns the single fault entry.
+fn run_and_kill(
+    name: &str,
+    role: Role,
+    kill_at_s: f64,
+    overrides: &[(&str, &str, &str)],
+) -> Killed {
+    let dir = scratch(name);
+    let config = det_config(&dir, 5.0, overrides);
+    let out = dir.join("out");
+    let namespace = ns(name);
+    let watcher = Watcher::new(&namespace);
+    let run = spawn_run(&config, &out, &namespace, "ptdpc");
+    let start_at = start_at_ns(watcher.node(), &namespace);
+    let victim = watcher.running(role, 1);
+    sleep_until_mono(start_at + (kill_at_s * 1e9) as u64);
+    signal(victim.pid, libc::SIGKILL);
+    // The restarted incarnation is a new pid, running on the common grid.
+    let back = watcher.wait_for(role, std::time::Duration::from_secs(10), |st| {
+        st.pid != victim.pid
+            && matches!(
+                protocol::ProcState::from_wire(st.state),
+                Some(protocol::ProcState::Running | protocol::ProcState::SafeState)
+            )
+    });
+    assert_ne!(back.pid, victim.pid);
+    drop(watcher); // our node must not keep the namespace alive
+    let o = wait_output(run);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}");
+
+    let report = report(&out);
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let fault = faults[0].clone();
+    let role_name = runtime::role_name(role);
+    assert_eq!(fault["process"], role_name);
+    assert_eq!(fault["exit"], "signal 9 (SIGKILL)");
+    let at_s = fault["at_s"].as_f64().unwrap();
+    assert!(
+        (kill_at_s..kill_at_s + SLACK_S).contains(&at_s),
+        "at_s {at_s}"
+    );
+    let restarted = fault["restarted_at_s"].as_f64().unwrap();
+    assert!(
+        restarted > at_s && restarted < at_s + 2.0,
+        "restarted {restarted}"
+    );
+    // The new incarnation ran to the end, after removing the dead node.
+    let p: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join(format!("ptdpc/processes/{role_name}-1.json"))).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(p["stopped_by"], "duration", "{p}");
+    assert!(p["cleaned_dead_nodes"].as_u64().unwrap() >= 1, "{p}");
+    assert!(
+        !out.join(format!("ptdpc/processes/{role_name}-0.json"))
+            .exists()
+    );
+    assert_eq!(leftovers(&namespace), Vec::<PathBuf>::new());
+    Killed {
+        out,
+        fault,
+        report,
+        namespace,
+    }
+}
+
+/// The fault's safe-state entry for `side`, checked against the telemetry:
+/// entered within `bound_s` of the kill, left by `cleared_by_s`.
+fn check_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> f64 {
+    let at_s = k.fault["at_s"].as_f64().unwrap();
+    let entries = k.fault["safe_states"].as_array().unwrap();
+    let s = entries
+        .iter()
+        .find(|s| s["side"] == side)
+        .unwrap_or_else(|| panic!("no {side} safe state in {}", k.fault));
+    let from = s["from_s"].as_f64().unwrap();
+    let to = s["to_s"].as_f64().expect("safe state never cleared");
+    let dur = s["duration_s"].as_f64().unwrap();
+    let after = s["after_fault_s"].as_f64().unwrap();
+    assert!(
+        after > 0.0 && after <= bound_s,
+        "{side} entered its safe state {after} s after the kill (bound {bound_s})"
+    );
+    assert!(
+        to <= cleared_by_s,
+        "{side} cleared at {to}, later than {cleared_by_s}"
+    );
+    assert!(dur > 0.0 && (dur - (to - from)).abs() < 1e-9, "{s}");
+
+    // The same stretch in the side's own telemetry CSV.
+    let spans = watchdog_spans(&k.out.join(format!("ptdpc/{side}.csv")));
+    let span = spans
+        .iter()
+        .find(|(f, _)| (*f - from).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("{side} CSV spans {spans:?} lack {from}"));
+    assert!(
+        span.1.is_some_and(|t| (t - to).abs() < 1e-9),
+        "{side} CSV spans {spans:?}"
+    );
+    // Nothing tripped before the fault.
+    assert!(spans.iter().all(|(f, _)| *f >= at_s), "{spans:?}");
+    // The report's per-run list holds it too.
+    let listed = k.report["runs"][0]["timing"]["safe_states"][side]
+        .as_array()
+        .unwrap();
+    assert!(
+        listed.iter().any(|l| l["from_s"] == s["from_s"]),
+        "{listed:?}"
+    );
+    eprintln!(
+        "{}: {side} safe state {from:.3}..{to:.3} s = {dur:.3} s, entered {after:.3} s after the kill",
+        k.namespace
+    );
+    dur
+}
+
+/// After the master's watchdog tripped, the held feedback (`f_mc`, before
+/// the passivity controller) fades linearly to exactly zero over
+/// `ramp_s` (no new feedback arrives, so `f_mc` is the last sample times the
+/// watchdog's factor) and stays at zero until the watchdog clears.
+fn check_force_ramped_out(out: &Path, from: f64, to: f64, ramp_s: f64) {
+    let (h, rows) = csv_rows(&out.join("ptdpc/master.csv"));
+    let (t, f_mc) = (col(&h, "t_s"), col(&h, "f_mc"));
+    let first = rows
+        .iter()
+        .position(|r| (r[t] - from).abs() < 1e-9)
+        .unwrap();
+    let held = rows[first - 1][f_mc];
+    assert!(held.abs() > 1e-6, "no feedback force to ramp out");
+    let mut n = 0;
+    for r in rows[first..].iter().take_while(|r| r[t] < to - 1e-9) {
+        n += 1;
+        let factor = (1.0 - n as f64 * MASTER_DT_S / ramp_s).max(0.0);
+        let want = held * factor;
+        assert!(
+            (r[f_mc] - want).abs() <= 1e-9 * held.abs(),
+            "at {}: f_mc {} instead of {want}",
+            r[t],
+            r[f_mc]
+        );
+        if n as f64 * MASTER_DT_S >= ramp_s + 1e-9 {
+            assert_eq!(r[f_mc], 0.0, "feedback not ramped out at {}", r[t]);
+        }
+    }
+    assert!(n > 0);
+}
+
+#[test]
+fn killed_slave_is_restarted_and_the_master_watchdog_trips_and_clears() {
+    // Feedback leaves the slave at each 0.2 s step and reaches the master
+    // 0.1 s later. Killed at 1.19 s (before its 1.2 s step), the slave's last
+    // feedback is heard at 1.1 s and the restarted slave cannot publish
+    // before 1.4 s, so the master hears nothing for ≥ 0.4 s > 0.3 s.
+    let timeout_s = 0.3;
+    let k = run_and_kill(
+        "kslave",
+        Role::Slave,
+        1.19,
+        &[("runtime", "feedback_timeout_s", "0.3")],
+    );
+    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
+    // Bound: feedback still in the link (0.1 s) + the watchdog timeout.
+    let bound = 0.1 + timeout_s + MASTER_DT_S + SLACK_S;
+    // Clears on the restarted slave's first feedback (+ the link delay).
+    let dur = check_safe_state(&k, "master", bound, restarted + 0.1 + SLACK_S);
+    let s = &k.fault["safe_states"][0];
+    check_force_ramped_out(
+        &k.out,
+        s["from_s"].as_f64().unwrap(),
+        s["to_s"].as_f64().unwrap(),
+        0.2,
+    );
+    assert!((k.fault["safe_state_s"].as_f64().unwrap() - dur).abs() < 1e-9);
+    assert_eq!(k.fault["safe_states"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn killed_shim_is_restarted_and_both_watchdogs_trip_and_clear() {
+    // A dead shim loses what it held in its delay lines. Forward delay
+    // 0.25 s, backward 0.2 s, killed at 1.19 s:
+    // - slave (steps every 0.2 s, command timeout 0.15 s): commands stop
+    //   arriving at 1.19 s and cannot resume before 1.19 + 0.25 s, so its
+    //   1.4 s step has none (age 0.2 s > 0.15 s) and trips;
+    // - master (feedback timeout 0.3 s): the feedback due at 1.2 s dies with
+    //   the shim, the last heard one arrived at 1.0 s; the next one needs a
+    //   slave step after the restart (≥ 1.2 s) + 0.2 s, so ≥ 0.4 s of silence.
+    let k = run_and_kill(
+        "kshim",
+        Role::Shim,
+        1.19,
+        &[
+            ("runtime", "feedback_timeout_s", "0.3"),
+            ("runtime", "command_timeout_s", "0.15"),
+            ("link.forward", "delay_s", "0.25"),
+            ("link.backward", "delay_s", "0.2"),
+        ],
+    );
+    let at_s = k.fault["at_s"].as_f64().unwrap();
+    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
+    // The shim's in-flight samples are lost: the bound is the timeout alone
+    // (plus the reader's sampling: 1 ms master, one 0.2 s step for the slave).
+    check_safe_state(
+        &k,
+        "master",
+        0.3 + MASTER_DT_S + SLACK_S,
+        restarted + 0.2 + 0.2 + SLACK_S,
+    );
+    check_safe_state(
+        &k,
+        "slave",
+        0.15 + 0.2 + SLACK_S,
+        restarted + 0.25 + 0.2 + SLACK_S,
+    );
+    assert!(at_s < restarted);
+    let s = &k.fault["safe_states"][0];
+    assert_eq!(s["side"], "master");
+    check_force_ramped_out(
+        &k.out,
+        s["from_s"].as_f64().unwrap(),
+        s["to_s"].as_f64().unwrap(),
+        0.2,
+    );
+}
+
+#[test]
+fn killed_master_is_restarted_and_the_slave_watchdog_trips_and_clears() {
+    // The shim keeps delivering the commands already in the link, so the
+    // slave's outage is the master's restart gap (0.09-0.2 s measured here).
+    // With the slave at 50 Hz and a 0.015 s command timeout, any gap longer
+    // than two slave periods (0.04 s) holds a step without a command, which
+    // trips.
+    let k = run_and_kill(
+        "kmaster",
+        Role::Master,
+        1.5,
+        &[
+            ("rates", "slave_hz", "50.0"),
+            ("runtime", "command_timeout_s", "0.015"),
+        ],
+    );
+    let at_s = k.fault["at_s"].as_f64().unwrap();
+    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
+    assert!(
+        restarted - at_s > 0.04,
+        "restart gap {} s: too short for the slave to have to trip",
+        restarted - at_s
+    );
+    // Bound: commands still in the link (0.1 s), then the step that used
+    // the last of them (≤ one period later) and the next one, where the
+    // 0.015 s timeout (shorter than a period) has run out.
+    let bound = 0.1 + 2.0 * 0.02 + SLACK_S;
+    check_safe_state(&k, "slave", bound, restarted + 0.1 + 0.02 + SLACK_S);
+    // The restarted master takes up the sequence where the grid is: the
+    // shim's validator saw no backwards or duplicate command.
+    let hop = &k.report["runs"][0]["timing"]["hops"]["master_to_shim"];
+    assert_eq!(hop["rejected"], 0, "{hop}");
+}
