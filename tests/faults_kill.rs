@@ -168,15 +168,18 @@ fn check_force_ramped_out(out: &Path, from: f64, to: f64, ramp_s: f64) {
     let mut n = 0;
     for r in rows[first..].iter().take_while(|r| r[t] < to - 1e-9) {
         n += 1;
-        let factor = (1.0 - n as f64 * MASTER_DT_S / ramp_s).max(0.0);
+        // By time, not by row: a skipped cycle (overrun) steps the ramp by
+        // its whole dt.
+        let ramped_s = r[t] - from + MASTER_DT_S;
+        let factor = (1.0 - ramped_s / ramp_s).max(0.0);
         let want = held * factor;
         assert!(
-            (r[f_mc] - want).abs() <= 1e-9 * held.abs(),
+            (r[f_mc] - want).abs() <= 1e-6 * held.abs(),
             "at {}: f_mc {} instead of {want}",
             r[t],
             r[f_mc]
         );
-        if n as f64 * MASTER_DT_S >= ramp_s + 1e-9 {
+        if ramped_s >= ramp_s + 1e-6 {
             assert_eq!(r[f_mc], 0.0, "feedback not ramped out at {}", r[t]);
         }
     }

@@ -1,0 +1,79 @@
+//! Two deployments on one machine at once, in different namespaces, with
+//! different link delays: neither sees the other's samples. Each report's
+//! hops deliver what its own senders sent, nothing more, nothing rejected (a
+//! foreign sample would be an extra, a duplicate or a backwards sequence
+//! number), and each telemetry shows its own delay.
+
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+mod runtime_util;
+use runtime_util::*;
+
+use std::path::Path;
+
+/// Run time of the slave's first step that had a command.
+fn first_command_s(out: &Path) -> f64 {
+    let (h, rows) = csv_rows(&out.join("ptdpc/slave.csv"));
+    let (t, age) = (col(&h, "t_s"), col(&h, "command_age_s"));
+    rows.iter().find(|r| r[age] >= 0.0).unwrap()[t]
+}
+
+#[test]
+fn concurrent_namespaces_never_see_each_other() {
+    let runs: Vec<_> = [("nsa", "0.1"), ("nsb", "0.3")]
+        .into_iter()
+        .map(|(name, delay)| {
+            let dir = scratch(name);
+            let config = det_config(
+                &dir,
+                2.0,
+                &[
+                    ("link.forward", "delay_s", delay),
+                    ("link.backward", "delay_s", delay),
+                ],
+            );
+            let out = dir.join("out");
+            let namespace = ns(name);
+            let child = spawn_run(&config, &out, &namespace, "ptdpc");
+            (out, namespace, child)
+        })
+        .collect();
+    let mut outs = Vec::new();
+    for (out, namespace, child) in runs {
+        let o = wait_output(child);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+        outs.push((out, namespace));
+    }
+    for (out, namespace) in &outs {
+        let r = report(out);
+        let hops = &r["runs"][0]["timing"]["hops"];
+        for hop in [
+            "master_to_shim",
+            "shim_to_slave",
+            "slave_to_shim",
+            "shim_to_master",
+        ] {
+            let h = &hops[hop];
+            assert_eq!(h["rejected"], 0, "{namespace} {hop}: {h}");
+            // Nothing extra arrived; at most the last sample or two, sent
+            // as the receiver stopped at the end, went undelivered.
+            let (sent, delivered) = (
+                h["sent"].as_u64().unwrap(),
+                h["delivered"].as_u64().unwrap(),
+            );
+            assert!(
+                delivered <= sent && delivered + 2 >= sent,
+                "{namespace} {hop}: {h}"
+            );
+        }
+        // 2 s at 1 kHz on the master's hops (less the cycles a loaded box
+        // skipped): one deployment's own count, not two.
+        let sent = hops["master_to_shim"]["sent"].as_u64().unwrap();
+        assert!((1800..=2000).contains(&sent), "{namespace}: {sent}");
+        assert_eq!(leftovers(namespace), Vec::<std::path::PathBuf>::new());
+    }
+    // Commands first reach the slave one link delay after the start: at its
+    // first step after 0.1 s (0.2 s) for one, after 0.3 s (0.4 s) for the other.
+    assert_eq!(first_command_s(&outs[0].0), 0.2);
+    assert_eq!(first_command_s(&outs[1].0), 0.4);
+}
