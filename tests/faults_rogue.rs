@@ -116,6 +116,10 @@ fn garbage_on_master_and_slave_hops_is_counted_and_never_used() {
     // of a publisher that went away before it drained it.
     let o = wait_output(run);
     drop((fb, cmd, node, watcher));
+    // Our node outlived the run, so the supervisor left the namespace to us.
+    let c = protocol::cleanup_namespace(&namespace).unwrap();
+    assert_eq!(c.remaining_nodes, 0, "{c:?}");
+    assert_eq!(leftovers(&namespace), Vec::<std::path::PathBuf>::new());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 
     let r = report(&out);
