@@ -33,6 +33,8 @@ enum Command {
     RtCheck(cmd::rt_check::RtCheckArgs),
     /// Run the experiment for real: shim, slave and master processes, supervised.
     Run(cmd::run::RunArgs),
+    /// Soak the real-time runtime: hours at full rate, every sample accounted for at every hop.
+    Soak(cmd::soak::SoakArgs),
     /// The 1 kHz master process (wheel, operator, master passivity controller).
     Master(cmd::process::ProcessArgs),
     /// The 5 Hz slave process (vehicle steering, load cell, slave passivity controller).
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd::sweep::run(a),
         Command::RtCheck(a) => cmd::rt_check::run(a),
         Command::Run(a) => cmd::run::run(a),
+        Command::Soak(a) => cmd::soak::run(a),
         Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
         Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
         Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),

@@ -5,4 +5,5 @@ pub mod process;
 pub mod rt_check;
 pub mod run;
 pub mod sim;
+pub mod soak;
 pub mod sweep;

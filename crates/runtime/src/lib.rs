@@ -8,19 +8,24 @@
 //! a loop does no IO and takes no lock; its memory (rows, histograms, delay
 //! lines) is allocated and touched before the timer starts.
 
+pub mod accounting;
 mod collect;
 mod common;
 pub mod device;
 pub mod duration;
 mod error;
 mod finish;
+pub mod live;
 pub mod master;
 mod opts;
 pub mod ports;
 pub mod result;
+pub mod seqfile;
+pub mod seqmap;
 pub mod shim;
 pub mod signals;
 pub mod slave;
+pub mod soak;
 pub mod stats;
 pub mod supervisor;
 

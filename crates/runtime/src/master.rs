@@ -13,9 +13,12 @@ use teleop::{FeedbackIn, MasterRow, MasterSide};
 
 use crate::common::{self, RowBuf, Steady};
 use crate::device::{MasterDevice, wire_mode};
+use crate::live::Live;
 use crate::ports::{Ctl, Pub, Sub, publish};
 use crate::result::ProcessResult;
-use crate::stats::{HopTx, LoopRecorder, MAX_E2E_NS, RxHop, new_hist};
+use crate::seqfile::SeqFile;
+use crate::seqmap::SeqMap;
+use crate::stats::{Hist, HopTx, LoopRecorder, MAX_E2E_NS, RxHop};
 use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Cycles before the steady-state window opens (0.5 s at 1 kHz).
@@ -50,9 +53,24 @@ pub fn run_with<D: MasterDevice>(
         opts.write_rows,
     ));
     let mut timing = LoopRecorder::new("master")?;
-    let mut rx = RxHop::new(Hop::ShimToMaster)?;
+    let mut rx = RxHop::new(
+        Hop::ShimToMaster,
+        SeqMap::capacity_for(opts.duration_s, exp.slave_hz),
+    )?;
     let mut tx = HopTx::new(Hop::MasterToShim);
-    let mut e2e = new_hist("feedback_e2e", MAX_E2E_NS)?;
+    let mut tx_seq = SeqMap::new(SeqMap::capacity_for(opts.duration_s, exp.master_hz));
+    let mut e2e = Hist::new("feedback_e2e", MAX_E2E_NS)?;
+    let live = {
+        let [w, x, p] = timing.hists_mut();
+        let names = counter_names(&["master_to_shim"], &["shim_to_master"]);
+        Live::start(
+            opts,
+            "master",
+            &mut [w, x, p, rx.latency_mut(), &mut e2e],
+            &names,
+        )?
+    };
+    // After the live writer exists: it must not inherit the loop's priority.
     let realtime = common::apply_rt(role, exp);
     ctl.flags = rt_flags(&realtime);
 
@@ -64,6 +82,7 @@ pub fn run_with<D: MasterDevice>(
     let _ = cmd_pub.update_connections();
     let _ = fb_sub.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
+    live.started(start.start_at_ns);
     let n_total = start.duration_ns / period;
     let k0 = join_index(start.start_at_ns, period, rt::now_ns());
     let mut timer = PeriodicTimer::start_at(
@@ -84,7 +103,7 @@ pub fn run_with<D: MasterDevice>(
     while let Ok(Some(s)) = fb_sub.receive() {
         let v = *s.payload();
         drop(s);
-        rx.received += 1;
+        rx.on_receive(v.seq);
         if rx.validator.check_feedback(&v, &rx.limits).is_ok() {
             carry = Some(v);
         }
@@ -101,6 +120,7 @@ pub fn run_with<D: MasterDevice>(
             break;
         }
         steady.on_cycle(tick.cycle, opts.alloc);
+        live.tick();
         timing.on_wake(tick.deadline_ns, tick.woke_ns, tick.missed);
 
         let mut newest: Option<FeedbackSample> = carry.take();
@@ -109,7 +129,7 @@ pub fn run_with<D: MasterDevice>(
                 Ok(Some(s)) => {
                     let v = *s.payload();
                     drop(s);
-                    rx.received += 1;
+                    rx.on_receive(v.seq);
                     if rx.validator.check_feedback(&v, &rx.limits).is_ok() {
                         rx.record_latency(tick.woke_ns, tx_stamp(v.shim_tx_ns, v.t_send_ns));
                         newest = Some(v);
@@ -161,6 +181,7 @@ pub fn run_with<D: MasterDevice>(
         };
         if steady.ipc(|| publish(&cmd_pub, sample)) {
             tx.sent += 1;
+            tx_seq.mark(sample.seq);
         } else {
             tx.send_errors += 1;
         }
@@ -180,11 +201,21 @@ pub fn run_with<D: MasterDevice>(
             }
         }
         timing.on_done(tick.woke_ns, rt::now_ns());
+        live.set_all(&[
+            timing.cycles(),
+            timing.missed(),
+            rx.validator.counts().total(),
+            tx.sent,
+            rx.received,
+            rx.seen.duplicates(),
+            rx.seen.reordered(),
+        ]);
         if stopped_by == "control" {
             break;
         }
     }
     let (ss_cycles, ss_allocs, ss_ipc, ss_system, ss_faults) = steady.finish(opts.alloc);
+    let live_end = live.finish();
     ctl.beat_now(
         rt::now_ns(),
         ProcState::Done,
@@ -211,7 +242,7 @@ pub fn run_with<D: MasterDevice>(
         loop_timing,
         rx: vec![rx.dump()],
         tx: vec![tx],
-        e2e: Some(crate::stats::HistDump::of(&e2e)),
+        e2e: Some(crate::stats::HistDump::of(e2e.cum())),
         shim: None,
         steady_state_cycles: ss_cycles,
         steady_state_allocs: ss_allocs,
@@ -224,16 +255,45 @@ pub fn run_with<D: MasterDevice>(
         watchdog_trips: trips,
         wall_start_unix_s: common::unix_s(wall_start),
     };
+    let seqs = SeqFile {
+        role: "master".into(),
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: vec![tx_seq.dump(Hop::MasterToShim.name())],
+        rx: vec![rx.seen.dump(Hop::ShimToMaster.name())],
+        link: Vec::new(),
+        live: live_end,
+    };
     let [w, x, p] = timing.hists();
-    let hists = [w, x, p, rx.latency(), &e2e];
+    let hists = [w, x, p, rx.latency(), e2e.cum()];
     crate::finish::write_all(
         opts,
         &mut result,
         wall_start,
         Some(rows.into_rows()),
         &hists,
+        &seqs,
     )?;
     Ok(result)
+}
+
+/// Live counter names, in the order the loops store them: cycles, missed
+/// deadlines, rejected, then per sent hop `<hop>_sent`, then per received
+/// hop `<hop>_received`, `<hop>_duplicates`, `<hop>_reordered`.
+pub(crate) fn counter_names(tx_hops: &[&str], rx_hops: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = ["cycles", "missed_deadlines", "rejected"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for h in tx_hops {
+        v.push(format!("{h}_sent"));
+    }
+    for h in rx_hops {
+        for what in ["received", "duplicates", "reordered"] {
+            v.push(format!("{h}_{what}"));
+        }
+    }
+    v
 }
 
 /// First grid index whose deadline is at least 2 ms after `now_ns`: 0 for a

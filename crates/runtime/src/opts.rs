@@ -28,10 +28,15 @@ pub struct ProcessOpts {
     pub alloc: Option<&'static rtalloc::RtAlloc>,
     /// Keep and write the telemetry rows (master and slave).
     pub write_rows: bool,
+    /// Write live results (`<role>-snapshot.json`, interval `.hlog`) every
+    /// this many seconds from a writer thread; `None`: only at the end.
+    pub live_interval_s: Option<f64>,
 }
 
 impl ProcessOpts {
-    /// Defaults for a process run by hand in `namespace`.
+    /// Defaults for a process run by hand in `namespace`. The live interval
+    /// comes from the [`crate::live::LIVE_ENV`] environment variable (set by
+    /// `telepass soak` for its children), if set to a positive number.
     pub fn new(pc: PcMode, namespace: impl Into<String>, result_dir: impl Into<PathBuf>) -> Self {
         Self {
             pc,
@@ -43,6 +48,10 @@ impl ProcessOpts {
             duration_s: 0.0,
             alloc: None,
             write_rows: true,
+            live_interval_s: std::env::var(crate::live::LIVE_ENV)
+                .ok()
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .filter(|s| s.is_finite() && *s > 0.0),
         }
     }
 }

@@ -18,10 +18,14 @@ use protocol::{
 };
 
 use crate::common::{self, Steady};
+use crate::live::Live;
+use crate::master::counter_names;
 use crate::master::rt_flags;
 use crate::ports::{Ctl, Pub, Sub, publish};
 use crate::result::{LinkRecord, ProcessResult, ShimRecord};
-use crate::stats::{HistDump, HopTx, LoopRecorder, MAX_LATENCY_NS, RxHop, new_hist};
+use crate::seqfile::{LinkSeq, SeqFile, reorder_name};
+use crate::seqmap::{SeqMap, SeqSet};
+use crate::stats::{Hist, HistDump, HopTx, LoopRecorder, MAX_LATENCY_NS, RxHop};
 use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Poll period for new samples.
@@ -50,14 +54,35 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     let mut bwd_model = LinkModel::new(&exp.link_backward, exp.seed, sim::engine::BACKWARD_STREAM)?;
     let mut fwd_line: DelayLine<CommandSample> = DelayLine::new(&exp.link_forward);
     let mut bwd_line: DelayLine<FeedbackSample> = DelayLine::new(&exp.link_backward);
-    let mut rx_fwd = RxHop::new(Hop::MasterToShim)?;
-    let mut rx_bwd = RxHop::new(Hop::SlaveToShim)?;
+    let cap_fwd = SeqMap::capacity_for(opts.duration_s, exp.master_hz);
+    let cap_bwd = SeqMap::capacity_for(opts.duration_s, exp.slave_hz);
+    let mut rx_fwd = RxHop::new(Hop::MasterToShim, cap_fwd)?;
+    let mut rx_bwd = RxHop::new(Hop::SlaveToShim, cap_bwd)?;
     let mut tx_fwd = HopTx::new(Hop::ShimToSlave);
     let mut tx_bwd = HopTx::new(Hop::ShimToMaster);
-    let mut err_fwd = new_hist("forward_delay_error", MAX_LATENCY_NS)?;
-    let mut err_bwd = new_hist("backward_delay_error", MAX_LATENCY_NS)?;
-    let mut lateness = new_hist("release_lateness", MAX_LATENCY_NS)?;
+    let mut seq_fwd = DirSeq::new(cap_fwd);
+    let mut seq_bwd = DirSeq::new(cap_bwd);
+    let mut err_fwd = Hist::new("forward_delay_error", MAX_LATENCY_NS)?;
+    let mut err_bwd = Hist::new("backward_delay_error", MAX_LATENCY_NS)?;
+    let mut lateness = Hist::new("release_lateness", MAX_LATENCY_NS)?;
     let mut timing = LoopRecorder::new("shim")?;
+    let live = {
+        let [w, x, p] = timing.hists_mut();
+        let mut names = counter_names(
+            &["shim_to_slave", "shim_to_master"],
+            &["master_to_shim", "slave_to_shim"],
+        );
+        for dir in ["forward", "backward"] {
+            for what in ["offered", "lost", "overflow", "in_flight"] {
+                names.push(format!("{dir}_{what}"));
+            }
+        }
+        let (lf, lb) = (rx_fwd.latency_mut(), rx_bwd.latency_mut());
+        let hists: &mut [&mut Hist] =
+            &mut [w, x, p, lf, lb, &mut err_fwd, &mut err_bwd, &mut lateness];
+        Live::start(opts, "shim", hists, &names)?
+    };
+    // After the live writer exists: it must not inherit the loop's priority.
     let realtime = common::apply_rt(role, exp);
     ctl.flags = rt_flags(&realtime);
 
@@ -71,6 +96,7 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     let _ = bwd_in.update_connections();
     let _ = bwd_out.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
+    live.started(start.start_at_ns);
     let t0 = start.start_at_ns;
     let end = t0.saturating_add(start.duration_ns);
     let joined = rt::now_ns().saturating_sub(t0);
@@ -103,6 +129,7 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
             break;
         }
         steady.on_cycle(timing.cycles(), opts.alloc);
+        live.tick();
         let mut missed = 0;
         if woke >= next_poll {
             let k = woke.saturating_sub(poll0) / POLL_NS + 1;
@@ -117,20 +144,29 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
                 Ok(Some(s)) => {
                     let mut v = *s.payload();
                     drop(s);
-                    rx_fwd.received += 1;
+                    rx_fwd.on_receive(v.seq);
                     if rx_fwd.validator.check_command(&v, &rx_fwd.limits).is_ok() {
                         v.shim_rx_ns = woke;
                         rx_fwd.record_latency(woke, v.t_send_ns);
                         let t_rel = v.t_send_ns.saturating_sub(t0);
+                        seq_fwd.offered.mark(v.seq);
                         match fwd_model.on_send(v.seq, t_rel) {
                             Verdict::Deliver {
                                 at_ns,
                                 requested_delay_ns,
                             } => {
                                 // A full line counts the overflow itself.
-                                let _ = fwd_line.push(v.seq, t_rel, at_ns, requested_delay_ns, v);
+                                if fwd_line
+                                    .push(v.seq, t_rel, at_ns, requested_delay_ns, v)
+                                    .is_err()
+                                {
+                                    seq_fwd.overflow.mark(v.seq);
+                                }
                             }
-                            Verdict::Lost => fwd_line.record_lost(),
+                            Verdict::Lost => {
+                                fwd_line.record_lost();
+                                seq_fwd.lost.mark(v.seq);
+                            }
                         }
                     }
                 }
@@ -146,19 +182,28 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
                 Ok(Some(s)) => {
                     let mut v = *s.payload();
                     drop(s);
-                    rx_bwd.received += 1;
+                    rx_bwd.on_receive(v.seq);
                     if rx_bwd.validator.check_feedback(&v, &rx_bwd.limits).is_ok() {
                         v.shim_rx_ns = woke;
                         rx_bwd.record_latency(woke, v.t_send_ns);
                         let t_rel = v.t_send_ns.saturating_sub(t0);
+                        seq_bwd.offered.mark(v.seq);
                         match bwd_model.on_send(v.seq, t_rel) {
                             Verdict::Deliver {
                                 at_ns,
                                 requested_delay_ns,
                             } => {
-                                let _ = bwd_line.push(v.seq, t_rel, at_ns, requested_delay_ns, v);
+                                if bwd_line
+                                    .push(v.seq, t_rel, at_ns, requested_delay_ns, v)
+                                    .is_err()
+                                {
+                                    seq_bwd.overflow.mark(v.seq);
+                                }
                             }
-                            Verdict::Lost => bwd_line.record_lost(),
+                            Verdict::Lost => {
+                                bwd_line.record_lost();
+                                seq_bwd.lost.mark(v.seq);
+                            }
                         }
                     }
                 }
@@ -180,6 +225,7 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
             lateness.record(v.shim_tx_ns.saturating_sub(t0 + d.released_at_tick_ns));
             if steady.ipc(|| publish(&fwd_out, v)) {
                 tx_fwd.sent += 1;
+                seq_fwd.forwarded.mark(v.seq);
             } else {
                 tx_fwd.send_errors += 1;
             }
@@ -193,6 +239,7 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
             lateness.record(v.shim_tx_ns.saturating_sub(t0 + d.released_at_tick_ns));
             if steady.ipc(|| publish(&bwd_out, v)) {
                 tx_bwd.sent += 1;
+                seq_bwd.forwarded.mark(v.seq);
             } else {
                 tx_bwd.send_errors += 1;
             }
@@ -210,8 +257,30 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
             }
         }
         timing.on_done(woke, rt::now_ns());
+        live.set_all(&[
+            timing.cycles(),
+            timing.missed(),
+            rx_fwd.validator.counts().total() + rx_bwd.validator.counts().total(),
+            tx_fwd.sent,
+            tx_bwd.sent,
+            rx_fwd.received,
+            rx_fwd.seen.duplicates(),
+            rx_fwd.seen.reordered(),
+            rx_bwd.received,
+            rx_bwd.seen.duplicates(),
+            rx_bwd.seen.reordered(),
+            seq_fwd.offered.count(),
+            seq_fwd.lost.count(),
+            seq_fwd.overflow.count(),
+            fwd_line.len() as u64,
+            seq_bwd.offered.count(),
+            seq_bwd.lost.count(),
+            seq_bwd.overflow.count(),
+            bwd_line.len() as u64,
+        ]);
     }
     let (ss_cycles, ss_allocs, ss_ipc, ss_system, ss_faults) = steady.finish(opts.alloc);
+    let live_end = live.finish();
     ctl.beat_now(
         rt::now_ns(),
         ProcState::Done,
@@ -221,6 +290,12 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     );
 
     let run_end = rt::now_ns().min(end);
+    // The accounting as it stood at the stop, then what was still held.
+    let (fwd_stats, bwd_stats) = (fwd_line.stats(), bwd_line.stats());
+    let link = vec![
+        seq_fwd.finish("forward", &exp.link_forward, &mut fwd_line, fwd_stats),
+        seq_bwd.finish("backward", &exp.link_backward, &mut bwd_line, bwd_stats),
+    ];
     let mut result = ProcessResult {
         role: "shim".into(),
         pid: std::process::id(),
@@ -240,11 +315,11 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
         tx: vec![tx_fwd, tx_bwd],
         e2e: None,
         shim: Some(ShimRecord {
-            forward: LinkRecord::from(fwd_line.stats()),
-            backward: LinkRecord::from(bwd_line.stats()),
-            delay_error_forward: HistDump::of(&err_fwd),
-            delay_error_backward: HistDump::of(&err_bwd),
-            release_lateness: HistDump::of(&lateness),
+            forward: LinkRecord::from(fwd_stats),
+            backward: LinkRecord::from(bwd_stats),
+            delay_error_forward: HistDump::of(err_fwd.cum()),
+            delay_error_backward: HistDump::of(err_bwd.cum()),
+            release_lateness: HistDump::of(lateness.cum()),
         }),
         steady_state_cycles: ss_cycles,
         steady_state_allocs: ss_allocs,
@@ -257,6 +332,21 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
         watchdog_trips: 0,
         wall_start_unix_s: common::unix_s(wall_start),
     };
+    let seqs = SeqFile {
+        role: "shim".into(),
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: vec![
+            seq_fwd.forwarded.dump(Hop::ShimToSlave.name()),
+            seq_bwd.forwarded.dump(Hop::ShimToMaster.name()),
+        ],
+        rx: vec![
+            rx_fwd.seen.dump(Hop::MasterToShim.name()),
+            rx_bwd.seen.dump(Hop::SlaveToShim.name()),
+        ],
+        link,
+        live: live_end,
+    };
     let [w, x, p] = timing.hists();
     let hists = [
         w,
@@ -264,10 +354,63 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
         p,
         rx_fwd.latency(),
         rx_bwd.latency(),
-        &err_fwd,
-        &err_bwd,
-        &lateness,
+        err_fwd.cum(),
+        err_bwd.cum(),
+        lateness.cum(),
     ];
-    crate::finish::write_all::<teleop::MasterRow>(opts, &mut result, wall_start, None, &hists)?;
+    crate::finish::write_all::<teleop::MasterRow>(
+        opts,
+        &mut result,
+        wall_start,
+        None,
+        &hists,
+        &seqs,
+    )?;
     Ok(result)
+}
+
+/// One direction's sequence numbers inside the shim.
+struct DirSeq {
+    offered: SeqMap,
+    lost: SeqMap,
+    overflow: SeqMap,
+    forwarded: SeqMap,
+}
+
+impl DirSeq {
+    fn new(capacity: u64) -> Self {
+        Self {
+            offered: SeqMap::new(capacity),
+            lost: SeqMap::new(capacity),
+            overflow: SeqMap::new(capacity),
+            forwarded: SeqMap::new(capacity),
+        }
+    }
+
+    /// After the loop: drains the line (nothing is published) to learn
+    /// which seqs were still in flight. With a relay the drain supersedes
+    /// some of them instead; those are counted, not identified.
+    fn finish<T: Copy>(
+        &self,
+        direction: &str,
+        params: &link::LinkParams,
+        line: &mut DelayLine<T>,
+        stats: link::LinkStats,
+    ) -> LinkSeq {
+        let mut held = Vec::with_capacity(line.len());
+        while let Some(d) = line.pop_due(u64::MAX) {
+            held.push(d.seq);
+        }
+        let in_flight_unidentified = stats.in_flight.saturating_sub(held.len() as u64);
+        LinkSeq {
+            direction: direction.into(),
+            reorder: reorder_name(params.reorder).into(),
+            offered: self.offered.to_set(),
+            lost: self.lost.to_set(),
+            overflow: self.overflow.to_set(),
+            in_flight_at_stop: SeqSet::from_seqs(held),
+            policy_dropped: stats.dropped_late + stats.superseded,
+            in_flight_unidentified,
+        }
+    }
 }

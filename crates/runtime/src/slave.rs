@@ -19,10 +19,13 @@ use teleop::{CommandIn, SlaveRow, SlaveSide};
 
 use crate::common::{self, RowBuf, Steady};
 use crate::device::{SlaveDevice, wire_mode};
-use crate::master::{join_index, rt_flags, tx_stamp};
+use crate::live::Live;
+use crate::master::{counter_names, join_index, rt_flags, tx_stamp};
 use crate::ports::{Ctl, Pub, Sub, publish};
 use crate::result::ProcessResult;
-use crate::stats::{HistDump, HopTx, LoopRecorder, MAX_E2E_NS, RxHop, new_hist};
+use crate::seqfile::SeqFile;
+use crate::seqmap::SeqMap;
+use crate::stats::{Hist, HistDump, HopTx, LoopRecorder, MAX_E2E_NS, RxHop};
 use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Subscriber poll period between steps.
@@ -64,9 +67,24 @@ pub fn run_with<D: SlaveDevice>(
         opts.write_rows,
     ));
     let mut timing = LoopRecorder::new("slave")?;
-    let mut rx = RxHop::new(Hop::ShimToSlave)?;
+    let mut rx = RxHop::new(
+        Hop::ShimToSlave,
+        SeqMap::capacity_for(opts.duration_s, exp.master_hz),
+    )?;
     let mut tx = HopTx::new(Hop::SlaveToShim);
-    let mut e2e = new_hist("command_e2e", MAX_E2E_NS)?;
+    let mut tx_seq = SeqMap::new(SeqMap::capacity_for(opts.duration_s, exp.slave_hz));
+    let mut e2e = Hist::new("command_e2e", MAX_E2E_NS)?;
+    let live = {
+        let [w, x, p] = timing.hists_mut();
+        let names = counter_names(&["slave_to_shim"], &["shim_to_slave"]);
+        Live::start(
+            opts,
+            "slave",
+            &mut [w, x, p, rx.latency_mut(), &mut e2e],
+            &names,
+        )?
+    };
+    // After the live writer exists: it must not inherit the loop's priority.
     let realtime = common::apply_rt(role, exp);
     ctl.flags = rt_flags(&realtime);
 
@@ -78,6 +96,7 @@ pub fn run_with<D: SlaveDevice>(
     let _ = fb_pub.update_connections();
     let _ = cmd_sub.update_connections();
     let wall_start = common::wall_time_of(start.start_at_ns);
+    live.started(start.start_at_ns);
     let n_steps = start.duration_ns / step_ns;
     let s0 = join_index(start.start_at_ns, step_ns, rt::now_ns());
     let mut timer = PeriodicTimer::start_at(
@@ -96,7 +115,7 @@ pub fn run_with<D: SlaveDevice>(
     while let Ok(Some(sample)) = cmd_sub.receive() {
         let v = *sample.payload();
         drop(sample);
-        rx.received += 1;
+        rx.on_receive(v.seq);
         if rx.validator.check_command(&v, &rx.limits).is_ok() {
             pending = Some(v);
         }
@@ -112,12 +131,13 @@ pub fn run_with<D: SlaveDevice>(
             stopped_by = "signal";
             break;
         }
+        live.tick();
         loop {
             match cmd_sub.receive() {
                 Ok(Some(sample)) => {
                     let v = *sample.payload();
                     drop(sample);
-                    rx.received += 1;
+                    rx.on_receive(v.seq);
                     if rx.validator.check_command(&v, &rx.limits).is_ok() {
                         rx.record_latency(tick.woke_ns, tx_stamp(v.shim_tx_ns, v.t_send_ns));
                         pending = Some(v);
@@ -174,11 +194,21 @@ pub fn run_with<D: SlaveDevice>(
             };
             if steady.ipc(|| publish(&fb_pub, sample)) {
                 tx.sent += 1;
+                tx_seq.mark(sample.seq);
             } else {
                 tx.send_errors += 1;
             }
             timing.on_done(tick.woke_ns, rt::now_ns());
         }
+        live.set_all(&[
+            timing.cycles(),
+            timing.missed(),
+            rx.validator.counts().total(),
+            tx.sent,
+            rx.received,
+            rx.seen.duplicates(),
+            rx.seen.reordered(),
+        ]);
 
         let now = rt::now_ns();
         if ctl.due(now) {
@@ -197,6 +227,7 @@ pub fn run_with<D: SlaveDevice>(
         }
     }
     let (ss_cycles, ss_allocs, ss_ipc, ss_system, ss_faults) = steady.finish(opts.alloc);
+    let live_end = live.finish();
     ctl.beat_now(
         rt::now_ns(),
         ProcState::Done,
@@ -222,7 +253,7 @@ pub fn run_with<D: SlaveDevice>(
         loop_timing: timing.dump(),
         rx: vec![rx.dump()],
         tx: vec![tx],
-        e2e: Some(HistDump::of(&e2e)),
+        e2e: Some(HistDump::of(e2e.cum())),
         shim: None,
         steady_state_cycles: ss_cycles,
         steady_state_allocs: ss_allocs,
@@ -235,14 +266,24 @@ pub fn run_with<D: SlaveDevice>(
         watchdog_trips: trips,
         wall_start_unix_s: common::unix_s(wall_start),
     };
+    let seqs = SeqFile {
+        role: "slave".into(),
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: vec![tx_seq.dump(Hop::SlaveToShim.name())],
+        rx: vec![rx.seen.dump(Hop::ShimToSlave.name())],
+        link: Vec::new(),
+        live: live_end,
+    };
     let [w, x, p] = timing.hists();
-    let hists = [w, x, p, rx.latency(), &e2e];
+    let hists = [w, x, p, rx.latency(), e2e.cum()];
     crate::finish::write_all(
         opts,
         &mut result,
         wall_start,
         Some(rows.into_rows()),
         &hists,
+        &seqs,
     )?;
     Ok(result)
 }

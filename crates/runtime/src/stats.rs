@@ -11,6 +11,8 @@ use rt::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
 use crate::RuntimeError;
+use crate::live::LiveSlot;
+use crate::seqmap::SeqMap;
 
 /// Upper bounds of the histograms (values above saturate into the top bucket
 /// and are counted as `saturated`).
@@ -110,12 +112,46 @@ pub fn new_hist(name: &str, max_ns: u64) -> Result<LatencyHistogram, RuntimeErro
     Ok(h)
 }
 
+/// A whole-run histogram, optionally mirrored into a live interval
+/// histogram (see [`crate::live`]). Recording never allocates.
+#[derive(Debug)]
+pub struct Hist {
+    cum: LatencyHistogram,
+    live: Option<LiveSlot>,
+}
+
+impl Hist {
+    pub fn new(name: &str, max_ns: u64) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            cum: new_hist(name, max_ns)?,
+            live: None,
+        })
+    }
+
+    #[inline]
+    pub fn record(&mut self, value_ns: u64) {
+        self.cum.record(value_ns);
+        if let Some(l) = &self.live {
+            l.record(value_ns);
+        }
+    }
+
+    /// Everything recorded in the run.
+    pub fn cum(&self) -> &LatencyHistogram {
+        &self.cum
+    }
+
+    pub(crate) fn attach(&mut self, slot: LiveSlot) {
+        self.live = Some(slot);
+    }
+}
+
 /// Per-cycle timing of a periodic loop (cyclictest's definitions).
 #[derive(Debug)]
 pub struct LoopRecorder {
-    wakeup: LatencyHistogram,
-    exec: LatencyHistogram,
-    period: LatencyHistogram,
+    wakeup: Hist,
+    exec: Hist,
+    period: Hist,
     cycles: u64,
     missed: u64,
     first_woke_ns: u64,
@@ -125,9 +161,9 @@ pub struct LoopRecorder {
 impl LoopRecorder {
     pub fn new(role: &str) -> Result<Self, RuntimeError> {
         Ok(Self {
-            wakeup: new_hist(&format!("{role}_wakeup_latency"), MAX_LATENCY_NS)?,
-            exec: new_hist(&format!("{role}_exec_time"), MAX_LATENCY_NS)?,
-            period: new_hist(&format!("{role}_period"), MAX_PERIOD_NS)?,
+            wakeup: Hist::new(&format!("{role}_wakeup_latency"), MAX_LATENCY_NS)?,
+            exec: Hist::new(&format!("{role}_exec_time"), MAX_LATENCY_NS)?,
+            period: Hist::new(&format!("{role}_period"), MAX_PERIOD_NS)?,
             cycles: 0,
             missed: 0,
             first_woke_ns: 0,
@@ -165,7 +201,11 @@ impl LoopRecorder {
     }
 
     pub fn hists(&self) -> [&LatencyHistogram; 3] {
-        [&self.wakeup, &self.exec, &self.period]
+        [self.wakeup.cum(), self.exec.cum(), self.period.cum()]
+    }
+
+    pub fn hists_mut(&mut self) -> [&mut Hist; 3] {
+        [&mut self.wakeup, &mut self.exec, &mut self.period]
     }
 
     pub fn dump(&self) -> LoopTiming {
@@ -180,9 +220,9 @@ impl LoopRecorder {
             },
             first_wake_ns: self.first_woke_ns,
             last_wake_ns: self.last_woke_ns,
-            wakeup_latency: HistDump::of(&self.wakeup),
-            exec_time: HistDump::of(&self.exec),
-            period: HistDump::of(&self.period),
+            wakeup_latency: HistDump::of(self.wakeup.cum()),
+            exec_time: HistDump::of(self.exec.cum()),
+            period: HistDump::of(self.period.cum()),
         }
     }
 }
@@ -237,7 +277,8 @@ impl Rejects {
     }
 }
 
-/// Receiving end of one hop: validation and IPC latency.
+/// Receiving end of one hop: validation, IPC latency, and every sequence
+/// number received (before validation: what arrived, not what was used).
 #[derive(Debug)]
 pub struct RxHop {
     pub hop: Hop,
@@ -245,19 +286,30 @@ pub struct RxHop {
     pub limits: Limits,
     pub received: u64,
     pub receive_errors: u64,
-    latency: LatencyHistogram,
+    pub seen: SeqMap,
+    latency: Hist,
 }
 
 impl RxHop {
-    pub fn new(hop: Hop) -> Result<Self, RuntimeError> {
+    /// `seq_capacity`: highest sequence number the run can carry (see
+    /// [`SeqMap::capacity_for`]).
+    pub fn new(hop: Hop, seq_capacity: u64) -> Result<Self, RuntimeError> {
         Ok(Self {
             hop,
             validator: Validator::new(),
             limits: Limits::default(),
             received: 0,
             receive_errors: 0,
-            latency: new_hist(&format!("{}_latency", hop.name()), MAX_PERIOD_NS)?,
+            seen: SeqMap::new(seq_capacity),
+            latency: Hist::new(&format!("{}_latency", hop.name()), MAX_PERIOD_NS)?,
         })
+    }
+
+    /// Counts a sample that arrived and records its sequence number.
+    #[inline]
+    pub fn on_receive(&mut self, seq: u64) {
+        self.received += 1;
+        self.seen.mark(seq);
     }
 
     /// IPC latency of an accepted sample: receive time − the stamp of its
@@ -268,7 +320,11 @@ impl RxHop {
     }
 
     pub fn latency(&self) -> &LatencyHistogram {
-        &self.latency
+        self.latency.cum()
+    }
+
+    pub fn latency_mut(&mut self) -> &mut Hist {
+        &mut self.latency
     }
 
     pub fn dump(&self) -> HopRx {
@@ -279,7 +335,7 @@ impl RxHop {
             rejected: self.validator.counts().total(),
             rejects: Rejects::from(self.validator.counts()),
             receive_errors: self.receive_errors,
-            latency: HistDump::of(&self.latency),
+            latency: HistDump::of(self.latency.cum()),
         }
     }
 }

@@ -1,0 +1,193 @@
+//! `telepass soak`: the three real-time processes at full rate through the
+//! lossy, jittered link for a long time, every sample accounted for by
+//! sequence number at every hop. Progress on the terminal and a partial
+//! `soak.json` every interval; the final `soak.json` holds the verdict and
+//! the exit status is non-zero when any invariant broke.
+
+use super::common::load_experiment;
+use anyhow::{Context, Result, bail};
+use runtime::soak::{RSS_TOLERANCE_KIB, SoakOpts};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, clap::Args)]
+pub struct SoakArgs {
+    /// Experiment TOML, given to every process (e.g. rt-config/soak.toml).
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// Soak length: seconds or with a unit, e.g. 45s, 10m, 1h (default: the preset's).
+    #[arg(long, value_name = "D")]
+    duration: Option<String>,
+    /// Output folder: soak.json and processes/ (default: <output.dir>/soak).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Progress and partial soak.json every this long; the processes write
+    /// their snapshots and .hlog intervals at the same period.
+    #[arg(long, value_name = "D", default_value = "10s")]
+    interval: String,
+    /// iceoryx2 namespace (default: the preset's runtime.namespace).
+    #[arg(long, value_name = "NS")]
+    namespace: Option<String>,
+    /// Passivity mode (default: ptdpc if the preset lists it, else its first).
+    #[arg(long, value_name = "MODE")]
+    pc: Option<String>,
+    /// Allowed growth of each process's resident set over the steady state.
+    #[arg(long, value_name = "KIB", default_value_t = RSS_TOLERANCE_KIB)]
+    rss_tolerance_kib: u64,
+}
+
+pub fn run(args: SoakArgs) -> Result<ExitCode> {
+    let exp = load_experiment(Some(&args.config))?;
+    let duration_s = match args.duration.as_deref() {
+        Some(d) => runtime::parse_duration_s(d)?,
+        None => exp.duration_s,
+    };
+    let interval_s = runtime::parse_duration_s(&args.interval)?;
+    let pc = match args.pc.as_deref() {
+        // PTDPC if the preset runs it (a stable loop over the long delays),
+        // else the preset's first mode.
+        None => *exp
+            .pc_modes
+            .iter()
+            .find(|m| **m == ptdpc::PcMode::Ptdpc)
+            .or(exp.pc_modes.first())
+            .context("the preset lists no pc mode")?,
+        Some(name) => match ptdpc::PcMode::from_name(name) {
+            Some(m) => m,
+            None => bail!("--pc {name:?}: expected off, ptdpc or tdpa"),
+        },
+    };
+    if exp.output.telemetry {
+        eprintln!(
+            "soak: warning: output.telemetry = true keeps every telemetry row in memory \
+             (up to {} per process); soak.toml sets it false",
+            runtime::ROW_CAP
+        );
+    }
+    // The children inherit this: it turns on their live writer threads.
+    // SAFETY: no other thread exists yet in this process (the soak's
+    // monitor and the supervisor start below), so nothing reads the
+    // environment concurrently.
+    unsafe { std::env::set_var(runtime::live::LIVE_ENV, format!("{interval_s}")) };
+    let out = args.out.unwrap_or_else(|| exp.output.dir.join("soak"));
+    let opts = SoakOpts {
+        exe: std::env::current_exe().context("locating the telepass binary")?,
+        config: std::fs::canonicalize(&args.config)
+            .with_context(|| format!("resolving {}", args.config.display()))?,
+        namespace: args
+            .namespace
+            .unwrap_or_else(|| exp.runtime.namespace.clone()),
+        duration_s,
+        interval_s,
+        out: out.clone(),
+        pc,
+        rss_tolerance_kib: args.rss_tolerance_kib,
+    };
+    println!(
+        "soak: {} for {duration_s} s, pc = {}, namespace {}, results in {}",
+        opts.config.display(),
+        pc.name(),
+        opts.namespace,
+        out.display()
+    );
+    let outcome = runtime::soak::run(&exp, &opts, &|v| {
+        println!("{}", runtime::soak::progress_line(v));
+    })
+    .context("running the soak")?;
+    print_summary(&outcome.summary);
+    println!("wrote {}", out.join("soak.json").display());
+    Ok(if outcome.interrupted {
+        ExitCode::from(130)
+    } else if outcome.invariants_held {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn print_summary(v: &serde_json::Value) {
+    let u = |x: &serde_json::Value| x.as_u64().unwrap_or(0);
+    println!(
+        "{:<16} {:>9} {:>9} {:>8} {:>7} {:>9} {:>11} {:>5} {:>9}",
+        "hop",
+        "sent",
+        "delivered",
+        "model",
+        "policy",
+        "in flight",
+        "unexplained",
+        "dups",
+        "reordered"
+    );
+    let mut rows: Vec<(String, &serde_json::Value)> = Vec::new();
+    for hop in [
+        "master_to_shim",
+        "shim_to_slave",
+        "slave_to_shim",
+        "shim_to_master",
+    ] {
+        rows.push((hop.to_string(), &v["hops"][hop]));
+    }
+    for d in ["forward", "backward"] {
+        rows.push((format!("e2e {d}"), &v["end_to_end"][d]));
+    }
+    for (name, h) in rows {
+        println!(
+            "{:<16} {:>9} {:>9} {:>8} {:>7} {:>9} {:>11} {:>5} {:>9}{}",
+            name,
+            u(&h["sent"]),
+            u(&h["delivered"]),
+            u(&h["dropped_by_model"]),
+            u(&h["dropped_by_policy"]),
+            u(&h["in_flight_at_stop"]),
+            u(&h["unexplained_loss"]),
+            u(&h["duplicates"]),
+            u(&h["reordered"]),
+            if h["reorder_allowed"] == serde_json::Value::Bool(true) {
+                " (allowed)"
+            } else {
+                ""
+            }
+        );
+    }
+    for role in ["master", "slave", "shim"] {
+        println!(
+            "{role:<7} cycles {:>9}  missed {:>5}  RSS {} -> {} KiB  steady minor faults {}  steady allocs {}",
+            u(&v["cycles"][role]),
+            u(&v["missed_deadlines"][role]),
+            v["rss_kib_start"][role],
+            v["rss_kib_end"][role],
+            v["minor_faults_steady_state"][role],
+            v["steady_state_allocs"][role],
+        );
+    }
+    let t = &v["timing"];
+    for (name, p) in [
+        ("master wake-up latency", &t["master"]["wakeup_latency_us"]),
+        ("master exec time", &t["master"]["exec_time_us"]),
+        ("slave wake-up latency", &t["slave"]["wakeup_latency_us"]),
+        ("shim wake-up latency", &t["shim"]["wakeup_latency_us"]),
+        ("shim release lateness", &t["shim"]["release_lateness_us"]),
+    ] {
+        println!(
+            "{name:<24} p50 {:>8.1} µs  p99 {:>8.1} µs  p99.9 {:>8.1} µs  max {:>9.1} µs",
+            p["p50"].as_f64().unwrap_or(0.0),
+            p["p99"].as_f64().unwrap_or(0.0),
+            p["p999"].as_f64().unwrap_or(0.0),
+            p["max"].as_f64().unwrap_or(0.0),
+        );
+    }
+    if let Some(vs) = v["violations"].as_array() {
+        for x in vs {
+            println!("violation: {}", x.as_str().unwrap_or_default());
+        }
+    }
+    println!(
+        "invariants held: {}",
+        if v["invariants_held"] == serde_json::Value::Bool(true) {
+            "yes"
+        } else {
+            "NO"
+        }
+    );
+}

@@ -1,0 +1,168 @@
+//! `telepass soak` through the real binary: a short soak over the lossy,
+//! jittered soak preset holds every invariant (and wrote its partial summary
+//! while running), and a soak whose slave is killed fails with a non-zero
+//! exit status.
+
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+mod runtime_util;
+use runtime_util::*;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SOAK_TOML: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/rt-config/soak.toml");
+
+fn soak(out: &Path, namespace: &str, duration: &str, interval: &str) -> Child {
+    Command::new(BIN)
+        .args(["soak", "--config", SOAK_TOML, "--duration", duration])
+        .args(["--interval", interval, "--namespace", namespace])
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Polls (bounded) until a partial summary shows the master running.
+fn first_partial(out: &Path, child: &mut Child, timeout: Duration) -> serde_json::Value {
+    let path = out.join("soak.json");
+    let began = Instant::now();
+    loop {
+        // Written by rename: it exists whole or not at all.
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            if v["cycles"]["master"].as_u64().is_some_and(|c| c > 0) {
+                return v;
+            }
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "soak ended before writing a partial soak.json"
+        );
+        assert!(began.elapsed() < timeout, "no partial soak.json");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn short_soak_holds_every_invariant() {
+    let out = scratch("soak_short");
+    let mut child = soak(&out, &ns("soak"), "45s", "5s");
+    let partial = first_partial(&out, &mut child, Duration::from_secs(40));
+    assert_eq!(partial["complete"], false, "{partial}");
+    assert!(
+        partial["hops"]["master_to_shim"]["sent"].is_u64(),
+        "{partial}"
+    );
+    // The processes' own live files exist while they run.
+    assert!(out.join("processes/master-snapshot.json").exists());
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the partial must come before the end"
+    );
+
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}");
+    assert!(stdout.contains("invariants held: yes"), "{stdout}");
+    let v = read_json(&out.join("soak.json"));
+    assert_eq!(v["complete"], true);
+    assert_eq!(v["invariants_held"], true, "{}", v["violations"]);
+    for hop in [
+        "master_to_shim",
+        "shim_to_slave",
+        "slave_to_shim",
+        "shim_to_master",
+    ] {
+        let h = &v["hops"][hop];
+        for key in [
+            "sent",
+            "delivered",
+            "dropped_by_model",
+            "unexplained_loss",
+            "duplicates",
+            "reordered",
+        ] {
+            assert!(h[key].is_u64(), "{hop}.{key}: {h}");
+        }
+        assert_eq!(h["unexplained_loss"], 0, "{hop}: {h}");
+        assert_eq!(h["duplicates"], 0, "{hop}: {h}");
+        let n = |k: &str| h[k].as_u64().unwrap();
+        assert_eq!(
+            n("sent"),
+            n("delivered") + n("dropped_by_model") + n("dropped_by_policy"),
+            "{hop}: {h}"
+        );
+    }
+    // The IPC legs lose nothing and keep order; the lossy link drops some.
+    for hop in ["master_to_shim", "slave_to_shim"] {
+        assert_eq!(v["hops"][hop]["dropped_by_model"], 0);
+        assert_eq!(v["hops"][hop]["reordered"], 0);
+    }
+    for hop in ["shim_to_slave", "shim_to_master"] {
+        assert!(
+            v["hops"][hop]["dropped_by_model"].as_u64().unwrap() > 0,
+            "{hop}"
+        );
+    }
+    // 45 s at 1 kHz, less the in-flight window (≈ 1.25 s) and missed cycles.
+    let sent = v["hops"]["master_to_shim"]["sent"].as_u64().unwrap();
+    assert!((30_000..45_000).contains(&sent), "{sent}");
+    for role in ["master", "slave", "shim"] {
+        assert!(v["rss_kib_start"][role].as_u64().unwrap() > 0, "{role}");
+        assert!(v["rss_kib_end"][role].as_u64().unwrap() > 0, "{role}");
+        assert!(v["missed_deadlines"][role].is_u64(), "{role}");
+        assert_eq!(v["steady_state_allocs"][role], 0, "{role}");
+        let hlog = std::fs::read_to_string(out.join(format!("processes/{role}-0.hlog"))).unwrap();
+        let intervals = hlog
+            .lines()
+            .filter(|l| l.starts_with(&format!("Tag={role}_wakeup_latency,")))
+            .count();
+        // One per 5 s interval plus the last partial one.
+        assert!(intervals >= 8, "{role}: {intervals} intervals");
+    }
+    assert!(v["rss_kib_start"]["max"].as_u64().unwrap() > 0);
+    assert!(v["timing"]["master"]["wakeup_latency_us"]["p99"].is_f64());
+    assert!(v["minor_faults_steady_state"]["max"].is_u64());
+}
+
+#[test]
+fn a_dead_process_breaks_the_soak() {
+    let out = scratch("soak_kill");
+    let mut child = soak(&out, &ns("soakkill"), "12s", "1s");
+    let snap = out.join("processes/slave-snapshot.json");
+    let began = Instant::now();
+    let pid = loop {
+        if let Ok(text) = std::fs::read_to_string(&snap) {
+            let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+            break s["pid"].as_u64().unwrap();
+        }
+        assert!(
+            began.elapsed() < Duration::from_secs(30),
+            "no slave snapshot"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "soak ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // SAFETY: kill takes a pid and a signal number only.
+    assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGKILL) }, 0);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let v = read_json(&out.join("soak.json"));
+    assert_eq!(v["complete"], true);
+    assert_eq!(v["invariants_held"], false);
+    let violations = v["violations"].to_string();
+    assert!(violations.contains("slave died"), "{violations}");
+}
