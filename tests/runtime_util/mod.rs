@@ -83,10 +83,22 @@ pub fn report(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
 }
 
-/// Watches the heartbeats of a namespace.
+/// Watches the heartbeats of a namespace. Dropping it removes the
+/// namespace's remaining iceoryx2 resources: the watcher's own node outlives
+/// `telepass run`, so the supervisor's end-of-run cleanup leaves the
+/// namespace alone while the watcher exists.
 pub struct Watcher {
-    _node: Node<ipc::Service>,
-    sub: Subscriber<ipc::Service, StatusSample, ()>,
+    namespace: String,
+    node: Option<Node<ipc::Service>>,
+    sub: Option<Subscriber<ipc::Service, StatusSample, ()>>,
+}
+
+impl Drop for Watcher {
+    fn drop(&mut self) {
+        self.sub.take();
+        self.node.take();
+        let _ = protocol::cleanup_namespace(&self.namespace);
+    }
 }
 
 impl Watcher {
@@ -94,7 +106,11 @@ impl Watcher {
         let node = protocol::make_node(namespace, "test_watcher").unwrap();
         let sub = protocol::open_subscriber(&node, namespace, SERVICE_STATUS, &ServiceQos::STATUS)
             .unwrap();
-        Self { _node: node, sub }
+        Self {
+            namespace: namespace.to_string(),
+            node: Some(node),
+            sub: Some(sub),
+        }
     }
 
     /// Blocks until a heartbeat of `role` satisfies `pred` (or panics after
@@ -107,7 +123,7 @@ impl Watcher {
     ) -> StatusSample {
         let began = Instant::now();
         loop {
-            while let Some(s) = self.sub.receive().unwrap() {
+            while let Some(s) = self.sub.as_ref().unwrap().receive().unwrap() {
                 let st = *s.payload();
                 if st.role == role.to_wire() && pred(&st) {
                     return st;
@@ -207,7 +223,7 @@ pub fn sleep_until_mono(t_ns: u64) {
 
 impl Watcher {
     pub fn node(&self) -> &Node<ipc::Service> {
-        &self._node
+        self.node.as_ref().unwrap()
     }
 }
 
