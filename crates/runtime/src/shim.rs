@@ -5,8 +5,9 @@
 //! its due time.
 //!
 //! The loop sleeps (absolute `clock_nanosleep`) until the earlier of the next
-//! release and the next poll tick (every [`POLL_NS`]), so a sample leaves
-//! within the wake-up latency of its due time, not on the next tick.
+//! release and the next poll tick (every [`POLL_NS`]); before a release it
+//! wakes [`RELEASE_SPIN_NS`] early and spins, so a sample leaves on its due
+//! time, not a timer wake-up latency later nor on the next tick.
 
 use config::Experiment;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -30,6 +31,11 @@ use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Poll period for new samples.
 pub const POLL_NS: u64 = 200_000;
+/// How long before a release the shim stops sleeping and spins. Timer
+/// wake-ups on a stock kernel in a VM land 15-100 µs late (p50-p99); spinning
+/// this window makes the release error the spin loop's (≈ 1 µs) instead, at
+/// the cost of up to this much CPU per release on the shim's core.
+pub const RELEASE_SPIN_NS: u64 = 100_000;
 /// Wake-ups before the steady-state window opens (≈ 0.5 s of polling).
 const WARMUP_WAKES: u64 = 2_500;
 
@@ -109,16 +115,24 @@ pub fn run(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, Runtim
     let mut stopped_by = "duration";
 
     loop {
-        let mut target = next_poll;
-        if let Some(d) = fwd_line.next_due_ns() {
-            target = target.min(t0.saturating_add(d));
-        }
-        if let Some(d) = bwd_line.next_due_ns() {
-            target = target.min(t0.saturating_add(d));
-        }
+        let release = [fwd_line.next_due_ns(), bwd_line.next_due_ns()]
+            .into_iter()
+            .flatten()
+            .min()
+            .map(|d| t0.saturating_add(d));
+        let target = release.map_or(next_poll, |r| r.min(next_poll));
         if rt::now_ns() < target {
-            // EINTR is retried inside; another error only makes this wake early.
-            let _ = rt::sleep_until_ns(target);
+            if release == Some(target) {
+                // A release: wake early and spin the rest, so the sample leaves
+                // on its due time rather than one timer wake-up latency late.
+                let _ = rt::sleep_until_ns(target.saturating_sub(RELEASE_SPIN_NS));
+                while rt::now_ns() < target {
+                    std::hint::spin_loop();
+                }
+            } else {
+                // EINTR is retried inside; another error only makes this wake early.
+                let _ = rt::sleep_until_ns(target);
+            }
         }
         let woke = rt::now_ns();
         if woke >= end {
