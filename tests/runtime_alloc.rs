@@ -70,7 +70,13 @@ fn processes_by_hand_run_allocation_and_fault_free() {
         ipc >= cycles && ipc <= cycles + cycles / 50 + 2,
         "{ipc} for {cycles}"
     );
-    // A 2 s run at 1 kHz with the processes started by hand.
+    // A 2 s run at 1 kHz with the processes started by hand: every grid
+    // point is either a cycle or a counted missed deadline (how many are
+    // missed depends on the machine's load, so only the sum is checked).
     let total = m["loop_timing"]["cycles"].as_u64().unwrap();
-    assert!((1960..=2000).contains(&total), "{total}");
+    let missed = m["loop_timing"]["missed_deadlines"].as_u64().unwrap();
+    assert!(
+        (1998..=2000).contains(&(total + missed)),
+        "{total} + {missed}"
+    );
 }

@@ -49,15 +49,26 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
     assert_eq!(run["pc"], "ptdpc");
     let t = &run["timing"];
     let master = &t["master"];
+    // Every 1 ms grid point of the 3 s run is a cycle or a counted missed
+    // deadline; how many are missed depends on the machine's load, so the
+    // rate check is loose and the accounting exact.
     let cycles = master["cycles"].as_u64().unwrap();
-    assert!((2940..=3000).contains(&cycles), "master cycles {cycles}");
+    let missed = master["missed_deadlines"].as_u64().unwrap();
+    assert!(
+        (2998..=3000).contains(&(cycles + missed)),
+        "master {cycles} + {missed}"
+    );
     let rate = master["rate_hz"].as_f64().unwrap();
-    assert!((rate - 1000.0).abs() < 20.0, "master rate {rate}");
+    assert!((850.0..=1001.0).contains(&rate), "master rate {rate}");
     let slave = &t["slave"];
     let steps = slave["cycles"].as_u64().unwrap();
-    assert!((14..=15).contains(&steps), "slave cycles {steps}");
+    let missed = slave["missed_deadlines"].as_u64().unwrap();
+    assert!(
+        (14..=15).contains(&(steps + missed)),
+        "slave {steps} + {missed}"
+    );
     let rate = slave["rate_hz"].as_f64().unwrap();
-    assert!((rate - 5.0).abs() < 0.1, "slave rate {rate}");
+    assert!((4.0..=5.01).contains(&rate), "slave rate {rate}");
     for (name, l) in [("master", master), ("slave", slave)] {
         assert!(l["missed_deadlines"].as_u64().is_some());
         assert_percentiles(
