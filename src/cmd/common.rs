@@ -70,3 +70,78 @@ impl LazyProgress {
         }
     }
 }
+
+/// One run's summary for report.json, the same for `sim` and `run`: the
+/// paper's metrics from the shared accumulator, plus whatever the driver
+/// adds (`timing` for real time, `link` accounting, ...).
+pub fn run_summary(
+    mode: PcMode,
+    m: &teleop::Metrics,
+    simulated_s: f64,
+    wall_s: f64,
+    timing: Option<serde_json::Value>,
+    mut extra: serde_json::Map<String, serde_json::Value>,
+) -> report::RunSummary {
+    let e = &m.channel_energy_j;
+    extra.insert(
+        "metrics".into(),
+        serde_json::to_value(m).unwrap_or_default(),
+    );
+    report::RunSummary {
+        pc: mode.name().to_string(),
+        human_effort_nms: m.human_effort_nms,
+        iae_command_rad_s: m.iae_command_rad_s,
+        iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
+        iae_actual_rad_s: m.iae_actual_rad_s,
+        channel_energy_j: report::ChannelEnergy {
+            master_port_in_j: e.master_port_in_j,
+            slave_port_out_j: e.slave_port_out_j,
+            master_pc_dissipated_j: e.master_pc_dissipated_j,
+            slave_pc_dissipated_j: e.slave_pc_dissipated_j,
+            net_channel_j: e.net_channel_j,
+        },
+        simulated_s,
+        wall_s,
+        timing,
+        extra,
+    }
+}
+
+/// The telemetry of one run, `<out>/<pc>/{master,slave}.csv`, when the
+/// config asks for it.
+pub fn write_telemetry(
+    out: &report::OutputDir,
+    exp: &Experiment,
+    mode: PcMode,
+    master: &[teleop::MasterRow],
+    slave: &[teleop::SlaveRow],
+) -> Result<()> {
+    let dir = out.path(mode.name());
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    if exp.output.telemetry {
+        report::write_master_csv(dir.join("master.csv"), master)?;
+        report::write_slave_csv(dir.join("slave.csv"), slave)?;
+    }
+    Ok(())
+}
+
+/// The paper's figures per run and the error comparison, `<out>/plots/`,
+/// when the config asks for them.
+pub fn write_plots(
+    out: &report::OutputDir,
+    exp: &Experiment,
+    runs: &[(PcMode, &[teleop::MasterRow], &[teleop::SlaveRow])],
+) -> Result<()> {
+    if !exp.output.plots || runs.is_empty() {
+        return Ok(());
+    }
+    let plots = out.path("plots");
+    std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
+    for (mode, master, slave) in runs {
+        report::plot_run(&plots, mode.name(), master, slave)?;
+    }
+    let series: Vec<(&str, &[teleop::SlaveRow])> =
+        runs.iter().map(|(m, _, s)| (m.name(), *s)).collect();
+    report::plot_comparison(&plots, &series)?;
+    Ok(())
+}

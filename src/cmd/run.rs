@@ -3,9 +3,9 @@
 //! timing of every loop and hop, what real-time settings were applied, and
 //! any process faults.
 
-use super::common::{load_experiment, pc_modes};
+use super::common::{load_experiment, pc_modes, run_summary, write_plots, write_telemetry};
 use anyhow::{Context, Result};
-use report::{ChannelEnergy, OutputDir, Report, RunSummary};
+use report::{OutputDir, Report, RunSummary};
 use runtime::{ModeRun, SupervisorOpts};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,35 +31,19 @@ pub struct RunArgs {
 
 /// The report's run summary of one real-time mode (same keys as `sim`, plus `timing`).
 fn summary(run: &ModeRun) -> RunSummary {
-    let m = &run.metrics;
-    let e = &m.channel_energy_j;
     let mut extra = serde_json::Map::new();
-    extra.insert(
-        "metrics".into(),
-        serde_json::to_value(m).unwrap_or_default(),
-    );
     extra.insert("link".into(), run.link.clone());
     if run.interrupted {
         extra.insert("interrupted".into(), serde_json::Value::Bool(true));
     }
-    RunSummary {
-        pc: run.mode.name().to_string(),
-        human_effort_nms: m.human_effort_nms,
-        iae_command_rad_s: m.iae_command_rad_s,
-        iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
-        iae_actual_rad_s: m.iae_actual_rad_s,
-        channel_energy_j: ChannelEnergy {
-            master_port_in_j: e.master_port_in_j,
-            slave_port_out_j: e.slave_port_out_j,
-            master_pc_dissipated_j: e.master_pc_dissipated_j,
-            slave_pc_dissipated_j: e.slave_pc_dissipated_j,
-            net_channel_j: e.net_channel_j,
-        },
-        simulated_s: run.simulated_s,
-        wall_s: run.wall_s,
-        timing: Some(run.timing.clone()),
+    run_summary(
+        run.mode,
+        &run.metrics,
+        run.simulated_s,
+        run.wall_s,
+        Some(run.timing.clone()),
         extra,
-    }
+    )
 }
 
 /// `realtime`: per process, what was asked for, what the kernel gave, and
@@ -113,27 +97,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let mut summaries = Vec::new();
     let mut faults = Vec::new();
     for run in &runs {
-        let dir = out.path(run.mode.name());
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        if exp.output.telemetry {
-            report::write_master_csv(dir.join("master.csv"), &run.master)?;
-            report::write_slave_csv(dir.join("slave.csv"), &run.slave)?;
-        }
+        write_telemetry(&out, &exp, run.mode, &run.master, &run.slave)?;
         summaries.push(summary(run));
         faults.extend(run.faults.iter().cloned());
     }
-    if exp.output.plots && !runs.is_empty() {
-        let plots = out.path("plots");
-        std::fs::create_dir_all(&plots)?;
-        for run in &runs {
-            report::plot_run(&plots, run.mode.name(), &run.master, &run.slave)?;
-        }
-        let series: Vec<(&str, &[teleop::SlaveRow])> = runs
-            .iter()
-            .map(|r| (r.mode.name(), r.slave.as_slice()))
-            .collect();
-        report::plot_comparison(&plots, &series)?;
-    }
+    let series: Vec<_> = runs
+        .iter()
+        .map(|r| (r.mode, r.master.as_slice(), r.slave.as_slice()))
+        .collect();
+    write_plots(&out, &exp, &series)?;
     let mut extra = serde_json::Map::new();
     extra.insert("realtime".into(), realtime_json(&runs));
     extra.insert("faults".into(), serde_json::to_value(&faults)?);

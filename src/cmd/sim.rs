@@ -1,8 +1,10 @@
 //! `telepass sim`: the experiment in the lockstep simulator.
 
-use super::common::{LazyProgress, load_experiment, pc_modes};
+use super::common::{
+    LazyProgress, load_experiment, pc_modes, run_summary, write_plots, write_telemetry,
+};
 use anyhow::{Context, Result};
-use report::{ChannelEnergy, OutputDir, Report, RunSummary};
+use report::{OutputDir, Report, RunSummary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,15 +24,9 @@ pub struct SimArgs {
     seed: Option<u64>,
 }
 
-/// Converts the step code's metrics into the report's run summary.
+/// The report's run summary of one simulated run.
 pub fn summary(run: &sim::SimRun) -> RunSummary {
-    let m = &run.metrics;
-    let e = &m.channel_energy_j;
     let mut extra = serde_json::Map::new();
-    extra.insert(
-        "metrics".into(),
-        serde_json::to_value(m).unwrap_or_default(),
-    );
     extra.insert(
         "link".into(),
         serde_json::json!({
@@ -38,24 +34,14 @@ pub fn summary(run: &sim::SimRun) -> RunSummary {
             "backward": link_stats_json(&run.backward, run.rejected_backward),
         }),
     );
-    RunSummary {
-        pc: run.mode.name().to_string(),
-        human_effort_nms: m.human_effort_nms,
-        iae_command_rad_s: m.iae_command_rad_s,
-        iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
-        iae_actual_rad_s: m.iae_actual_rad_s,
-        channel_energy_j: ChannelEnergy {
-            master_port_in_j: e.master_port_in_j,
-            slave_port_out_j: e.slave_port_out_j,
-            master_pc_dissipated_j: e.master_pc_dissipated_j,
-            slave_pc_dissipated_j: e.slave_pc_dissipated_j,
-            net_channel_j: e.net_channel_j,
-        },
-        simulated_s: run.simulated_s,
-        wall_s: run.wall_s,
-        timing: None,
+    run_summary(
+        run.mode,
+        &run.metrics,
+        run.simulated_s,
+        run.wall_s,
+        None,
         extra,
-    }
+    )
 }
 
 fn link_stats_json(s: &link::LinkStats, rejected: u64) -> serde_json::Value {
@@ -88,27 +74,15 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
         let run = sim::engine::simulate_with_progress(&exp, mode, true, &mut |f| bar.set(f))
             .with_context(|| format!("simulating with pc = {}", mode.name()))?;
         bar.finish();
-        let dir = out.path(mode.name());
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        if exp.output.telemetry {
-            report::write_master_csv(dir.join("master.csv"), &run.master)?;
-            report::write_slave_csv(dir.join("slave.csv"), &run.slave)?;
-        }
+        write_telemetry(&out, &exp, mode, &run.master, &run.slave)?;
         summaries.push(summary(&run));
         runs.push(run);
     }
-    if exp.output.plots {
-        let plots = out.path("plots");
-        std::fs::create_dir_all(&plots)?;
-        for run in &runs {
-            report::plot_run(&plots, run.mode.name(), &run.master, &run.slave)?;
-        }
-        let series: Vec<(&str, &[teleop::SlaveRow])> = runs
-            .iter()
-            .map(|r| (r.mode.name(), r.slave.as_slice()))
-            .collect();
-        report::plot_comparison(&plots, &series)?;
-    }
+    let series: Vec<_> = runs
+        .iter()
+        .map(|r| (r.mode, r.master.as_slice(), r.slave.as_slice()))
+        .collect();
+    write_plots(&out, &exp, &series)?;
     let report = Report {
         config: exp.resolved_json(),
         runs: summaries,
