@@ -13,6 +13,8 @@
 //! = the echo's receive time minus the ping's send stamp carried in the
 //! payload (one CLOCK_MONOTONIC on one machine), sent back in the reply.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -115,7 +117,7 @@ fn prio() -> u8 {
 /// Pin + SCHED_FIFO (+ mlockall) the calling thread the way the runtime's
 /// processes do; what the kernel refused is returned, not fatal.
 fn apply_rt(core: usize) -> rt::RtApplied {
-    let cores = online_cpus();
+    let cores = common::online_cpus();
     let p = prio();
     rt::apply(&RtRequest {
         core: (cores > core).then_some(core),
@@ -125,13 +127,6 @@ fn apply_rt(core: usize) -> rt::RtApplied {
     })
 }
 
-/// Online CPUs (not the calling thread's mask, which pinning narrows).
-fn online_cpus() -> usize {
-    // SAFETY: sysconf takes a constant and has no other effect.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
-    usize::try_from(n).unwrap_or(1).max(1)
-}
-
 /// The echo inherits the ping's single-core mask, and `rt::apply` (rightly)
 /// refuses to pin outside the inherited set: reopen it to every online CPU.
 fn widen_affinity() {
@@ -139,7 +134,7 @@ fn widen_affinity() {
     // CPU_SETSIZE; sched_setaffinity only reads the set.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for cpu in 0..online_cpus().min(libc::CPU_SETSIZE as usize) {
+        for cpu in 0..common::online_cpus().min(libc::CPU_SETSIZE as usize) {
             libc::CPU_SET(cpu, &mut set);
         }
         libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set);
@@ -710,52 +705,23 @@ fn ratio(a: u64, b: u64) -> f64 {
     }
 }
 
-fn read_trim(path: &str) -> String {
-    std::fs::read_to_string(path)
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_default()
-}
-
 fn machine(ping_rt: &str) -> serde_json::Value {
-    let cpu = read_trim("/proc/cpuinfo")
+    let cpu = common::read_trim("/proc/cpuinfo")
         .lines()
         .find(|l| l.starts_with("model name"))
         .and_then(|l| l.split(':').nth(1))
         .map(|s| s.trim().to_owned())
         .unwrap_or_default();
     serde_json::json!({
-        "hostname": read_trim("/proc/sys/kernel/hostname"),
-        "kernel": read_trim("/proc/sys/kernel/osrelease"),
-        "kernel_version": read_trim("/proc/sys/kernel/version"),
+        "hostname": common::read_trim("/proc/sys/kernel/hostname"),
+        "kernel": common::read_trim("/proc/sys/kernel/osrelease"),
+        "kernel_version": common::read_trim("/proc/sys/kernel/version"),
         "cpu": cpu,
-        "cpus": online_cpus(),
+        "cpus": common::online_cpus(),
         "ping_core": PING_CORE,
         "echo_core": ECHO_CORE,
         "ping_sched": ping_rt,
     })
-}
-
-/// UTC ISO-8601 from the system clock (days-to-civil, Howard Hinnant).
-fn utc_now() -> String {
-    let secs = SystemTime::now()
-        .duration_since(SystemTime::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }
 
 fn us(ns: u64) -> String {
@@ -972,7 +938,7 @@ fn ping_main(quick: bool) -> Result<()> {
         "failed": failed,
         "iceoryx2_files_left": left,
         "machine": machine(&ping_rt),
-        "date": utc_now(),
+        "date": common::utc_now(),
     });
     let out = dir.join("ipc_latency.json");
     std::fs::write(&out, serde_json::to_string_pretty(&json)?)?;

@@ -39,6 +39,8 @@
 //! `<manifest>/target/release/telepass`; if none exists it runs
 //! `cargo build --release --bin telepass` and looks again.
 
+mod common;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -49,7 +51,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use protocol::{
     CommandSample, ControlCommand, ControlSample, ProcState, Role, SERVICE_CONTROL,
     SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_SLAVE, SERVICE_STATUS, ServiceQos, StatusSample,
-    WirePcMode, make_node, namespace_prefix, open_publisher, open_subscriber,
+    WirePcMode, make_node, open_publisher, open_subscriber,
 };
 use rt::{HlogWriter, LatencyHistogram, Percentiles, RtRequest};
 use runtime::ports::{Pub, Sub, publish};
@@ -133,12 +135,6 @@ fn poll_ns() -> u64 {
         * 1_000
 }
 
-fn online_cpus() -> usize {
-    // SAFETY: sysconf takes a constant and has no other effect.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
-    usize::try_from(n).unwrap_or(1).max(1)
-}
-
 fn manifest_dir() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -207,74 +203,6 @@ fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
     let centre = (p + z2 / (2.0 * n)) / denom;
     let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
     ((centre - half).max(0.0), (centre + half).min(1.0))
-}
-
-fn read_trim(path: &str) -> String {
-    std::fs::read_to_string(path)
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_default()
-}
-
-/// UTC ISO-8601 from the system clock (days-to-civil, Howard Hinnant).
-fn utc_now() -> String {
-    let secs = SystemTime::now()
-        .duration_since(SystemTime::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
-/// The iceoryx2 files of `ns` still on disk once every process has exited
-/// (a clean run leaves none). Scanned before `cleanup_dead_nodes`, whose
-/// node listing may itself create a management segment; everything found
-/// is removed afterwards so the bench leaves nothing behind.
-fn cleanup(ns: &str) -> Vec<String> {
-    let Ok(prefix) = namespace_prefix(ns) else {
-        return Vec::new();
-    };
-    fn walk(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
-        let Ok(rd) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(&p, prefix, found);
-            } else if p
-                .file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with(prefix))
-            {
-                found.push(p);
-            }
-        }
-    }
-    let scan = || {
-        let mut found = Vec::new();
-        walk(Path::new("/dev/shm"), &prefix, &mut found);
-        walk(Path::new("/tmp/iceoryx2"), &prefix, &mut found);
-        found
-    };
-    let left: Vec<String> = scan().iter().map(|p| p.display().to_string()).collect();
-    let _ = protocol::cleanup_dead_nodes(ns);
-    for p in scan() {
-        let _ = std::fs::remove_file(p);
-    }
-    left
 }
 
 // ---------------------------------------------------------------- measuring
@@ -587,7 +515,7 @@ fn run_profile(
     let exp = config::Experiment::parse(&text, &cfg_path.display().to_string(), &dir)
         .map_err(|e| anyhow!("{e}"))?;
     let r = &exp.realtime;
-    let cores = online_cpus();
+    let cores = common::online_cpus();
     let rt_req = RtRequest {
         core: r.master_core.filter(|c| *c < cores),
         priority: Some(r.master_priority),
@@ -615,7 +543,7 @@ fn run_profile(
             .map_err(|_| anyhow!("driver thread panicked"))?
     });
     let exit = stop_shim(&mut child);
-    let files_left = cleanup(&ns);
+    let files_left = common::cleanup_namespace(&ns);
     let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
     let m = match driven {
         Ok(m) => m,
@@ -682,19 +610,19 @@ fn loss_json(o: &Outcome) -> (serde_json::Value, bool) {
 }
 
 fn machine(bench_sched: &str, shim_sched: &str) -> serde_json::Value {
-    let cpu = read_trim("/proc/cpuinfo")
+    let cpu = common::read_trim("/proc/cpuinfo")
         .lines()
         .find(|l| l.starts_with("model name"))
         .and_then(|l| l.split(':').nth(1))
         .map(|s| s.trim().to_owned())
         .unwrap_or_default();
     serde_json::json!({
-        "hostname": read_trim("/proc/sys/kernel/hostname"),
-        "kernel": read_trim("/proc/sys/kernel/osrelease"),
-        "kernel_version": read_trim("/proc/sys/kernel/version"),
+        "hostname": common::read_trim("/proc/sys/kernel/hostname"),
+        "kernel": common::read_trim("/proc/sys/kernel/osrelease"),
+        "kernel_version": common::read_trim("/proc/sys/kernel/version"),
         "cpu": cpu,
-        "cpus": online_cpus(),
-        "loadavg": read_trim("/proc/loadavg"),
+        "cpus": common::online_cpus(),
+        "loadavg": common::read_trim("/proc/loadavg"),
         "bench_sched": bench_sched,
         "shim_sched": shim_sched,
     })
@@ -931,7 +859,7 @@ fn main_inner(quick: bool) -> Result<()> {
         "failed": failed,
         "binary": bin.display().to_string(),
         "machine": machine(&bench_sched, &shim_sched),
-        "date": utc_now(),
+        "date": common::utc_now(),
     });
     let out = dir.join("shim_fidelity.json");
     std::fs::write(&out, serde_json::to_string_pretty(&json)? + "\n")?;

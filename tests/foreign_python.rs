@@ -127,17 +127,7 @@ fn python_subscriber_reads_live_samples() {
     let config = det_config(&dir, 6.0, &[]);
     let namespace = ns("foreign_py");
     let watcher = Watcher::new(&namespace);
-    let run = spawn(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        dir.join("out").to_str().unwrap(),
-        "--namespace",
-        &namespace,
-    ]);
+    let run = spawn_run(&config, &dir.join("out"), &namespace, "ptdpc");
     watcher.running(Role::Master, 100);
 
     // The script derives the iceoryx2 prefix from the namespace itself.

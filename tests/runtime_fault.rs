@@ -18,17 +18,7 @@ fn killed_slave_trips_master_watchdog_and_recovers_after_restart() {
     let out = dir.join("out");
     let namespace = ns("kill");
     let watcher = Watcher::new(&namespace);
-    let run = spawn(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        out.to_str().unwrap(),
-        "--namespace",
-        &namespace,
-    ]);
+    let run = spawn_run(&config, &out, &namespace, "ptdpc");
     // Kill the slave outright 10 ms before its step at 1.2 s: its last
     // feedback left at 1.0 s, and the restarted slave cannot publish before
     // its step at 1.4 s, so the master sees ≥ 0.4 s without feedback.

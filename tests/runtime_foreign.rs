@@ -55,17 +55,7 @@ fn foreign_subscriber_reads_live_commands() {
     let config = det_config(&dir, 3.0, &[]);
     let namespace = ns("foreign");
     let watcher = Watcher::new(&namespace);
-    let run = spawn(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        dir.join("out").to_str().unwrap(),
-        "--namespace",
-        &namespace,
-    ]);
+    let run = spawn_run(&config, &dir.join("out"), &namespace, "ptdpc");
     watcher.running(Role::Master, 100);
 
     // Only the documented pieces: the namespace's iceoryx2 config (prefix),

@@ -16,17 +16,7 @@ fn rogue_commands_are_rejected_and_never_used() {
     let out = dir.join("out");
     let namespace = ns("rogue");
     let watcher = Watcher::new(&namespace);
-    let run = spawn(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        out.to_str().unwrap(),
-        "--namespace",
-        &namespace,
-    ]);
+    let run = spawn_run(&config, &out, &namespace, "ptdpc");
     // Slave running and past the 0.1 s link delay (its validator has seen
     // sequence numbers in the hundreds by step 3).
     watcher.running(Role::Slave, 3);
