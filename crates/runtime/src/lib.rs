@@ -23,6 +23,7 @@ pub mod result;
 pub mod seqfile;
 pub mod seqmap;
 pub mod shim;
+mod side_io;
 pub mod signals;
 pub mod slave;
 pub mod soak;

@@ -4,21 +4,18 @@
 
 use config::Experiment;
 use iceoryx2::port::update_connections::UpdateConnections;
-use protocol::{
-    CommandSample, FeedbackSample, Hop, ProcState, Role, SERVICE_MASTER_TO_SHIM,
-    SERVICE_SHIM_TO_MASTER, ServiceQos, open_publisher, open_subscriber, sample_flags,
-};
+use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, sample_flags};
 use rt::PeriodicTimer;
 use teleop::{FeedbackIn, MasterRow, MasterSide};
 
 use crate::common::{self, RowBuf, Steady};
 use crate::device::{MasterDevice, wire_mode};
 use crate::live::Live;
-use crate::ports::{Ctl, Pub, Sub, publish};
+use crate::ports::{Ctl, publish};
 use crate::result::ProcessResult;
 use crate::seqfile::SeqFile;
-use crate::seqmap::SeqMap;
-use crate::stats::{Hist, HopTx, LoopRecorder, MAX_E2E_NS, RxHop};
+use crate::side_io::SideIo;
+use crate::stats::LoopRecorder;
 use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Cycles before the steady-state window opens (0.5 s at 1 kHz).
@@ -40,10 +37,16 @@ pub fn run_with<D: MasterDevice>(
     let ns = opts.namespace.as_str();
     let period = common::period_ns(exp.master_hz)?;
     let period_s = period as f64 * 1e-9;
-    let cmd_pub: Pub<CommandSample> =
-        open_publisher(&setup.node, ns, SERVICE_MASTER_TO_SHIM, &ServiceQos::DATA)?;
-    let fb_sub: Sub<FeedbackSample> =
-        open_subscriber(&setup.node, ns, SERVICE_SHIM_TO_MASTER, &ServiceQos::DATA)?;
+    let io: SideIo<CommandSample, FeedbackSample> = SideIo::open(
+        &setup.node,
+        ns,
+        Hop::MasterToShim,
+        Hop::ShimToMaster,
+        exp.master_hz,
+        exp.slave_hz,
+        opts.duration_s,
+        "feedback_e2e",
+    )?;
     let mut ctl = Ctl::open(&setup.node, ns, role, exp.runtime.heartbeat_hz)?;
 
     // Everything the loop touches is allocated and written here.
@@ -53,13 +56,14 @@ pub fn run_with<D: MasterDevice>(
         opts.write_rows,
     ));
     let mut timing = LoopRecorder::new("master")?;
-    let mut rx = RxHop::new(
-        Hop::ShimToMaster,
-        SeqMap::capacity_for(opts.duration_s, exp.slave_hz),
-    )?;
-    let mut tx = HopTx::new(Hop::MasterToShim);
-    let mut tx_seq = SeqMap::new(SeqMap::capacity_for(opts.duration_s, exp.master_hz));
-    let mut e2e = Hist::new("feedback_e2e", MAX_E2E_NS)?;
+    let SideIo {
+        tx_pub: cmd_pub,
+        rx_sub: fb_sub,
+        mut rx,
+        mut tx,
+        mut tx_seq,
+        mut e2e,
+    } = io;
     let live = {
         let [w, x, p] = timing.hists_mut();
         let names = counter_names(&["master_to_shim"], &["shim_to_master"]);

@@ -10,10 +10,7 @@
 
 use config::Experiment;
 use iceoryx2::port::update_connections::UpdateConnections;
-use protocol::{
-    CommandSample, FeedbackSample, Hop, ProcState, Role, SERVICE_SHIM_TO_SLAVE,
-    SERVICE_SLAVE_TO_SHIM, ServiceQos, open_publisher, open_subscriber, sample_flags,
-};
+use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, sample_flags};
 use rt::PeriodicTimer;
 use teleop::{CommandIn, SlaveRow, SlaveSide};
 
@@ -21,11 +18,11 @@ use crate::common::{self, RowBuf, Steady};
 use crate::device::{SlaveDevice, wire_mode};
 use crate::live::Live;
 use crate::master::{counter_names, join_index, rt_flags, tx_stamp};
-use crate::ports::{Ctl, Pub, Sub, publish};
+use crate::ports::{Ctl, publish};
 use crate::result::ProcessResult;
 use crate::seqfile::SeqFile;
-use crate::seqmap::SeqMap;
-use crate::stats::{Hist, HistDump, HopTx, LoopRecorder, MAX_E2E_NS, RxHop};
+use crate::side_io::SideIo;
+use crate::stats::{HistDump, LoopRecorder};
 use crate::{ProcessOpts, RuntimeError, signals};
 
 /// Subscriber poll period between steps.
@@ -55,10 +52,16 @@ pub fn run_with<D: SlaveDevice>(
         step_ns
     };
     let ratio = step_ns / poll_ns;
-    let fb_pub: Pub<FeedbackSample> =
-        open_publisher(&setup.node, ns, SERVICE_SLAVE_TO_SHIM, &ServiceQos::DATA)?;
-    let cmd_sub: Sub<CommandSample> =
-        open_subscriber(&setup.node, ns, SERVICE_SHIM_TO_SLAVE, &ServiceQos::DATA)?;
+    let io: SideIo<FeedbackSample, CommandSample> = SideIo::open(
+        &setup.node,
+        ns,
+        Hop::SlaveToShim,
+        Hop::ShimToSlave,
+        exp.slave_hz,
+        exp.master_hz,
+        opts.duration_s,
+        "command_e2e",
+    )?;
     let mut ctl = Ctl::open(&setup.node, ns, role, exp.runtime.heartbeat_hz)?;
 
     let mut rows = RowBuf::<SlaveRow>::new(common::row_capacity(
@@ -67,13 +70,14 @@ pub fn run_with<D: SlaveDevice>(
         opts.write_rows,
     ));
     let mut timing = LoopRecorder::new("slave")?;
-    let mut rx = RxHop::new(
-        Hop::ShimToSlave,
-        SeqMap::capacity_for(opts.duration_s, exp.master_hz),
-    )?;
-    let mut tx = HopTx::new(Hop::SlaveToShim);
-    let mut tx_seq = SeqMap::new(SeqMap::capacity_for(opts.duration_s, exp.slave_hz));
-    let mut e2e = Hist::new("command_e2e", MAX_E2E_NS)?;
+    let SideIo {
+        tx_pub: fb_pub,
+        rx_sub: cmd_sub,
+        mut rx,
+        mut tx,
+        mut tx_seq,
+        mut e2e,
+    } = io;
     let live = {
         let [w, x, p] = timing.hists_mut();
         let names = counter_names(&["slave_to_shim"], &["shim_to_slave"]);
