@@ -35,7 +35,7 @@ use protocol::{
     open_subscriber, service_name,
 };
 use rt::{HlogWriter, LatencyHistogram, RtRequest};
-use runtime::ports::{Pub, Sub, publish};
+use runtime::iox::{Pub, Sub, publish};
 
 const ECHO_ENV: &str = "TELEPASS_IPC_ECHO";
 const NS_ENV: &str = "TELEPASS_IPC_NS";

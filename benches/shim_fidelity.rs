@@ -54,7 +54,7 @@ use protocol::{
     WirePcMode, make_node, open_publisher, open_subscriber,
 };
 use rt::{HlogWriter, LatencyHistogram, Percentiles, RtRequest};
-use runtime::ports::{Pub, Sub, publish};
+use runtime::iox::{Pub, Sub, publish};
 
 /// The master's 1 kHz command period.
 const PERIOD_NS: u64 = 1_000_000;
@@ -454,7 +454,8 @@ struct ShimView {
 }
 
 fn read_shim(dir: &Path) -> Result<ShimView> {
-    let r = runtime::read_result(&runtime::result_path(dir, "shim", 0, "json"))?;
+    let r: record::ProcessResult =
+        record::read_json(&record::result_path(dir, protocol::Role::Shim, 0, "json"))?;
     let rec = &r.realtime;
     let shim = r.shim.as_ref();
     Ok(ShimView {

@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn telepass(args: &[&str]) -> Output {
@@ -13,11 +13,10 @@ fn telepass(args: &[&str]) -> Output {
         .expect("run telepass")
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("telepass-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A scratch folder, removed when the test ends.
+fn scratch(name: &str) -> tempfile::TempDir {
+    let prefix = format!("telepass-test-{}-{name}-", std::process::id());
+    tempfile::Builder::new().prefix(&prefix).tempdir().unwrap()
 }
 
 fn header(path: &Path) -> Vec<String> {
@@ -32,7 +31,8 @@ fn header(path: &Path) -> Vec<String> {
 
 #[test]
 fn sim_writes_report_csvs_and_plots() {
-    let dir = scratch("sim");
+    let tmp = scratch("sim");
+    let dir = tmp.path();
     let out = dir.join("out");
     let o = telepass(&["sim", "--pc", "all", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -112,7 +112,8 @@ fn sim_writes_report_csvs_and_plots() {
 
 #[test]
 fn same_seed_gives_identical_reports() {
-    let dir = scratch("seed");
+    let tmp = scratch("seed");
+    let dir = tmp.path();
     let run = |name: &str, seed: &str| {
         let out = dir.join(name);
         let o = telepass(&[
@@ -132,7 +133,8 @@ fn same_seed_gives_identical_reports() {
 }
 
 fn assert_rejected(config_text: &str, expect: &[&str]) {
-    let dir = scratch(&format!("bad{}", expect[0].len() + config_text.len()));
+    let tmp = scratch(&format!("bad{}", expect[0].len() + config_text.len()));
+    let dir = tmp.path();
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, config_text).unwrap();
     let out = dir.join("out");
@@ -187,7 +189,8 @@ fn bad_configs_are_rejected_with_file_line_and_key() {
 
 #[test]
 fn bad_trace_rows_name_the_row_and_line() {
-    let dir = scratch("trace");
+    let tmp = scratch("trace");
+    let dir = tmp.path();
     std::fs::write(dir.join("ref.csv"), "t_s,x_rad\n0,0\n1,0.1\n2,abc\n").unwrap();
     std::fs::write(
         dir.join("cfg.toml"),

@@ -6,6 +6,8 @@
 //!   the kill and left it after the restart (`faults[].safe_states`);
 //! - the restarted process cleaned the dead node's iceoryx2 resources and
 //!   was not blocked by them;
+//! - a killed side keeps its telemetry: the rows it streamed up to the last
+//!   flush before the kill are in its CSV and in the run's merged rows;
 //! - nothing of the namespace is left in /dev/shm or iceoryx2's root path.
 //!
 //! The kill moments are chosen so the outage must trip the watchdog whatever
@@ -23,10 +25,14 @@ use protocol::Role;
 use serde_json::Value;
 
 const MASTER_DT_S: f64 = 1e-3;
-/// Supervisor poll (2 ms) plus scheduling slack on a loaded 2-core box.
-const SLACK_S: f64 = 0.02;
+/// Supervisor poll (2 ms), the kernel's teardown of the killed process's
+/// locked memory, and scheduling slack on a 2-core box running the three
+/// tests of this file at once (each with three SCHED_FIFO processes); seen
+/// here up to 24 ms from the kill to the supervisor's reap.
+const SLACK_S: f64 = 0.04;
 
 struct Killed {
+    _dir: Scratch,
     out: PathBuf,
     fault: Value,
     report: Value,
@@ -69,7 +75,7 @@ fn run_and_kill(
     let faults = report["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 1, "{faults:?}");
     let fault = faults[0].clone();
-    let role_name = runtime::role_name(role);
+    let role_name = role.name();
     assert_eq!(fault["process"], role_name);
     assert_eq!(fault["exit"], "signal 9 (SIGKILL)");
     let at_s = fault["at_s"].as_f64().unwrap();
@@ -94,12 +100,65 @@ fn run_and_kill(
             .exists()
     );
     assert_eq!(leftovers(&namespace), Vec::<PathBuf>::new());
+    if role != Role::Shim {
+        check_rows_kept(&out, role, kill_at_s, restarted, &fault);
+    }
     Killed {
+        _dir: dir,
         out,
         fault,
         report,
         namespace,
     }
+}
+
+/// `output.flush_interval_s` of the deterministic preset: rows leave the
+/// loop's ring for the CSV this often.
+const FLUSH_S: f64 = 0.05;
+
+/// A kill -9 loses at most the rows of the last flush interval (plus one
+/// step of the side, and the writer's own wake-up): the killed incarnation's
+/// CSV runs up to shortly before the kill, the restarted one's from its
+/// join, and the run's merged rows hold both.
+fn check_rows_kept(out: &Path, role: Role, kill_at_s: f64, restarted_s: f64, fault: &Value) {
+    let step_s = if role == Role::Master {
+        MASTER_DT_S
+    } else {
+        0.2
+    };
+    let name = role.name();
+    let (h, rows) = csv_rows(&out.join(format!("ptdpc/processes/{name}-0.csv")));
+    let t = col(&h, "t_s");
+    let last = rows
+        .last()
+        .map(|r| r[t])
+        .expect("the killed side kept no rows");
+    assert_eq!(rows[0][t], 0.0, "{name}: rows from the start");
+    let lost_s = kill_at_s - last;
+    assert!(
+        (0.0..=FLUSH_S + step_s + SLACK_S).contains(&lost_s),
+        "{name}: last kept row at {last} s, killed at {kill_at_s} s"
+    );
+    assert_eq!(
+        fault["rows_kept"].as_u64(),
+        Some(rows.len() as u64),
+        "{fault}"
+    );
+    assert!((fault["last_row_t_s"].as_f64().unwrap() - last).abs() < 1e-12);
+    let (_, after) = csv_rows(&out.join(format!("ptdpc/processes/{name}-1.csv")));
+    assert!(
+        (after[0][t] - restarted_s).abs() < 1e-9,
+        "{name}: rejoined at {}",
+        after[0][t]
+    );
+    // The run's telemetry: both incarnations, in time order, the outage a gap.
+    let (_, merged) = csv_rows(&out.join(format!("ptdpc/{name}.csv")));
+    assert_eq!(merged.len(), rows.len() + after.len());
+    assert!(merged.windows(2).all(|w| w[1][t] > w[0][t]));
+    eprintln!(
+        "{name}: killed at {kill_at_s:.3} s, rows kept to {last:.3} s ({:.0} ms lost)",
+        lost_s * 1e3
+    );
 }
 
 /// The fault's safe-state entry for `side`, checked against the telemetry:

@@ -35,16 +35,16 @@ fn concurrent_namespaces_never_see_each_other() {
             let out = dir.join("out");
             let namespace = ns(name);
             let child = spawn_run(&config, &out, &namespace, "ptdpc");
-            (out, namespace, child)
+            (dir, out, namespace, child)
         })
         .collect();
     let mut outs = Vec::new();
-    for (out, namespace, child) in runs {
+    for (dir, out, namespace, child) in runs {
         let o = wait_output(child);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
-        outs.push((out, namespace));
+        outs.push((dir, out, namespace));
     }
-    for (out, namespace) in &outs {
+    for (_dir, out, namespace) in &outs {
         let r = report(out);
         let hops = &r["runs"][0]["timing"]["hops"];
         for hop in [
@@ -74,6 +74,6 @@ fn concurrent_namespaces_never_see_each_other() {
     }
     // Commands first reach the slave one link delay after the start: at its
     // first step after 0.1 s (0.2 s) for one, after 0.3 s (0.4 s) for the other.
-    assert_eq!(first_command_s(&outs[0].0), 0.2);
-    assert_eq!(first_command_s(&outs[1].0), 0.4);
+    assert_eq!(first_command_s(&outs[0].1), 0.2);
+    assert_eq!(first_command_s(&outs[1].1), 0.4);
 }

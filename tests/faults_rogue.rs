@@ -3,7 +3,7 @@
 //! plausible values under sequence numbers that jump backwards. Every one is
 //! counted in the hop's `rejected`, per reason, and none reaches an actuator:
 //! the master's held feedback force and the slave's commanded angle never
-//! show them. (tests/runtime_rogue.rs covers the slave hop on its own.)
+//! show them.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 

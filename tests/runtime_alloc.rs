@@ -17,7 +17,10 @@ fn processes_by_hand_run_allocation_and_fault_free() {
     let dir = scratch("alloc");
     let config = det_config(&dir, 2.0, &[]);
     let results = dir.join("results");
-    let namespace = ns("alloc");
+    // Started by hand, no supervisor cleans up after them: the processes
+    // themselves do (the last to leave) and the guard checks it on drop.
+    let guard = protocol::TestNamespace::new(ns("alloc"));
+    let namespace = guard.as_str().to_string();
     let args = |role: &'static str| -> Vec<String> {
         vec![
             role.into(),

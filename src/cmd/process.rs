@@ -3,7 +3,8 @@
 
 use super::common::load_experiment;
 use anyhow::{Context, Result, bail};
-use runtime::{ProcessOpts, ProcessResult, RuntimeError};
+use record::ProcessResult;
+use runtime::{ProcessOpts, RuntimeError};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -16,12 +17,16 @@ pub enum Which {
 }
 
 impl Which {
-    fn name(self) -> &'static str {
+    fn role(self) -> protocol::Role {
         match self {
-            Which::Master => "master",
-            Which::Slave => "slave",
-            Which::Shim => "shim",
+            Which::Master => protocol::Role::Master,
+            Which::Slave => protocol::Role::Slave,
+            Which::Shim => protocol::Role::Shim,
         }
+    }
+
+    fn name(self) -> &'static str {
+        self.role().name()
     }
 }
 
@@ -52,6 +57,10 @@ pub struct ProcessArgs {
     /// Run length, e.g. 40, 40s, 500ms, 10m, 1h (default: the preset's).
     #[arg(long, value_name = "D")]
     duration: Option<String>,
+    /// Live statistics (interval .hlog, <role>-snapshot.json) this often, e.g. 1s, 10s
+    /// (default: the preset's runtime.hlog_interval_s).
+    #[arg(long, value_name = "D")]
+    live_interval: Option<String>,
 }
 
 /// Allocator pool for the loop's remaining small allocations (iceoryx2's
@@ -79,7 +88,7 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         },
     };
     let duration_s = match args.duration.as_deref() {
-        Some(d) => runtime::parse_duration_s(d)?,
+        Some(d) => supervise::parse_duration_s(d)?,
         None => exp.duration_s,
     };
     let namespace = args
@@ -88,7 +97,12 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
     let result_dir = args
         .result_dir
         .unwrap_or_else(|| exp.output.dir.join("processes"));
+    let live_interval_s = match args.live_interval.as_deref() {
+        Some(d) => Some(supervise::parse_duration_s(d)?),
+        None => None,
+    };
     let opts = ProcessOpts {
+        live_interval_s,
         run_id: args.run_id,
         incarnation: args.incarnation,
         start_now: args.start_now,
@@ -98,9 +112,9 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {
-        Which::Master => runtime::master::run(&exp, &opts),
-        Which::Slave => runtime::slave::run(&exp, &opts),
-        Which::Shim => runtime::shim::run(&exp, &opts),
+        Which::Master => runtime::run_master(&exp, &opts),
+        Which::Slave => runtime::run_slave(&exp, &opts),
+        Which::Shim => runtime::run_shim(&exp, &opts),
     };
     match outcome {
         Ok(r) => {
@@ -125,11 +139,11 @@ fn print_summary(which: Which, r: &ProcessResult, opts: &ProcessOpts) {
         t.missed_deadlines,
         t.wakeup_latency.percentiles_us.p99,
         t.wakeup_latency.percentiles_us.max,
-        r.stopped_by
+        r.stopped_by.name()
     );
     println!(
         "{}: results in {}",
         which.name(),
-        runtime::result_path(&opts.result_dir, which.name(), opts.incarnation, "json").display()
+        record::result_path(&opts.result_dir, which.role(), opts.incarnation, "json").display()
     );
 }

@@ -6,9 +6,9 @@
 use super::common::{load_experiment, pc_modes, run_summary, write_plots, write_telemetry};
 use anyhow::{Context, Result};
 use report::{OutputDir, Report, RunSummary};
-use runtime::{ModeRun, SupervisorOpts};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use supervise::{ModeRun, SupervisorOpts};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -54,7 +54,7 @@ fn realtime_json(runs: &[ModeRun]) -> serde_json::Value {
     if let Some(run) = runs.first() {
         for p in run.processes.iter().filter(|p| p.incarnation == 0) {
             out.insert(
-                p.role.clone(),
+                p.role.name().to_string(),
                 serde_json::to_value(&p.realtime).unwrap_or_default(),
             );
         }
@@ -65,7 +65,7 @@ fn realtime_json(runs: &[ModeRun]) -> serde_json::Value {
 pub fn run(args: RunArgs) -> Result<ExitCode> {
     let mut exp = load_experiment(args.config.as_deref())?;
     if let Some(d) = args.duration.as_deref() {
-        let s = runtime::parse_duration_s(d)?;
+        let s = supervise::parse_duration_s(d)?;
         exp = exp
             .with_overrides(&[("experiment.duration_s".into(), format!("{s}"))])
             .map_err(anyhow::Error::msg)?;
@@ -88,8 +88,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         config,
         namespace,
         duration_s: exp.duration_s,
+        live_interval_s: None,
     };
-    let runs = runtime::supervisor::run(&exp, &opts, &modes, &|m| {
+    let runs = supervise::supervisor::run(&exp, &opts, &modes, &|m| {
         out.path(m.name()).join("processes")
     })
     .context("running the real-time processes")?;
@@ -134,7 +135,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             f.safe_state_s
         );
     }
-    let interrupted = runs.iter().any(|r| r.interrupted) || runtime::signals::stop_requested();
+    let interrupted = runs.iter().any(|r| r.interrupted) || rt::signals::stop_requested();
     let final_dir = out.finish()?;
     println!("wrote {}", final_dir.display());
     Ok(if interrupted {

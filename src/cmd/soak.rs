@@ -6,9 +6,9 @@
 
 use super::common::load_experiment;
 use anyhow::{Context, Result, bail};
-use runtime::soak::{RSS_TOLERANCE_KIB, SoakOpts};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use supervise::soak::{RSS_TOLERANCE_KIB, SoakOpts};
 
 #[derive(Debug, clap::Args)]
 pub struct SoakArgs {
@@ -39,10 +39,10 @@ pub struct SoakArgs {
 pub fn run(args: SoakArgs) -> Result<ExitCode> {
     let exp = load_experiment(Some(&args.config))?;
     let duration_s = match args.duration.as_deref() {
-        Some(d) => runtime::parse_duration_s(d)?,
+        Some(d) => supervise::parse_duration_s(d)?,
         None => exp.duration_s,
     };
-    let interval_s = runtime::parse_duration_s(&args.interval)?;
+    let interval_s = supervise::parse_duration_s(&args.interval)?;
     let pc = match args.pc.as_deref() {
         // PTDPC if the preset runs it (a stable loop over the long delays),
         // else the preset's first mode.
@@ -57,18 +57,6 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
             None => bail!("--pc {name:?}: expected off, ptdpc or tdpa"),
         },
     };
-    if exp.output.telemetry {
-        eprintln!(
-            "soak: warning: output.telemetry = true keeps every telemetry row in memory \
-             (up to {} per process); soak.toml sets it false",
-            runtime::ROW_CAP
-        );
-    }
-    // The children inherit this: it turns on their live writer threads.
-    // SAFETY: no other thread exists yet in this process (the soak's
-    // monitor and the supervisor start below), so nothing reads the
-    // environment concurrently.
-    unsafe { std::env::set_var(runtime::live::LIVE_ENV, format!("{interval_s}")) };
     let out = args.out.unwrap_or_else(|| exp.output.dir.join("soak"));
     let opts = SoakOpts {
         exe: std::env::current_exe().context("locating the telepass binary")?,
@@ -90,8 +78,8 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         opts.namespace,
         out.display()
     );
-    let outcome = runtime::soak::run(&exp, &opts, &|v| {
-        println!("{}", runtime::soak::progress_line(v));
+    let outcome = supervise::soak::run(&exp, &opts, &|v| {
+        println!("{}", supervise::soak::progress_line(v));
     })
     .context("running the soak")?;
     print_summary(&outcome.summary);

@@ -19,11 +19,39 @@ pub fn ns(name: &str) -> String {
     format!("t{}_{name}", std::process::id())
 }
 
-pub fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("telepass-rt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A test's scratch folder, removed when the test ends (kept, and named on
+/// stderr, when it fails, for a look at what the processes wrote).
+#[derive(Debug)]
+pub struct Scratch(Option<tempfile::TempDir>);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.as_ref().map_or(Path::new(""), |d| d.path())
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking()
+            && let Some(d) = self.0.take()
+        {
+            eprintln!("kept {} for inspection", d.keep().display());
+        }
+    }
+}
+
+pub fn scratch(name: &str) -> Scratch {
+    let prefix = format!("telepass-rt-{}-{name}-", std::process::id());
+    Scratch(Some(
+        tempfile::Builder::new().prefix(&prefix).tempdir().unwrap(),
+    ))
 }
 
 /// Sets `key = value` in `[section]` of a TOML text (the key must exist).
@@ -147,7 +175,12 @@ impl Watcher {
 }
 
 pub fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
+    let mut text = std::fs::read_to_string(path).unwrap();
+    // A process killed mid-write can leave half a line: not a row.
+    if !text.ends_with('\n') {
+        let keep = text.rfind('\n').map_or(0, |i| i + 1);
+        text.truncate(keep);
+    }
     let mut lines = text.lines();
     let header: Vec<String> = lines
         .next()

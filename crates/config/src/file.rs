@@ -335,10 +335,20 @@ pub struct Realtime {
     pub slave_core: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shim_core: Option<usize>,
+    /// CPU of each process's writer thread (telemetry rows, live
+    /// statistics); `None` = not pinned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub writer_core: Option<usize>,
     /// SCHED_FIFO priorities, 1..=99.
     pub master_priority: u8,
     pub slave_priority: u8,
     pub shim_priority: u8,
+    /// The writer threads' SCHED_FIFO priority, below every loop's; 0 =
+    /// SCHED_OTHER.
+    pub writer_priority: u8,
+    /// Hold `/dev/cpu_dma_latency` at this many µs while a process runs (as
+    /// cyclictest does); -1 = leave the CPU idle policy alone.
+    pub cpu_dma_latency_us: i64,
     pub mlockall: bool,
     pub overrun_policy: OverrunPolicy,
     /// Stack pre-faulted at start so the loop never page-faults on it.
@@ -351,9 +361,12 @@ impl Default for Realtime {
             master_core: None,
             slave_core: None,
             shim_core: None,
+            writer_core: None,
             master_priority: 80,
             slave_priority: 70,
             shim_priority: 75,
+            writer_priority: 0,
+            cpu_dma_latency_us: 0,
             mlockall: true,
             overrun_policy: OverrunPolicy::Skip,
             prefault_stack_kib: 256,
@@ -415,13 +428,16 @@ pub enum RestartPolicy {
 }
 
 /// `[output]`: where a run writes its results.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Output {
     /// Output directory, as written (relative paths are relative to the
     /// process's working directory, not to the config file).
     pub dir: PathBuf,
     pub telemetry: bool,
+    /// Real-time processes: telemetry rows go from the loop's ring to the
+    /// CSV this often (a crash loses at most about this much).
+    pub flush_interval_s: f64,
     pub plots: bool,
 }
 
@@ -430,6 +446,7 @@ impl Default for Output {
         Self {
             dir: PathBuf::from("out"),
             telemetry: true,
+            flush_interval_s: 0.05,
             plots: true,
         }
     }

@@ -51,6 +51,14 @@ pub fn embedded_preset(name: &str) -> Option<&'static str> {
     }
 }
 
+/// A loop period in whole nanoseconds (`1e9 / hz`, rounded): the one
+/// rounding the simulator and the real-time loops share, so 1 kHz and 5 Hz
+/// meet on every 200th tick. `None` when the rate gives no period ≥ 1 ns.
+pub fn period_ns(hz: f64) -> Option<u64> {
+    let p = (1e9 / hz).round();
+    (p.is_finite() && p >= 1.0 && p < u64::MAX as f64).then_some(p as u64)
+}
+
 /// Where an experiment came from; kept so overrides can be re-applied to the
 /// original text and errors still point into it.
 #[derive(Clone)]

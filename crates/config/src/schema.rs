@@ -184,9 +184,18 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("master_core", Optional(CORE)),
             ("slave_core", Optional(CORE)),
             ("shim_core", Optional(CORE)),
+            ("writer_core", Optional(CORE)),
             ("master_priority", Leaf(PRIORITY)),
             ("slave_priority", Leaf(PRIORITY)),
             ("shim_priority", Leaf(PRIORITY)),
+            ("writer_priority", Leaf(Int { min: 0, max: 98 })),
+            (
+                "cpu_dma_latency_us",
+                Leaf(Int {
+                    min: -1,
+                    max: 10_000_000,
+                }),
+            ),
             ("mlockall", Leaf(Bool)),
             ("overrun_policy", Leaf(Enum(OVERRUN_POLICIES))),
             (
@@ -217,6 +226,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
         Node::Table(&[
             ("dir", Leaf(Str)),
             ("telemetry", Leaf(Bool)),
+            ("flush_interval_s", Leaf(Float)),
             ("plots", Leaf(Bool)),
         ]),
     ),
@@ -448,6 +458,7 @@ mod tests {
         file.realtime.master_core = Some(0);
         file.realtime.slave_core = Some(0);
         file.realtime.shim_core = Some(0);
+        file.realtime.writer_core = Some(0);
         let table = Table::try_from(&file).unwrap();
         let mut from_file = Vec::new();
         value_keys(&table, "", &mut from_file);

@@ -1,7 +1,6 @@
 //! Whole-pipeline tests: presets, error messages, overrides, round trips.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use link::{DelayModel, LossModel, ReorderPolicy};
 use plant::Waveform;
@@ -23,16 +22,12 @@ fn err(text: &str) -> String {
     e
 }
 
-/// A fresh directory under the system temp dir for trace-file tests.
-fn temp_dir() -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "telepass-config-test-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh directory for trace-file tests, removed when dropped.
+fn temp_dir() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("telepass-config-test-")
+        .tempdir()
+        .unwrap()
 }
 
 fn ov(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
@@ -378,7 +373,8 @@ fn reading_files() {
         e.to_string(),
         "/nonexistent/x.toml: cannot read config: No such file or directory"
     );
-    let dir = temp_dir();
+    let tmp = temp_dir();
+    let dir = tmp.path().to_path_buf();
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, b"[rates]\nmaster_hz = 1\n\xff\xfe\n").unwrap();
     let e = Experiment::load(&bad).unwrap_err().to_string();
@@ -393,7 +389,8 @@ fn reading_files() {
 
 #[test]
 fn reference_trace_file_resolves_against_the_config_dir() {
-    let dir = temp_dir();
+    let tmp = temp_dir();
+    let dir = tmp.path().to_path_buf();
     std::fs::write(dir.join("ref.csv"), "t_s,x_rad\n0,0\n1,0.1\n2,-0.1\n").unwrap();
     let cfg = dir.join("exp.toml");
     std::fs::write(
@@ -448,7 +445,8 @@ fn reference_trace_file_resolves_against_the_config_dir() {
 
 #[test]
 fn delay_trace_file() {
-    let dir = temp_dir();
+    let tmp = temp_dir();
+    let dir = tmp.path().to_path_buf();
     std::fs::write(dir.join("d.csv"), "delay_s\n0.1\n0.2\n").unwrap();
     let text = "[link.backward]\ndelay = \"trace\"\ntrace_file = \"d.csv\"\ntrace_repeat = false\n";
     let e = Experiment::parse(text, "t.toml", &dir).unwrap();
@@ -575,7 +573,8 @@ fn override_errors_name_the_override() {
 
 #[test]
 fn resolved_json_round_trips() {
-    let dir = temp_dir();
+    let tmp = temp_dir();
+    let dir = tmp.path().to_path_buf();
     std::fs::write(dir.join("ref.csv"), "t_s,x_rad\n0,0\n1,1\n").unwrap();
     let traced = Experiment::parse(
         "[reference]\nwaveform = \"trace\"\ntrace_file = \"ref.csv\"\n[link.forward]\nrelay_period_s = 0.05\n",

@@ -181,6 +181,19 @@ pub(crate) fn experiment(
 
     let realtime = f.realtime.clone();
     // Integer ranges (priorities 1..=99, cores) were checked by the schema.
+    let lowest = realtime
+        .master_priority
+        .min(realtime.slave_priority)
+        .min(realtime.shim_priority);
+    if realtime.writer_priority >= lowest {
+        return Err(ctx.invalid(
+            "realtime.writer_priority",
+            format!(
+                "must be below every loop's priority (lowest is {lowest}; got {})",
+                realtime.writer_priority
+            ),
+        ));
+    }
 
     let rt = &f.runtime;
     let ns = &rt.namespace;
@@ -205,6 +218,7 @@ pub(crate) fn experiment(
     if f.output.dir.as_os_str().is_empty() {
         return Err(ctx.invalid("output.dir", "must not be empty"));
     }
+    ctx.positive("output.flush_interval_s", f.output.flush_interval_s)?;
     let output = f.output.clone();
 
     Ok(Experiment {

@@ -19,6 +19,12 @@ mod validate;
 
 pub use delay_line::{DelayLine, Delivery, LinkStats};
 pub use error::LinkError;
+/// Seed stream ids of the two directions' random draws. The simulator and
+/// the shim both use these, so a real-time run replays the simulator's
+/// delays and losses draw for draw.
+pub const FORWARD_STREAM: u64 = 1;
+pub const BACKWARD_STREAM: u64 = 2;
+
 pub use model::{DelayModel, LinkModel, LinkParams, LossModel, ReorderPolicy, Verdict};
 
 /// Seconds to nanoseconds, rounded to the nearest ns. Callers pass validated,

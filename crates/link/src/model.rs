@@ -46,7 +46,8 @@ pub enum LossModel {
 }
 
 /// What to do with a sample that arrives after a newer one was released.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ReorderPolicy {
     /// Release every sample when due, even out of order.
     DeliverAll,
@@ -55,6 +56,17 @@ pub enum ReorderPolicy {
     /// Keep FIFO order: a sample is never released before an older one
     /// (a slow sample holds the ones behind it).
     Fifo,
+}
+
+impl ReorderPolicy {
+    /// The config and JSON name: "deliver_all", "drop_late" or "fifo".
+    pub const fn name(self) -> &'static str {
+        match self {
+            ReorderPolicy::DeliverAll => "deliver_all",
+            ReorderPolicy::DropLate => "drop_late",
+            ReorderPolicy::Fifo => "fifo",
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

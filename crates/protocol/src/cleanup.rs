@@ -8,7 +8,9 @@
 //! segment through iceoryx2's own removal function, then anything else that
 //! still carries the namespace's prefix under the shared-memory folder or
 //! iceoryx2's root path. [`namespace_leftovers`] lists those files (tests
-//! assert that it is empty after a run).
+//! assert that it is empty after a run). [`TestNamespace`] does both for a
+//! test: it cleans its namespace on drop and fails the test if anything is
+//! left.
 
 use std::path::{Path, PathBuf};
 
@@ -106,6 +108,86 @@ pub fn namespace_leftovers(namespace: &str) -> Result<Vec<PathBuf>, ProtocolErro
     Ok(found)
 }
 
+/// A namespace owned by one test: dropping it runs [`cleanup_namespace`]
+/// and then panics if anything of the namespace is still listed or on disk,
+/// so a test that leaks iceoryx2 resources fails, and a test that fails (its
+/// panic unwinds through the guard) still cleans up; during such an unwind
+/// the guard only reports what it could not remove.
+///
+/// Create it *before* the namespace's nodes and ports: locals drop in
+/// reverse order of declaration, so they are gone when the guard cleans.
+/// It dereferences to the namespace name (`&ns` passes as `&str`).
+///
+/// ```no_run
+/// let ns = protocol::TestNamespace::new(format!("tp_test_{}_doc", std::process::id()));
+/// let node = protocol::make_node(&ns, "doc").unwrap();
+/// // ... the test ...
+/// # drop(node);
+/// // `node`, then `ns`, drop here: nothing of the namespace is left.
+/// ```
+#[derive(Debug)]
+pub struct TestNamespace {
+    name: String,
+}
+
+impl TestNamespace {
+    /// Guards `name`, which no other test or process may use (tests put
+    /// their pid and name in it).
+    pub fn new(name: impl Into<String>) -> Self {
+        Self { name: name.into() }
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.name
+    }
+
+    /// Cleans the namespace now; `Err` describes what is still left (a node
+    /// that is still alive, a file that could not be removed).
+    pub fn clean(&self) -> Result<NamespaceCleanup, String> {
+        let done = cleanup_namespace(&self.name).map_err(|e| e.to_string())?;
+        let left = namespace_leftovers(&self.name).map_err(|e| e.to_string())?;
+        if done.remaining_nodes > 0 || done.dead_failed > 0 || !left.is_empty() {
+            return Err(format!(
+                "namespace {:?} is not clean: {done:?}, files left {left:?}",
+                self.name
+            ));
+        }
+        Ok(done)
+    }
+}
+
+impl std::ops::Deref for TestNamespace {
+    type Target = str;
+
+    fn deref(&self) -> &str {
+        &self.name
+    }
+}
+
+impl AsRef<str> for TestNamespace {
+    fn as_ref(&self) -> &str {
+        &self.name
+    }
+}
+
+impl std::fmt::Display for TestNamespace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+impl Drop for TestNamespace {
+    fn drop(&mut self) {
+        if let Err(e) = self.clean() {
+            if std::thread::panicking() {
+                eprintln!("TestNamespace: {e}");
+            } else {
+                panic!("{e}");
+            }
+        }
+    }
+}
+
 /// Entries of `dir` (recursing `depth` levels) whose name starts with
 /// `prefix`. Unreadable folders are skipped: they cannot hold our files.
 fn find_prefixed(dir: &Path, prefix: &str, depth: usize, found: &mut Vec<PathBuf>) {
@@ -130,9 +212,13 @@ mod tests {
     use super::*;
     use crate::ipc::make_node;
 
+    fn ns(test: &str) -> TestNamespace {
+        TestNamespace::new(format!("tp_test_{}_{test}", std::process::id()))
+    }
+
     #[test]
     fn a_node_leaves_the_management_segment_and_cleanup_removes_it() {
-        let namespace = format!("tp_test_{}_nsclean", std::process::id());
+        let namespace = ns("nsclean");
         {
             let _node = make_node(&namespace, "short_lived").unwrap();
             assert_eq!(listed_nodes(&namespace).unwrap(), 1);
@@ -160,10 +246,36 @@ mod tests {
 
     #[test]
     fn leftovers_only_match_the_own_prefix() {
-        let a = format!("tp_test_{}_lo_a", std::process::id());
-        let b = format!("{a}x");
+        let a = ns("lo_a");
+        let b = TestNamespace::new(format!("{a}x"));
         let _node = make_node(&b, "other").unwrap();
         assert!(namespace_leftovers(&a).unwrap().is_empty());
         assert!(!namespace_leftovers(&b).unwrap().is_empty());
+    }
+
+    #[test]
+    fn the_guard_cleans_on_drop_and_fails_on_a_live_node() {
+        let name = format!("tp_test_{}_guard", std::process::id());
+        {
+            let guard = TestNamespace::new(name.clone());
+            let _node = make_node(&guard, "guarded").unwrap();
+            // The node is alive: cleaning now must report it.
+            let err = guard.clean().unwrap_err();
+            assert!(err.contains("remaining_nodes: 1"), "{err}");
+        } // `_node` drops first, then the guard cleans.
+        assert_eq!(listed_nodes(&name).unwrap(), 0);
+        assert_eq!(namespace_leftovers(&name).unwrap(), Vec::<PathBuf>::new());
+
+        // A guard dropped while its node lives panics (the leaking test fails).
+        let leaked = std::panic::catch_unwind(|| {
+            let node = make_node(&name, "outlives").unwrap();
+            let guard = TestNamespace::new(name.clone());
+            drop(guard);
+            drop(node);
+        });
+        assert!(leaked.is_err(), "a guard must not pass over a live node");
+        // The node is gone now; a second guard cleans what it left.
+        TestNamespace::new(name.clone()).clean().unwrap();
+        assert_eq!(namespace_leftovers(&name).unwrap(), Vec::<PathBuf>::new());
     }
 }

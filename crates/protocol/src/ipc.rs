@@ -276,5 +276,18 @@ pub fn open_subscriber<T: Debug + ZeroCopySend + 'static>(
         .map_err(|source| ProtocolError::Subscriber { name: full, source })
 }
 
+/// Writes `value` straight into a loaned shared-memory slot and sends it;
+/// false when iceoryx2 refused the loan or the send (the caller counts it).
+#[inline]
+pub fn publish<T: Debug + ZeroCopySend + Copy>(
+    p: &Publisher<ipc::Service, T, ()>,
+    value: T,
+) -> bool {
+    match p.loan_uninit() {
+        Ok(slot) => slot.write_payload(value).send().is_ok(),
+        Err(_) => false,
+    }
+}
+
 #[cfg(test)]
 mod tests;

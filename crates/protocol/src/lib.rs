@@ -6,8 +6,10 @@
 //! - [`services`]: service names and the [`Hop`] enum.
 //! - [`validate`]: [`Validator`], [`Limits`], [`Reject`]: nothing invalid
 //!   reaches an actuator.
+//! - [`wire`]: the [`Wire`] trait the loops use for either data sample.
 //! - [`ipc`]: per-namespace iceoryx2 config, nodes, ports, dead-node cleanup.
-//! - [`cleanup`]: end-of-run removal of everything a namespace left behind.
+//! - [`cleanup`]: end-of-run removal of everything a namespace left behind,
+//!   and [`TestNamespace`], the guard that makes a test clean up its namespace.
 //! - [`layout`]: field tables and the `LAYOUT.md` generator.
 
 pub mod cleanup;
@@ -16,13 +18,14 @@ pub mod layout;
 pub mod samples;
 pub mod services;
 pub mod validate;
+pub mod wire;
 
 pub use cleanup::{
-    NamespaceCleanup, SHM_DIR, cleanup_namespace, listed_nodes, namespace_leftovers,
+    NamespaceCleanup, SHM_DIR, TestNamespace, cleanup_namespace, listed_nodes, namespace_leftovers,
 };
 pub use ipc::{
     CleanupReport, DATA_BUFFER, ProtocolError, ServiceQos, cleanup_dead_nodes, ipc_config,
-    make_node, namespace_prefix, open_publisher, open_subscriber,
+    make_node, namespace_prefix, open_publisher, open_subscriber, publish,
 };
 pub use layout::{FieldDoc, WireLayout, layout_markdown};
 pub use samples::{
@@ -34,3 +37,4 @@ pub use services::{
     SERVICE_SLAVE_TO_SHIM, SERVICE_STATUS, service_name,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
+pub use wire::Wire;

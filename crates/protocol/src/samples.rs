@@ -122,7 +122,8 @@ pub mod status_flags {
 macro_rules! wire_enum {
     ($(#[doc = $d:literal])* $name:ident { $($(#[doc = $vd:literal])* $v:ident = $n:literal),+ $(,)? }) => {
         $(#[doc = $d])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        #[serde(rename_all = "snake_case")]
         #[repr(u32)]
         pub enum $name { $($(#[doc = $vd])* $v = $n),+ }
         impl $name {
@@ -143,6 +144,31 @@ wire_enum! {
     /// `StatusSample::role`.
     Role { Master = 1, Slave = 2, Shim = 3, Supervisor = 4 }
 }
+impl Role {
+    /// Name in file names, logs and JSON ("master", "slave", "shim", "supervisor").
+    pub const fn name(self) -> &'static str {
+        match self {
+            Role::Master => "master",
+            Role::Slave => "slave",
+            Role::Shim => "shim",
+            Role::Supervisor => "supervisor",
+        }
+    }
+
+    /// The three loop processes, in their start order under `telepass run`.
+    pub const PROCESSES: [Role; 3] = [Role::Shim, Role::Slave, Role::Master];
+
+    pub fn from_name(name: &str) -> Option<Role> {
+        Role::ALL.iter().copied().find(|r| r.name() == name)
+    }
+}
+
+impl core::fmt::Display for Role {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 wire_enum! {
     /// `StatusSample::state`.
     ProcState { Starting = 0, Ready = 1, Running = 2, SafeState = 3, Stopping = 4, Done = 5 }

@@ -14,7 +14,8 @@ pub fn service_name(namespace: &str, hop: &str) -> String {
 }
 
 /// One directed leg of the data path through the shim.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Hop {
     MasterToShim,
     ShimToSlave,
@@ -67,6 +68,12 @@ impl Hop {
 
     pub fn from_name(name: &str) -> Option<Hop> {
         Hop::ALL.into_iter().find(|h| h.name() == name)
+    }
+}
+
+impl core::fmt::Display for Hop {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

@@ -4,109 +4,16 @@
 //! floats are written in their shortest round-tripping form (the `csv`
 //! serializer uses `ryu`), so a CSV read back equals the rows written.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::marker::PhantomData;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use teleop::{MasterRow, SlaveRow};
 
 use crate::ReportError;
+pub use record::csv::{CsvSink, ReadRows, csv_header};
 
-/// The CSV header of row type `R`: its serialized field names in order.
-///
-/// Taken from a default row, so it is known before the first real row and a
-/// file always starts with its header, even when a run dies early.
-pub fn csv_header<R: Serialize + Default>() -> Result<Vec<String>, csv::Error> {
-    let mut wtr = csv::Writer::from_writer(Vec::new());
-    wtr.serialize(R::default())?;
-    let bytes = wtr.into_inner().map_err(|e| e.into_error())?;
-    let mut rdr = csv::Reader::from_reader(bytes.as_slice());
-    Ok(rdr.headers()?.iter().map(str::to_owned).collect())
-}
-
-/// A streaming CSV writer for long runs: the header goes out on `open`,
-/// each `push` appends one row to a buffered file, `finish` flushes.
-///
-/// Dropping it without `finish` still flushes (best effort, errors lost), so
-/// call `finish` to learn about a full disk.
-pub struct CsvSink<R> {
-    path: PathBuf,
-    wtr: csv::Writer<BufWriter<File>>,
-    rows: u64,
-    _row: PhantomData<fn(&R)>,
-}
-
-impl<R> std::fmt::Debug for CsvSink<R> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CsvSink")
-            .field("path", &self.path)
-            .field("rows", &self.rows)
-            .finish()
-    }
-}
-
-impl<R: Serialize + Default> CsvSink<R> {
-    pub fn open(path: impl AsRef<Path>) -> Result<Self, ReportError> {
-        let path = path.as_ref().to_path_buf();
-        let csv_err = |source| ReportError::Csv {
-            path: path.clone(),
-            source,
-        };
-        let header = csv_header::<R>().map_err(csv_err)?;
-        let file = File::create(&path).map_err(|e| ReportError::io(&path, e))?;
-        // The header is written by hand so that it is present with zero rows;
-        // rows are then serialized without the writer's own header logic.
-        let mut wtr = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_writer(BufWriter::with_capacity(64 * 1024, file));
-        wtr.write_record(&header).map_err(csv_err)?;
-        Ok(Self {
-            path,
-            wtr,
-            rows: 0,
-            _row: PhantomData,
-        })
-    }
-
-    pub fn push(&mut self, row: &R) -> Result<(), ReportError> {
-        self.wtr.serialize(row).map_err(|source| ReportError::Csv {
-            path: self.path.clone(),
-            source,
-        })?;
-        self.rows += 1;
-        Ok(())
-    }
-
-    /// Push the buffered rows to the OS, e.g. periodically in a long run so
-    /// a crash loses little.
-    pub fn flush(&mut self) -> Result<(), ReportError> {
-        self.wtr.flush().map_err(|e| ReportError::io(&self.path, e))
-    }
-
-    /// Rows pushed so far.
-    pub fn rows(&self) -> u64 {
-        self.rows
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Flush and close; returns the number of rows written.
-    pub fn finish(mut self) -> Result<u64, ReportError> {
-        self.flush()?;
-        Ok(self.rows)
-    }
-}
-
-fn write_rows<R: Serialize + Default>(path: &Path, rows: &[R]) -> Result<(), ReportError> {
-    let mut sink = CsvSink::<R>::open(path)?;
-    for row in rows {
-        sink.push(row)?;
-    }
-    sink.finish().map(drop)
+fn write_rows<R: serde::Serialize + Default>(path: &Path, rows: &[R]) -> Result<(), ReportError> {
+    Ok(record::csv::write_rows(path, rows)?)
 }
 
 pub fn write_master_csv(path: impl AsRef<Path>, rows: &[MasterRow]) -> Result<(), ReportError> {
@@ -117,26 +24,23 @@ pub fn write_slave_csv(path: impl AsRef<Path>, rows: &[SlaveRow]) -> Result<(), 
     write_rows(path.as_ref(), rows)
 }
 
-fn read_rows<D, R>(path: &Path) -> Result<Vec<R>, ReportError>
-where
-    D: for<'de> Deserialize<'de> + Into<R>,
-{
-    let csv_err = |source| ReportError::Csv {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut rdr = csv::Reader::from_path(path).map_err(csv_err)?;
-    rdr.deserialize::<D>()
-        .map(|row| row.map(Into::into).map_err(csv_err))
-        .collect()
+/// Master rows back from a CSV; a torn last line (a killed writer) is
+/// dropped and reported in [`ReadRows::torn_last_line`].
+pub fn read_master_rows(path: impl AsRef<Path>) -> Result<ReadRows<MasterRow>, ReportError> {
+    Ok(record::csv::read_rows::<MasterRowDe, _>(path.as_ref())?)
+}
+
+/// Slave rows back from a CSV (see [`read_master_rows`]).
+pub fn read_slave_rows(path: impl AsRef<Path>) -> Result<ReadRows<SlaveRow>, ReportError> {
+    Ok(record::csv::read_rows::<SlaveRowDe, _>(path.as_ref())?)
 }
 
 pub fn read_master_csv(path: impl AsRef<Path>) -> Result<Vec<MasterRow>, ReportError> {
-    read_rows::<MasterRowDe, _>(path.as_ref())
+    read_master_rows(path).map(|r| r.rows)
 }
 
 pub fn read_slave_csv(path: impl AsRef<Path>) -> Result<Vec<SlaveRow>, ReportError> {
-    read_rows::<SlaveRowDe, _>(path.as_ref())
+    read_slave_rows(path).map(|r| r.rows)
 }
 
 // The telemetry rows derive only `Serialize`, so reading goes through
@@ -322,7 +226,7 @@ mod tests {
         let path = dir.path().join("s.csv");
         std::fs::write(&path, "t_s,x_d_rad\n0,0\n").unwrap();
         let err = read_slave_csv(&path).unwrap_err();
-        assert!(matches!(err, ReportError::Csv { .. }));
+        assert!(matches!(err, ReportError::Record(_)));
         assert!(err.to_string().contains("s.csv"), "{err}");
     }
 }

@@ -10,12 +10,9 @@ pub enum ReportError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: CSV: {source}", path = .path.display())]
-    Csv {
-        path: PathBuf,
-        #[source]
-        source: csv::Error,
-    },
+    /// Telemetry CSV (the message names the file).
+    #[error("{0}")]
+    Record(#[from] record::RecordError),
     #[error("{path}: JSON: {source}", path = .path.display())]
     Json {
         path: PathBuf,

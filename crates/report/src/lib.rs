@@ -12,7 +12,8 @@ pub mod summary;
 pub mod table;
 
 pub use csv_out::{
-    CsvSink, csv_header, read_master_csv, read_slave_csv, write_master_csv, write_slave_csv,
+    CsvSink, ReadRows, csv_header, read_master_csv, read_master_rows, read_slave_csv,
+    read_slave_rows, write_master_csv, write_slave_csv,
 };
 pub use error::ReportError;
 pub use output_dir::OutputDir;

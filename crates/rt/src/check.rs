@@ -496,7 +496,6 @@ impl RtCheckReport {
 mod tests {
     use super::*;
     use std::path::Path;
-    use std::sync::atomic::{AtomicU32, Ordering};
 
     fn write_file(root: &Path, abs: &str, content: &str) {
         let path = root.join(abs.trim_start_matches('/'));
@@ -506,16 +505,11 @@ mod tests {
         std::fs::write(path, content).unwrap();
     }
 
-    fn fresh_root() -> PathBuf {
-        static N: AtomicU32 = AtomicU32::new(0);
-        let dir = std::env::temp_dir().join(format!(
-            "rt-check-{}-{}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    fn fresh_root() -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix("rt-check-")
+            .tempdir()
+            .unwrap()
     }
 
     fn probe(root: &Path) -> Probe {
@@ -536,7 +530,8 @@ mod tests {
 
     #[test]
     fn empty_root_is_robust_and_says_unavailable() {
-        let root = fresh_root();
+        let root_dir = fresh_root();
+        let root = root_dir.path().to_path_buf();
         let mut p = probe(&root);
         p.uname_version = None;
         p.rtprio = None;
@@ -569,7 +564,8 @@ mod tests {
 
     #[test]
     fn preempt_rt_detected_three_ways() {
-        let root = fresh_root();
+        let root_dir = fresh_root();
+        let root = root_dir.path().to_path_buf();
         let mut p = probe(&root);
         assert!(!get(&evaluate(&p, 80), "PREEMPT_RT kernel").ok);
         p.uname_version = Some("#1 SMP PREEMPT_RT Debian 6.1.0".into());
@@ -584,20 +580,25 @@ mod tests {
         );
         let i = evaluate(&p, 80).items.remove(0);
         assert!(i.ok && i.value.contains("kernel config"), "{i:?}");
-        let root2 = fresh_root();
+        let root2_dir = fresh_root();
+        let root2 = root2_dir.path().to_path_buf();
         let mut p2 = probe(&root2);
         p2.uname_version = Some("#1 SMP".into());
         write_file(&root2, "/sys/kernel/realtime", "1\n");
         assert!(get(&evaluate(&p2, 80), "PREEMPT_RT kernel").ok);
-        let fix = get(&evaluate(&probe(&fresh_root()), 80), "PREEMPT_RT kernel")
-            .fix
-            .clone();
+        let fix = get(
+            &evaluate(&probe(fresh_root().path()), 80),
+            "PREEMPT_RT kernel",
+        )
+        .fix
+        .clone();
         assert!(fix.unwrap().contains("linux-image-rt-amd64"));
     }
 
     #[test]
     fn limits_and_capabilities() {
-        let root = fresh_root();
+        let root_dir = fresh_root();
+        let root = root_dir.path().to_path_buf();
         let mut p = probe(&root);
         write_file(
             &root,
@@ -632,7 +633,8 @@ mod tests {
 
     #[test]
     fn sysfs_and_procfs_values() {
-        let root = fresh_root();
+        let root_dir = fresh_root();
+        let root = root_dir.path().to_path_buf();
         let p = probe(&root);
         write_file(&root, "/proc/sys/kernel/sched_rt_runtime_us", "950000\n");
         write_file(&root, "/proc/sys/kernel/sched_rt_period_us", "1000000\n");

@@ -409,7 +409,8 @@ mod tests {
 
     #[test]
     fn hlog_roundtrip_three_intervals() {
-        let path = std::env::temp_dir().join(format!("rt-hlog-{}.hlog", std::process::id()));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rt.hlog");
         let start = SystemTime::UNIX_EPOCH + Duration::from_secs(1_700_000_000);
         let mut rec = IntervalRecorder::new("lat", 10_000_000).unwrap();
         let mut w = HlogWriter::new(&path, start).unwrap();

@@ -10,14 +10,19 @@
 compile_error!("the `rt` crate supports Linux only");
 
 pub mod check;
+pub mod clock;
 mod error;
 pub mod hist;
+pub mod pm_qos;
 pub mod proc_stats;
 pub mod sched;
+pub mod signals;
 pub mod timer;
 
 pub use check::{RtCheckItem, RtCheckReport, rt_check};
+pub use clock::{Clock, ManualClock, Monotonic};
 pub use error::RtError;
 pub use hist::{HlogWriter, IntervalRecorder, LatencyHistogram, Percentiles, render_table};
+pub use pm_qos::CpuDmaLatency;
 pub use sched::{RtApplied, RtRequest, apply};
-pub use timer::{OverrunPolicy, PeriodicTimer, Tick, now_ns, sleep_until_ns};
+pub use timer::{OverrunPolicy, PeriodicTimer, Tick, Wake, now_ns, sleep_until_ns};

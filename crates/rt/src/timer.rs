@@ -16,6 +16,8 @@
 //! `wait()` allocates nothing and makes no syscall but `clock_gettime` (vDSO) and
 //! `clock_nanosleep`.
 
+use crate::clock::{Clock, Monotonic};
+
 const NS_PER_S: u64 = 1_000_000_000;
 
 /// What to do when one or more deadlines have already passed when [`PeriodicTimer::wait`] is
@@ -124,22 +126,70 @@ impl PeriodicTimer {
             .saturating_add(index.saturating_mul(self.period_ns))
     }
 
-    /// Sleep until the next deadline and describe the wake-up.
+    /// Sleep until the next deadline (CLOCK_MONOTONIC) and describe the wake-up.
     pub fn wait(&mut self) -> Tick {
-        let mut deadline_ns = self.deadline_of(self.next_index);
+        self.wait_on(&mut Monotonic)
+    }
+
+    /// [`wait`](Self::wait) on any [`Clock`].
+    pub fn wait_on<C: Clock>(&mut self, clock: &mut C) -> Tick {
+        loop {
+            // Without an early target every wake is a tick.
+            if let Wake::Tick(t) = self.wait_or_early(clock, None, 0) {
+                return t;
+            }
+        }
+    }
+
+    /// Sleeps until the next grid deadline or, if it comes first, until
+    /// `early_ns` (an event between grid points, e.g. a delayed sample's due
+    /// time), which is approached by sleeping to `spin_ns` before it and
+    /// spinning the rest. A wake at or after the grid deadline is a
+    /// [`Wake::Tick`] (the overrun policy applies); an earlier one is a
+    /// [`Wake::Early`] and leaves the grid untouched.
+    pub fn wait_or_early<C: Clock>(
+        &mut self,
+        clock: &mut C,
+        early_ns: Option<u64>,
+        spin_ns: u64,
+    ) -> Wake {
+        let now = clock.now_ns();
+        // The grid point this wait aims for: under Skip every one at or
+        // before `now` is gone, so the first after it.
         let mut missed = 0;
-        let now = now_ns();
+        let mut deadline_ns = self.deadline_of(self.next_index);
         if self.policy == OverrunPolicy::Skip && now >= deadline_ns {
-            // Every grid point at or before `now` is gone: jump to the first one after it.
             missed = (now - deadline_ns) / self.period_ns + 1;
-            self.next_index = self.next_index.saturating_add(missed);
-            deadline_ns = self.deadline_of(self.next_index);
+            deadline_ns = self.deadline_of(self.next_index.saturating_add(missed));
+        }
+        if let Some(e) = early_ns.filter(|e| *e < deadline_ns) {
+            if now < e && !clock.sleep_spin_until_ns(e, spin_ns) {
+                self.sleep_errors += 1;
+            }
+            let woke_ns = clock.now_ns();
+            if woke_ns < deadline_ns {
+                // The grid is untouched: the next wait plans it again.
+                return Wake::Early {
+                    target_ns: e,
+                    woke_ns,
+                };
+            }
+            // The early event ran into the grid deadline: this is that tick.
+            return Wake::Tick(self.commit(deadline_ns, missed, woke_ns));
         }
         // Under CatchUp a passed deadline needs no syscall: return at once.
-        if now < deadline_ns && sleep_until_ns(deadline_ns).is_err() {
+        if now < deadline_ns && !clock.sleep_until_ns(deadline_ns) {
             self.sleep_errors += 1;
         }
-        let woke_ns = now_ns();
+        let woke_ns = clock.now_ns();
+        Wake::Tick(self.commit(deadline_ns, missed, woke_ns))
+    }
+
+    /// The tick for the planned `deadline_ns` (after `missed` skipped grid
+    /// points), woken at `woke_ns`. Latency is measured against the deadline
+    /// slept for, as cyclictest does, however late the wake.
+    fn commit(&mut self, deadline_ns: u64, missed: u64, woke_ns: u64) -> Tick {
+        self.next_index = self.next_index.saturating_add(missed);
         let tick = Tick {
             deadline_ns,
             woke_ns,
@@ -153,6 +203,15 @@ impl PeriodicTimer {
         self.next_index = self.next_index.saturating_add(1);
         tick
     }
+}
+
+/// What woke a [`PeriodicTimer::wait_or_early`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// A grid deadline.
+    Tick(Tick),
+    /// The early target, before the next grid deadline.
+    Early { target_ns: u64, woke_ns: u64 },
 }
 
 /// CLOCK_MONOTONIC now, in ns.
@@ -302,6 +361,48 @@ mod tests {
         let tick = timer.wait();
         assert_eq!(tick.deadline_ns, first.deadline_ns + 4 * period);
         assert!(tick.woke_ns >= tick.deadline_ns);
+    }
+
+    #[test]
+    fn manual_clock_skip_counts_and_late_wake_keeps_its_deadline() {
+        use crate::clock::ManualClock;
+        let mut c = ManualClock::new(0);
+        let mut t = PeriodicTimer::start_at(MS, MS, OverrunPolicy::Skip);
+        let a = t.wait_on(&mut c);
+        assert_eq!((a.deadline_ns, a.missed, a.wakeup_latency_ns), (MS, 0, 0));
+        // A wake 1.2 periods late is that deadline's latency, not a skip.
+        c.push_latency(MS + MS / 5);
+        let b = t.wait_on(&mut c);
+        assert_eq!((b.deadline_ns, b.missed), (2 * MS, 0));
+        assert_eq!(b.wakeup_latency_ns, MS + MS / 5);
+        // The next wait finds 3 ms passed: it skips it and aims for 4 ms.
+        let d = t.wait_on(&mut c);
+        assert_eq!((d.deadline_ns, d.missed, d.grid_index), (4 * MS, 1, 3));
+        assert_eq!(t.missed_total(), 1);
+    }
+
+    #[test]
+    fn early_target_wakes_between_grid_points() {
+        use crate::clock::ManualClock;
+        let mut c = ManualClock::new(0);
+        let mut t = PeriodicTimer::start_at(MS, MS, OverrunPolicy::Skip);
+        assert!(
+            matches!(t.wait_or_early(&mut c, Some(MS / 2), 1000), Wake::Early { target_ns, woke_ns } if target_ns == MS / 2 && woke_ns == MS / 2)
+        );
+        // A target after the deadline is ignored: the tick comes first.
+        match t.wait_or_early(&mut c, Some(3 * MS), 1000) {
+            Wake::Tick(k) => assert_eq!((k.deadline_ns, k.grid_index), (MS, 0)),
+            w => panic!("{w:?}"),
+        }
+        // An early wake preempted past the deadline is that tick.
+        c.push_latency(MS);
+        match t.wait_or_early(&mut c, Some(2 * MS - 10), 1000) {
+            Wake::Tick(k) => {
+                assert_eq!((k.deadline_ns, k.grid_index, k.missed), (2 * MS, 1, 0));
+                assert_eq!(k.wakeup_latency_ns, MS - 10);
+            }
+            w => panic!("{w:?}"),
+        }
     }
 
     #[test]

@@ -1,64 +1,24 @@
-//! Proves the real-time paths do not allocate: a counting global allocator counts allocations
-//! made by the armed thread only (other harness threads may allocate freely meanwhile).
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+//! Proves the real-time paths do not allocate: the global `RtAlloc` counts
+//! allocation events per thread, so only the measuring thread's allocations
+//! are counted (other harness threads may allocate freely meanwhile).
 
 use rt::{IntervalRecorder, LatencyHistogram, OverrunPolicy, PeriodicTimer};
 
-struct Counting;
-
-thread_local! {
-    // Per thread, so tests running in parallel cannot see each other's allocations.
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // try_with: the thread-locals may already be gone during thread teardown.
-    if ARMED.try_with(|a| a.get()).unwrap_or(false) {
-        let _ = ALLOCS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-// SAFETY: forwards to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Never reserved: every request goes on to `System`, only counted.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: rtalloc::RtAlloc = rtalloc::RtAlloc::new();
 
-/// Allocations made by this thread while running `f`.
+/// Allocation events (alloc, alloc_zeroed, realloc) made by this thread
+/// while running `f`.
 fn allocations_in(f: impl FnOnce()) -> u64 {
-    let before = ALLOCS.with(Cell::get);
-    ARMED.with(|a| a.set(true));
+    let before = rtalloc::thread_allocs();
     f();
-    ARMED.with(|a| a.set(false));
-    ALLOCS.with(Cell::get) - before
+    rtalloc::thread_allocs() - before
 }
 
 #[test]
 fn the_counter_sees_allocations() {
-    // Guards against a vacuous pass: an allocation in the armed window must be counted.
+    // Guards against a vacuous pass: an allocation in the measured window must be counted.
     let n = allocations_in(|| {
         std::hint::black_box(vec![1u8; 64]);
     });

@@ -32,4 +32,4 @@ pub use pool::{
     CLASS_COUNT, MAX_BLOCK, MAX_BLOCKS_PER_CLASS, MIN_BLOCK, PoolConfig, ReserveError,
     ReserveReport, RtAlloc, class_for, class_size,
 };
-pub use stats::{AllocStats, thread_allocs};
+pub use stats::{AllocStats, bypass_pool, thread_allocs, thread_system_allocs};

@@ -13,7 +13,7 @@ use core::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicUsize, Ordering};
 use std::alloc::System;
 
 use crate::freelist::FreeList;
-use crate::stats::{AllocStats, Counters, bump_thread, inc};
+use crate::stats::{AllocStats, Counters, bump_thread, bump_thread_system, bypassing, inc};
 
 /// Number of size classes: 16, 32, 64, 128, 256, 512, 1024 bytes.
 pub const CLASS_COUNT: usize = 7;
@@ -151,10 +151,11 @@ impl Default for RtAlloc {
     }
 }
 
-/// Why a poolable request went to `System`.
+/// Why a request went to `System`.
 enum Miss {
     Exhausted,
     Unpooled,
+    Bypass,
 }
 
 impl RtAlloc {
@@ -314,6 +315,9 @@ impl RtAlloc {
     /// A pool block for `layout`, or why not.
     #[inline]
     fn try_pool(&self, layout: Layout) -> Result<*mut u8, Miss> {
+        if bypassing() {
+            return Err(Miss::Bypass);
+        }
         let Some(i) = class_for(layout.size(), layout.align()) else {
             return Err(Miss::Unpooled);
         };
@@ -334,9 +338,11 @@ impl RtAlloc {
 
     #[inline]
     fn count_miss(&self, m: Miss) {
+        bump_thread_system();
         match m {
             Miss::Exhausted => inc(&self.counters.fallback_exhausted, 1),
             Miss::Unpooled => inc(&self.counters.fallback_unpooled, 1),
+            Miss::Bypass => inc(&self.counters.bypassed, 1),
         }
     }
 

@@ -9,6 +9,36 @@ thread_local! {
     // `#[thread_local]` slot: touching it never allocates and never registers
     // a TLS destructor, so the allocator can use it without recursing.
     static THREAD_ALLOCS: Cell<u64> = const { Cell::new(0) };
+    static THREAD_SYSTEM: Cell<u64> = const { Cell::new(0) };
+    static BYPASS: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Counts one allocation of this thread that went to `System`.
+#[inline]
+pub(crate) fn bump_thread_system() {
+    let _ = THREAD_SYSTEM.try_with(|c| c.set(c.get().wrapping_add(1)));
+}
+
+/// Allocation events of the calling thread that reached the system
+/// allocator (pool misses, large requests, or a bypassing thread's).
+/// Equal values before and after a window prove the thread never entered
+/// the system allocator in it.
+#[inline]
+pub fn thread_system_allocs() -> u64 {
+    THREAD_SYSTEM.try_with(Cell::get).unwrap_or(0)
+}
+
+/// From now on the calling thread's allocations go straight to `System`
+/// and never take pool blocks. For the non-real-time threads of a real-time
+/// process (e.g. a writer doing file IO), so their allocations can neither
+/// drain the pool the loop relies on nor count as the loop's fallbacks.
+pub fn bypass_pool() {
+    let _ = BYPASS.try_with(|b| b.set(true));
+}
+
+#[inline]
+pub(crate) fn bypassing() -> bool {
+    BYPASS.try_with(Cell::get).unwrap_or(false)
 }
 
 /// Counts one allocation event (alloc, alloc_zeroed or realloc) on this thread.
@@ -49,10 +79,14 @@ pub struct AllocStats {
     pub fallback_unpooled: u64,
     /// Reallocs that kept their pool block (new size still fits the class).
     pub realloc_in_place: u64,
+    /// Requests of threads that called [`bypass_pool`], sent to `System`
+    /// by design (not counted in [`AllocStats::fallbacks`]).
+    pub bypassed: u64,
 }
 
 impl AllocStats {
-    /// Every allocation that reached `System` (the real-time hazard).
+    /// Every allocation of a pool-using thread that reached `System` (the
+    /// real-time hazard); bypassing threads' requests are not included.
     pub fn fallbacks(&self) -> u64 {
         self.fallback_exhausted + self.fallback_unpooled
     }
@@ -78,6 +112,7 @@ impl AllocStats {
                 .fallback_unpooled
                 .wrapping_sub(earlier.fallback_unpooled),
             realloc_in_place: self.realloc_in_place.wrapping_sub(earlier.realloc_in_place),
+            bypassed: self.bypassed.wrapping_sub(earlier.bypassed),
         }
     }
 }
@@ -94,6 +129,7 @@ pub(crate) struct Counters {
     pub(crate) fallback_exhausted: AtomicU64,
     pub(crate) fallback_unpooled: AtomicU64,
     pub(crate) realloc_in_place: AtomicU64,
+    pub(crate) bypassed: AtomicU64,
 }
 
 #[inline]
@@ -113,6 +149,7 @@ impl Counters {
             fallback_exhausted: AtomicU64::new(0),
             fallback_unpooled: AtomicU64::new(0),
             realloc_in_place: AtomicU64::new(0),
+            bypassed: AtomicU64::new(0),
         }
     }
 
@@ -128,6 +165,7 @@ impl Counters {
             fallback_exhausted: r(&self.fallback_exhausted),
             fallback_unpooled: r(&self.fallback_unpooled),
             realloc_in_place: r(&self.realloc_in_place),
+            bypassed: r(&self.bypassed),
         }
     }
 }

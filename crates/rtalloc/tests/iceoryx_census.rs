@@ -1,75 +1,70 @@
 //! Which heap allocations does iceoryx2 0.10 make per sample?
 //!
-//! An independent recording allocator (not `RtAlloc`) logs the size/align of
-//! every allocation and deallocation made by the armed thread, phase by
-//! phase: `loan_uninit`, `write_payload`, `send`, `receive`, drop of the
-//! received sample.
+//! The global `RtAlloc` (pool reserved) counts the allocations and
+//! deallocations of each phase: `loan_uninit`, `write_payload`, `send`,
+//! `receive`, drop of the received sample. The binary runs without libtest
+//! (`harness = false`), so no other thread allocates or frees during a phase
+//! and the global counters (deallocations, bytes, pool hits and frees) are the
+//! phase's own; `thread_allocs` confirms the allocations are this thread's.
+// Test code without libtest (`harness = false`): unwrap is the assertion.
+#![allow(clippy::unwrap_used)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use rtalloc::{AllocStats, PoolConfig, RtAlloc, thread_allocs};
 
-use protocol::{CommandSample, Hop, ServiceQos, make_node, open_publisher, open_subscriber};
-
-const MAX_RECORDS: usize = 16;
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<[(usize, usize); MAX_RECORDS]> = const { Cell::new([(0, 0); MAX_RECORDS]) };
-    static N_ALLOCS: Cell<usize> = const { Cell::new(0) };
-    static N_FREES: Cell<usize> = const { Cell::new(0) };
-}
-
-struct Recorder;
-
-fn armed() -> bool {
-    ARMED.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Recorder {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if armed() {
-            let n = N_ALLOCS.get();
-            if n < MAX_RECORDS {
-                let mut a = ALLOCS.get();
-                a[n] = (layout.size(), layout.align());
-                ALLOCS.set(a);
-            }
-            N_ALLOCS.set(n + 1);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if armed() {
-            N_FREES.set(N_FREES.get() + 1);
-        }
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if armed() {
-            N_ALLOCS.set(N_ALLOCS.get() + 1);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use protocol::{
+    CommandSample, Hop, ServiceQos, TestNamespace, make_node, open_publisher, open_subscriber,
+};
 
 #[global_allocator]
-static A: Recorder = Recorder;
+static ALLOC: RtAlloc = RtAlloc::new();
 
-/// (allocation layouts, number of deallocations) made while running `f`.
-fn record<R>(f: impl FnOnce() -> R) -> (R, Vec<(usize, usize)>, usize) {
-    N_ALLOCS.set(0);
-    N_FREES.set(0);
-    ARMED.set(true);
-    let r = f();
-    ARMED.set(false);
-    let n = N_ALLOCS.get();
-    let layouts = ALLOCS.get()[..n.min(MAX_RECORDS)].to_vec();
-    (r, layouts, N_FREES.get())
+/// What one phase did.
+#[derive(Debug, Clone, Copy)]
+struct Phase {
+    /// Global counters, after minus before.
+    d: AllocStats,
+    /// Allocation events (alloc, alloc_zeroed, realloc) of this thread.
+    thread: u64,
 }
 
-#[test]
+impl Phase {
+    /// Allocation events on this thread, checked against the global count
+    /// (no other thread may allocate while a phase runs).
+    fn allocs(&self) -> u64 {
+        assert_eq!(
+            self.thread,
+            self.d.allocs + self.d.reallocs,
+            "allocations of another thread in the window: {self:?}"
+        );
+        self.thread
+    }
+
+    fn summary(&self) -> String {
+        let d = &self.d;
+        format!(
+            "{} alloc(s) of {} B ({} from the pool), {} free(s) ({} to the pool)",
+            self.thread, d.bytes_allocated, d.pool_hits, d.deallocs, d.pool_frees
+        )
+    }
+}
+
+/// The result of `f` and what it allocated and freed.
+fn record<R>(f: impl FnOnce() -> R) -> (R, Phase) {
+    let (s0, t0) = (ALLOC.stats(), thread_allocs());
+    let r = f();
+    let (s1, t1) = (ALLOC.stats(), thread_allocs());
+    let phase = Phase {
+        d: s1.since(&s0),
+        thread: t1 - t0,
+    };
+    (r, phase)
+}
+
 fn one_small_allocation_per_loan_none_in_send_or_receive() {
-    let ns = format!("tp_rtalloc_census_{}", std::process::id());
+    ALLOC.reserve(&PoolConfig::default()).unwrap();
+
+    // Dropped last: removes the namespace's files and fails if any is left.
+    let ns = TestNamespace::new(format!("tp_rtalloc_census_{}", std::process::id()));
     let node = make_node(&ns, "census").unwrap();
     let hop = Hop::MasterToShim.service();
     let publisher = open_publisher::<CommandSample>(&node, &ns, hop, &ServiceQos::DATA).unwrap();
@@ -88,43 +83,55 @@ fn one_small_allocation_per_loan_none_in_send_or_receive() {
     }
 
     for seq in 100..110 {
-        let (uninit, loan_allocs, loan_frees) = record(|| publisher.loan_uninit().unwrap());
-        let (sample, write_allocs, _) = record(|| {
+        let (uninit, loan) = record(|| publisher.loan_uninit().unwrap());
+        let (sample, write) = record(|| {
             uninit.write_payload(CommandSample {
                 seq,
                 ..Default::default()
             })
         });
-        let (_, send_allocs, send_frees) = record(|| sample.send().unwrap());
-        let (received, recv_allocs, recv_frees) = record(|| subscriber.receive().unwrap());
+        let (_, send) = record(|| sample.send().unwrap());
+        let (received, recv) = record(|| subscriber.receive().unwrap());
         assert_eq!(received.as_ref().map(|s| s.payload().seq), Some(seq));
-        let (_, drop_allocs, drop_frees) = record(|| drop(received));
+        let (_, dropped) = record(|| drop(received));
 
         if seq == 100 {
             eprintln!(
-                "iceoryx2 census: loan_uninit allocs {loan_allocs:?} frees {loan_frees}; \
-                 write_payload allocs {write_allocs:?}; send allocs {send_allocs:?} \
-                 frees {send_frees}; receive allocs {recv_allocs:?} frees {recv_frees}; \
-                 drop(sample) allocs {drop_allocs:?} frees {drop_frees}"
+                "iceoryx2 census: loan_uninit {}; write_payload {}; send {}; receive {}; \
+                 drop(sample) {}",
+                loan.summary(),
+                write.summary(),
+                send.summary(),
+                recv.summary(),
+                dropped.summary()
             );
         }
-        assert_eq!(
-            loan_allocs.len(),
-            1,
-            "exactly one allocation per loan_uninit"
-        );
-        let (size, align) = loan_allocs[0];
+        assert_eq!(loan.allocs(), 1, "exactly one allocation per loan_uninit");
+        assert_eq!(loan.d.reallocs, 0, "a fresh allocation, not a realloc");
+        // Size from the byte counter; the alignment is not counted, but a pool
+        // hit means `class_for(size, align)` found a class for both.
+        let size = loan.d.bytes_allocated;
         assert!(
-            size <= rtalloc::MAX_BLOCK && align <= 16,
-            "the loan's allocation ({size} B, align {align}) fits an RtAlloc class"
+            size <= rtalloc::MAX_BLOCK as u64 && loan.d.pool_hits == 1 && loan.d.fallbacks() == 0,
+            "the loan's allocation ({size} B) fits an RtAlloc class: {loan:?}"
         );
-        assert_eq!(loan_frees, 0);
-        assert!(write_allocs.is_empty());
-        assert!(send_allocs.is_empty(), "send does not allocate");
-        assert_eq!(send_frees, 1, "send releases the loan's allocation");
-        assert!(recv_allocs.is_empty(), "receive does not allocate");
-        assert_eq!(recv_frees, 0);
-        assert!(drop_allocs.is_empty());
-        assert_eq!(drop_frees, 0);
+        assert_eq!(loan.d.deallocs, 0);
+        assert_eq!(write.allocs(), 0);
+        assert_eq!(send.allocs(), 0, "send does not allocate");
+        assert_eq!(
+            (send.d.deallocs, send.d.pool_frees),
+            (1, 1),
+            "send releases the loan's (pool) allocation"
+        );
+        assert_eq!(recv.allocs(), 0, "receive does not allocate");
+        assert_eq!(recv.d.deallocs, 0);
+        assert_eq!(dropped.allocs(), 0);
+        assert_eq!(dropped.d.deallocs, 0);
     }
+}
+
+/// `harness = false`: no libtest threads run beside the measured code.
+fn main() {
+    one_small_allocation_per_loan_none_in_send_or_receive();
+    println!("test one_small_allocation_per_loan_none_in_send_or_receive ... ok");
 }

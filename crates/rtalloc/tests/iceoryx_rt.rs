@@ -6,7 +6,9 @@
 
 use rtalloc::{PoolConfig, RtAlloc, thread_allocs};
 
-use protocol::{CommandSample, Hop, ServiceQos, make_node, open_publisher, open_subscriber};
+use protocol::{
+    CommandSample, Hop, ServiceQos, TestNamespace, make_node, open_publisher, open_subscriber,
+};
 
 #[global_allocator]
 static ALLOC: RtAlloc = RtAlloc::new();
@@ -28,7 +30,8 @@ fn minor_faults() -> i64 {
 fn steady_state_loop_is_pool_only_and_fault_free() {
     ALLOC.reserve(&PoolConfig::default()).unwrap();
 
-    let ns = format!("tp_rtalloc_loop_{}", std::process::id());
+    // Dropped last: removes the namespace's files and fails if any is left.
+    let ns = TestNamespace::new(format!("tp_rtalloc_loop_{}", std::process::id()));
     let node = make_node(&ns, "loop").unwrap();
     let hop = Hop::ShimToSlave.service();
     let publisher = open_publisher::<CommandSample>(&node, &ns, hop, &ServiceQos::DATA).unwrap();

@@ -15,8 +15,8 @@ pub enum RuntimeError {
     Link(#[from] link::LinkError),
     #[error("real-time setup: {0}")]
     Rt(#[from] rt::RtError),
-    #[error("report output: {0}")]
-    Report(#[from] report::ReportError),
+    #[error("{0}")]
+    Record(#[from] record::RecordError),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -33,15 +33,6 @@ pub enum RuntimeError {
     Timeout { what: String, waited_s: f64 },
     #[error("stopped by a signal before the run started")]
     Interrupted,
-    #[error("could not start {role}: {source}")]
-    Spawn {
-        role: &'static str,
-        source: std::io::Error,
-    },
-    #[error("{role} exited before it was ready ({exit})")]
-    EarlyExit { role: &'static str, exit: String },
-    #[error("invalid duration {text:?}: {reason}")]
-    Duration { text: String, reason: &'static str },
     #[error("{0}")]
     Other(String),
 }

@@ -1,40 +1,38 @@
-//! The real-time runtime: the master (1 kHz), slave (5 Hz) and shim
-//! (delay/loss link) process loops over iceoryx2 shared memory, and the
-//! supervisor behind `telepass run`.
+//! The real-time processes: the master (1 kHz), slave (5 Hz) and shim
+//! (delay/loss link) as one loop ([`process_loop`]) over three kinds of
+//! work ([`side::Side`] for the master and the slave, [`shim::Shim`]), on
+//! iceoryx2 shared memory.
 //!
-//! Each loop runs the exact step code of the simulator (`teleop` sides,
+//! Each loop runs the exact step code of the simulator (`teleop` devices,
 //! `link` model) on an absolute CLOCK_MONOTONIC grid shared by all three
 //! processes through the start command's `start_at_ns`. In the steady state
-//! a loop does no IO and takes no lock; its memory (rows, histograms, delay
-//! lines) is allocated and touched before the timer starts.
+//! a loop does no IO and takes no lock; its memory (histograms, sequence
+//! maps, delay lines, the telemetry ring) is allocated and touched before
+//! the timer starts, and its rows and live statistics leave through a
+//! lock-free ring and atomics to the process's writer thread (`record`).
+//!
+//! Layers, each depending only on those before it:
+//! - [`port`] (traits), [`iox`] (iceoryx2), [`mem`] (in-memory);
+//! - [`lanes`]: the one receive path and the one send path;
+//! - [`control`]: heartbeats, start and stop;
+//! - [`process_loop`]: the loop;
+//! - [`codec`], [`side`], [`shim`]: what the roles do in it;
+//! - [`process`]: a whole process over iceoryx2.
 
-pub mod accounting;
-mod collect;
-mod common;
-pub mod device;
-pub mod duration;
+pub mod codec;
+pub mod control;
 mod error;
-mod finish;
-pub mod live;
-pub mod master;
+pub mod iox;
+pub mod lanes;
+pub mod mem;
 mod opts;
-pub mod ports;
-pub mod result;
-pub mod seqfile;
-pub mod seqmap;
+pub mod port;
+pub mod process;
+pub mod process_loop;
 pub mod shim;
-mod side_io;
-pub mod signals;
-pub mod slave;
-pub mod soak;
-pub mod stats;
-pub mod supervisor;
+pub mod side;
+pub mod steady;
 
-pub use collect::{Fault, ModeRun, safe_state_s};
-pub use common::{ROW_CAP, period_ns};
-pub use device::{MasterDevice, SlaveDevice};
-pub use duration::parse_duration_s;
 pub use error::RuntimeError;
-pub use opts::{ProcessOpts, role_name};
-pub use result::{ProcessResult, RtRecord, read_result, result_path};
-pub use supervisor::{SupervisorOpts, describe_exit};
+pub use opts::ProcessOpts;
+pub use process::{period_ns, run_master, run_shim, run_side, run_slave};

@@ -13,30 +13,29 @@ pub struct ProcessOpts {
     /// Only a start command with this run id is obeyed; `None` (by hand):
     /// any start command that is not already over.
     pub run_id: Option<u64>,
-    /// Where `<role>-<incarnation>.{json,csv,hlog}` are written.
+    /// Where `<role>-<incarnation>.{json,csv,hlog,seq.json}` are written.
     pub result_dir: PathBuf,
     /// 0 for the first start, +1 per restart by the supervisor.
     pub incarnation: u32,
     /// Without a supervisor: wait until the two peers are ready, then issue
     /// the start command (unless one is already there) and start.
     pub start_now: bool,
-    /// Expected run length, for pre-allocating the telemetry rows. The start
-    /// command's duration decides when the loop stops.
+    /// Expected run length: sizes the sequence maps, and is the duration
+    /// of a start command this process issues itself (`start_now`). The
+    /// start command's duration decides when the loop stops.
     pub duration_s: f64,
     /// The process's global allocator, to count allocations that reached the
     /// system allocator in the steady state.
     pub alloc: Option<&'static rtalloc::RtAlloc>,
-    /// Keep and write the telemetry rows (master and slave).
+    /// Stream the telemetry rows to CSV (master and slave).
     pub write_rows: bool,
-    /// Write live results (`<role>-snapshot.json`, interval `.hlog`) every
-    /// this many seconds from a writer thread; `None`: only at the end.
+    /// Live statistics (interval `.hlog`, `<role>-snapshot.json`) every this
+    /// many seconds; `None`: the config's `runtime.hlog_interval_s`.
     pub live_interval_s: Option<f64>,
 }
 
 impl ProcessOpts {
-    /// Defaults for a process run by hand in `namespace`. The live interval
-    /// comes from the [`crate::live::LIVE_ENV`] environment variable (set by
-    /// `telepass soak` for its children), if set to a positive number.
+    /// Defaults for a process run by hand in `namespace`.
     pub fn new(pc: PcMode, namespace: impl Into<String>, result_dir: impl Into<PathBuf>) -> Self {
         Self {
             pc,
@@ -48,20 +47,7 @@ impl ProcessOpts {
             duration_s: 0.0,
             alloc: None,
             write_rows: true,
-            live_interval_s: std::env::var(crate::live::LIVE_ENV)
-                .ok()
-                .and_then(|v| v.trim().parse::<f64>().ok())
-                .filter(|s| s.is_finite() && *s > 0.0),
+            live_interval_s: None,
         }
-    }
-}
-
-/// The three process roles, with their file and log names.
-pub fn role_name(role: protocol::Role) -> &'static str {
-    match role {
-        protocol::Role::Master => "master",
-        protocol::Role::Slave => "slave",
-        protocol::Role::Shim => "shim",
-        protocol::Role::Supervisor => "supervisor",
     }
 }

@@ -15,10 +15,7 @@ use teleop::{
     CommandIn, FeedbackIn, MasterRow, MasterSide, Metrics, MetricsAccumulator, SlaveRow, SlaveSide,
 };
 
-/// Stream ids of the link's random draws; the shim uses the same ones so a
-/// real-time run replays the simulator's delays and losses.
-pub const FORWARD_STREAM: u64 = 1;
-pub const BACKWARD_STREAM: u64 = 2;
+pub use link::{BACKWARD_STREAM, FORWARD_STREAM};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -48,12 +45,6 @@ pub struct SimRun {
     pub wall_s: f64,
 }
 
-/// Periods in integer nanoseconds, so the two loops' instants coincide
-/// exactly (1 kHz and 5 Hz share every 200th tick).
-fn period_ns(hz: f64) -> u64 {
-    (1e9 / hz).round() as u64
-}
-
 /// Runs the experiment once with the given passivity mode. With `record`
 /// false, no telemetry rows are kept (sweeps need only the metrics).
 pub fn simulate(exp: &Experiment, mode: PcMode, record: bool) -> Result<SimRun, SimError> {
@@ -68,14 +59,16 @@ pub fn simulate_with_progress(
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimRun, SimError> {
     let started = Instant::now();
-    let master_ns = period_ns(exp.master_hz);
-    let slave_ns = period_ns(exp.slave_hz);
-    if master_ns == 0 || slave_ns == 0 {
+    // Integer ns, so the two loops' instants coincide exactly.
+    let (Some(master_ns), Some(slave_ns)) = (
+        config::period_ns(exp.master_hz),
+        config::period_ns(exp.slave_hz),
+    ) else {
         return Err(SimError::Rate {
             master_hz: exp.master_hz,
             slave_hz: exp.slave_hz,
         });
-    }
+    };
     let duration_ns = (exp.duration_s * 1e9).round() as u64;
     let master_dt = master_ns as f64 * 1e-9;
     let slave_dt = slave_ns as f64 * 1e-9;

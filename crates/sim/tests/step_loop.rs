@@ -1,45 +1,26 @@
 //! The simulator's step loop allocates nothing and is bit-for-bit
 //! deterministic.
 //!
-//! Allocation is counted by a global allocator on this test thread only
-//! (other test threads in this binary don't disturb the count). A run
-//! allocates during set-up (link trace, delay lines, row buffers); the loop
-//! must not, so a 4× longer run must allocate exactly as often.
+//! Allocation is counted by the global `RtAlloc` on this test thread only
+//! (`rtalloc::thread_allocs`: other test threads in this binary don't
+//! disturb the count). A run allocates during set-up (link trace, delay
+//! lines, row buffers); the loop must not, so a 4× longer run must allocate
+//! exactly as often.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
 use config::Experiment;
 use ptdpc::PcMode;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// Never reserved: every request goes on to `System`, only counted.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: rtalloc::RtAlloc = rtalloc::RtAlloc::new();
 
+/// Allocation events (alloc, alloc_zeroed, realloc) of this thread in `f`.
 fn allocs_of(f: impl FnOnce()) -> u64 {
-    let before = ALLOCS.with(Cell::get);
+    let before = rtalloc::thread_allocs();
     f();
-    ALLOCS.with(Cell::get) - before
+    rtalloc::thread_allocs() - before
 }
 
 fn preset(duration_s: f64) -> Experiment {
@@ -59,6 +40,8 @@ fn step_loop_does_not_allocate() {
             let b = allocs_of(|| {
                 sim::simulate(&long, mode, record).unwrap();
             });
+            // Set-up allocates: a zero here would mean the counter is dead.
+            assert!(a > 0, "{mode:?} record={record}: no allocation counted");
             assert_eq!(
                 a, b,
                 "{mode:?} record={record}: 10 s run made {a} allocations, 40 s run {b}"

@@ -4,6 +4,7 @@
 //! No clock reads, no IO, no allocation in `step`: time comes in as an
 //! argument, so the simulator and a replay are exact.
 
+pub mod device;
 pub mod master;
 pub mod metrics;
 pub mod slave;
@@ -11,6 +12,7 @@ pub mod telemetry;
 pub mod units;
 pub mod watchdog;
 
+pub use device::Device;
 pub use master::{CommandOut, FeedbackIn, MasterSide};
 pub use metrics::{Metrics, MetricsAccumulator};
 pub use slave::{CommandIn, FeedbackOut, SlaveSide};

@@ -26,6 +26,8 @@ pub struct CommandOut {
     pub energy_in_j: f64,
     /// The feedback watchdog is holding the feedback at (or ramping to) zero.
     pub watchdog: bool,
+    /// The master passivity controller acted on this step.
+    pub pc_active: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -116,6 +118,7 @@ impl MasterSide {
             v_m_rad_s: state.v_rad_s,
             energy_in_j: pc.energy_in_j * self.units.master_obs_to_channel_j,
             watchdog: self.watchdog.tripped(),
+            pc_active: pc.active,
         };
         (row, out)
     }

@@ -32,6 +32,8 @@ pub struct FeedbackOut {
     pub energy_in_j: f64,
     /// The command watchdog holds the steering and stops the vehicle.
     pub watchdog: bool,
+    /// The slave passivity controller acted on this step.
+    pub pc_active: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -158,6 +160,7 @@ impl SlaveSide {
             x_sc_rad: self.x_sc_rad,
             energy_in_j: pc.energy_in_j * self.units.slave_obs_to_channel_j,
             watchdog: stale,
+            pc_active: pc.active,
         };
         (row, out)
     }

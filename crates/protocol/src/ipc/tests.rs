@@ -1,11 +1,13 @@
 use super::*;
+use crate::cleanup::TestNamespace;
 use crate::samples::{CommandSample, ControlSample, FeedbackSample};
 use crate::services::{Hop, SERVICE_CONTROL};
 use iceoryx2::port::update_connections::UpdateConnections;
 
-/// A namespace no other test (or concurrent `cargo test`) uses.
-fn ns(test: &str) -> String {
-    format!("tp_test_{}_{test}", std::process::id())
+/// A namespace no other test (or concurrent `cargo test`) uses, cleaned
+/// (and checked to be empty) when the guard drops: bind it before the nodes.
+fn ns(test: &str) -> TestNamespace {
+    TestNamespace::new(format!("tp_test_{}_{test}", std::process::id()))
 }
 
 fn bytes_of<T: Copy>(v: &T) -> &[u8] {
@@ -50,11 +52,12 @@ fn prefix_is_a_valid_distinct_file_name() {
 
 #[test]
 fn node_has_signal_handling_disabled() {
-    let node = make_node(&ns("sig"), "sig_node").unwrap();
+    let ns = ns("sig");
+    let node = make_node(&ns, "sig_node").unwrap();
     assert_eq!(node.signal_handling_mode(), SignalHandlingMode::Disabled);
     let too_long = "n".repeat(NodeName::max_len() + 1);
     assert!(matches!(
-        make_node(&ns("sig"), &too_long),
+        make_node(&ns, &too_long),
         Err(ProtocolError::InvalidNodeName { .. })
     ));
 }
@@ -184,7 +187,7 @@ fn cleanup_removes_dead_node() {
     let namespace = ns("dead");
     let status = std::process::Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "ipc::tests::dead_node_child", "--nocapture"])
-        .env(CHILD_ENV, &namespace)
+        .env(CHILD_ENV, namespace.as_str())
         .status()
         .unwrap();
     assert!(status.success());

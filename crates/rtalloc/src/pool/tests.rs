@@ -171,3 +171,31 @@ fn thread_counter_counts_this_thread_only() {
     let other = std::thread::spawn(crate::thread_allocs).join().unwrap();
     assert_eq!(other, 0, "a fresh thread that only reads starts at zero");
 }
+
+#[test]
+fn a_bypassing_thread_never_takes_pool_blocks() {
+    let a = std::sync::Arc::new(RtAlloc::new());
+    a.reserve(&PoolConfig::uniform(8)).unwrap();
+    let a2 = a.clone();
+    // On a thread of its own: the flag is per thread.
+    let (owned, sys) = std::thread::spawn(move || {
+        crate::bypass_pool();
+        let before = crate::thread_system_allocs();
+        let p = unsafe { a2.alloc(l(32, 8)) };
+        let owned = a2.owns(p);
+        unsafe { a2.dealloc(p, l(32, 8)) };
+        (owned, crate::thread_system_allocs() - before)
+    })
+    .join()
+    .unwrap();
+    assert!(!owned);
+    assert_eq!(sys, 1);
+    let s = a.stats();
+    assert_eq!((s.bypassed, s.pool_hits, s.fallbacks()), (1, 0, 0));
+    // This thread still uses the pool.
+    let before = crate::thread_system_allocs();
+    let p = unsafe { a.alloc(l(32, 8)) };
+    assert!(a.owns(p));
+    unsafe { a.dealloc(p, l(32, 8)) };
+    assert_eq!(crate::thread_system_allocs(), before);
+}

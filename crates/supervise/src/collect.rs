@@ -1,25 +1,32 @@
-//! After a mode's run: read every process's result and rows, merge the
-//! incarnations of a restarted process, compute the paper's metrics from the
-//! rows with the simulator's accumulator, and build the `timing` section.
+//! After a mode's run: read what every process wrote (its result, and the
+//! rows it streamed, also for an incarnation killed before it could write a
+//! result), merge the incarnations of a restarted process, compute the
+//! paper's metrics from the rows with the simulator's accumulator, and build
+//! the `timing` section.
 
 use std::path::Path;
 
 use config::Experiment;
+use protocol::{Hop, Role};
 use ptdpc::PcMode;
+use record::files::{read_json, result_path};
+use record::hist::HistDump;
+use record::hops::{HopRx, Rejects};
+use record::result::{LinkRecord, ProcessResult};
 use rt::Percentiles;
 use serde::Serialize;
 use serde_json::{Value, json};
 use teleop::{MasterRow, Metrics, MetricsAccumulator, SlaveRow, UnitMap};
 
-use crate::result::{LinkRecord, ProcessResult, read_result, result_path};
-use crate::stats::{HistDump, HopRx};
-use crate::{RuntimeError, period_ns};
+use crate::SuperviseError;
+use crate::error::period_ns;
+use crate::safe_state::{SafeState, safe_state_s, safe_state_spans};
 
 /// One entry of `faults` in report.json.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Fault {
     pub pc: String,
-    pub process: String,
+    pub process: Role,
     /// Incarnation that failed (0 = first start).
     pub incarnation: u32,
     /// When the supervisor saw it exit, s after the run's start.
@@ -30,8 +37,12 @@ pub struct Fault {
     pub restarted_at_s: Option<f64>,
     /// How long the surviving side(s) held their safe state (watchdog column).
     pub safe_state_s: f64,
-    /// Each survivor's safe state after this fault (filled by the supervisor).
-    pub safe_states: Vec<crate::supervisor::SafeState>,
+    /// Each survivor's safe state after this fault.
+    pub safe_states: Vec<SafeState>,
+    /// Rows the killed incarnation streamed before it died (its CSV), and
+    /// the run time of the last one: what a crash kept.
+    pub rows_kept: Option<u64>,
+    pub last_row_t_s: Option<f64>,
 }
 
 /// Everything one mode's real-time run produced.
@@ -54,36 +65,86 @@ pub struct ModeRun {
     pub interrupted: bool,
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Rows of one incarnation's CSV, and what reading it found.
+struct RowsRead<R> {
+    rows: Vec<R>,
+    torn: bool,
+}
+
+fn read_rows<R>(
+    path: &Path,
+    read: fn(&Path) -> Result<record::csv::ReadRows<R>, record::RecordError>,
+) -> Result<Option<RowsRead<R>>, SuperviseError> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let r = read(path)?;
+    Ok(Some(RowsRead {
+        rows: r.rows,
+        torn: r.torn_last_line,
+    }))
+}
+
+fn master_rows(p: &Path) -> Result<record::csv::ReadRows<MasterRow>, record::RecordError> {
+    record::csv::read_rows::<MasterRow, MasterRow>(p)
+}
+
+fn slave_rows(p: &Path) -> Result<record::csv::ReadRows<SlaveRow>, record::RecordError> {
+    record::csv::read_rows::<SlaveRow, SlaveRow>(p)
+}
+
 pub(crate) fn collect(
     exp: &Experiment,
     mode: PcMode,
     dir: &Path,
-    incarnations: &[(&str, u32)],
+    incarnations: &[(Role, u32)],
     mut faults: Vec<Fault>,
     interrupted: bool,
     wall_s: f64,
-) -> Result<ModeRun, RuntimeError> {
+) -> Result<ModeRun, SuperviseError> {
     let mut processes = Vec::new();
     let mut master = Vec::new();
     let mut slave = Vec::new();
+    // (role, incarnation) → (rows kept, last row time) for the fault entries.
+    let mut kept: Vec<(Role, u32, u64, Option<f64>)> = Vec::new();
     for (role, last) in incarnations {
         for inc in 0..=*last {
-            let path = result_path(dir, role, inc, "json");
-            if !path.exists() {
-                // Killed before it could write (the crash is in `faults`).
-                continue;
+            let path = result_path(dir, *role, inc, "json");
+            // A result is written last: without it the incarnation was
+            // killed (the crash is in `faults`), but the rows it streamed
+            // until then are in its CSV.
+            let result: Option<ProcessResult> = if path.exists() {
+                Some(read_json(&path)?)
+            } else {
+                None
+            };
+            let csv = result_path(dir, *role, inc, "csv");
+            let (n, last_t) = match role {
+                Role::Master => match read_rows(&csv, master_rows)? {
+                    Some(r) => {
+                        let info = (r.rows.len() as u64, r.rows.last().map(|x| x.t_s));
+                        if r.torn && result.is_some() {
+                            eprintln!("run: {}: torn last line dropped", csv.display());
+                        }
+                        master.extend(r.rows);
+                        info
+                    }
+                    None => (0, None),
+                },
+                Role::Slave => match read_rows(&csv, slave_rows)? {
+                    Some(r) => {
+                        let info = (r.rows.len() as u64, r.rows.last().map(|x| x.t_s));
+                        slave.extend(r.rows);
+                        info
+                    }
+                    None => (0, None),
+                },
+                _ => (0, None),
+            };
+            kept.push((*role, inc, n, last_t));
+            if let Some(r) = result {
+                processes.push(r);
             }
-            let r = read_result(&path)?;
-            if let Some(f) = &r.rows_file {
-                let rows_path = dir.join(f);
-                match *role {
-                    "master" => master.extend(report::read_master_csv(&rows_path)?),
-                    "slave" => slave.extend(report::read_slave_csv(&rows_path)?),
-                    _ => {}
-                }
-            }
-            processes.push(r);
         }
     }
     master.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
@@ -108,23 +169,35 @@ pub(crate) fn collect(
             .iter()
             .find(|p| p.role == f.process && p.incarnation == f.incarnation + 1)
             .map(|p| p.joined_at_s);
+        if let Some((_, _, n, t)) = kept
+            .iter()
+            .find(|(r, i, _, _)| *r == f.process && *i == f.incarnation)
+            && matches!(f.process, Role::Master | Role::Slave)
+        {
+            f.rows_kept = Some(*n);
+            f.last_row_t_s = *t;
+        }
         let m = safe_state_s(
             master.iter().map(|r| (r.t_s, r.watchdog)),
             f.at_s,
             master_dt,
         );
         let s = safe_state_s(slave.iter().map(|r| (r.t_s, r.watchdog)), f.at_s, slave_dt);
-        f.safe_state_s = match f.process.as_str() {
-            "slave" => m,
-            "master" => s,
+        f.safe_state_s = match f.process {
+            Role::Slave => m,
+            Role::Master => s,
             _ => m.max(s),
         };
     }
 
-    let by_role = |role: &str| -> Vec<&ProcessResult> {
+    let by_role = |role: Role| -> Vec<&ProcessResult> {
         processes.iter().filter(|p| p.role == role).collect()
     };
-    let (m, s, sh) = (by_role("master"), by_role("slave"), by_role("shim"));
+    let (m, s, sh) = (
+        by_role(Role::Master),
+        by_role(Role::Slave),
+        by_role(Role::Shim),
+    );
     let mut tables = Vec::new();
     let timing = json!({
         "master": loop_json(&m, "master", &mut tables)?,
@@ -142,7 +215,10 @@ pub(crate) fn collect(
         },
     });
     let link = link_json(&sh, &m, &s);
-    Ok(ModeRun {
+    let simulated_s = processes
+        .first()
+        .map_or(0.0, |r| r.duration_ns as f64 * 1e-9);
+    let mut run = ModeRun {
         mode,
         master,
         slave,
@@ -152,43 +228,15 @@ pub(crate) fn collect(
         faults,
         processes,
         tables,
-        simulated_s: exp_duration_s(incarnations, dir),
+        simulated_s,
         wall_s,
         interrupted,
-    })
+    };
+    annotate_safe_states(&mut run, master_dt, slave_dt);
+    Ok(run)
 }
 
-/// The run length the processes were given (from any result), in s.
-fn exp_duration_s(incarnations: &[(&str, u32)], dir: &Path) -> f64 {
-    incarnations
-        .iter()
-        .find_map(|(role, _)| read_result(&result_path(dir, role, 0, "json")).ok())
-        .map_or(0.0, |r| r.duration_ns as f64 * 1e-9)
-}
-
-/// Seconds the watchdog column stayed at 1 from its first trip at or after
-/// `from_s` until it cleared (or the rows ended).
-pub fn safe_state_s(rows: impl Iterator<Item = (f64, u8)>, from_s: f64, dt_s: f64) -> f64 {
-    let mut tripped_at: Option<f64> = None;
-    let mut last_t = None;
-    for (t, wd) in rows {
-        last_t = Some(t);
-        if t + dt_s < from_s {
-            continue;
-        }
-        match (tripped_at, wd != 0) {
-            (None, true) => tripped_at = Some(t),
-            (Some(t0), false) => return t - t0,
-            _ => {}
-        }
-    }
-    match (tripped_at, last_t) {
-        (Some(t0), Some(t1)) => t1 + dt_s - t0,
-        _ => 0.0,
-    }
-}
-
-fn merge<'a>(parts: impl Iterator<Item = &'a HistDump>) -> Result<HistDump, RuntimeError> {
+fn merge<'a>(parts: impl Iterator<Item = &'a HistDump>) -> Result<HistDump, SuperviseError> {
     let v: Vec<&HistDump> = parts.collect();
     Ok(HistDump::merge(&v)?.unwrap_or_default())
 }
@@ -207,7 +255,7 @@ fn loop_json(
     procs: &[&ProcessResult],
     role: &str,
     tables: &mut Vec<(String, Percentiles)>,
-) -> Result<Value, RuntimeError> {
+) -> Result<Value, SuperviseError> {
     let cycles: u64 = procs.iter().map(|p| p.loop_timing.cycles).sum();
     let missed: u64 = procs.iter().map(|p| p.loop_timing.missed_deadlines).sum();
     let span_s: f64 = procs
@@ -245,7 +293,7 @@ fn loop_json(
 fn shim_json(
     procs: &[&ProcessResult],
     tables: &mut Vec<(String, Percentiles)>,
-) -> Result<Value, RuntimeError> {
+) -> Result<Value, SuperviseError> {
     let mut v = loop_json(procs, "shim", tables)?;
     let recs: Vec<_> = procs.iter().filter_map(|p| p.shim.as_ref()).collect();
     let both = merge(
@@ -276,7 +324,7 @@ fn shim_json(
     Ok(v)
 }
 
-fn rx_of<'a>(procs: &[&'a ProcessResult], hop: &str) -> Vec<&'a HopRx> {
+fn rx_of<'a>(procs: &[&'a ProcessResult], hop: Hop) -> Vec<&'a HopRx> {
     procs
         .iter()
         .flat_map(|p| p.rx.iter())
@@ -284,7 +332,7 @@ fn rx_of<'a>(procs: &[&'a ProcessResult], hop: &str) -> Vec<&'a HopRx> {
         .collect()
 }
 
-fn sent_of(procs: &[&ProcessResult], hop: &str) -> u64 {
+fn sent_of(procs: &[&ProcessResult], hop: Hop) -> u64 {
     procs
         .iter()
         .flat_map(|p| p.tx.iter())
@@ -298,26 +346,26 @@ fn hops_json(
     s: &[&ProcessResult],
     sh: &[&ProcessResult],
     tables: &mut Vec<(String, Percentiles)>,
-) -> Result<Value, RuntimeError> {
+) -> Result<Value, SuperviseError> {
     let mut out = serde_json::Map::new();
-    let legs: [(&str, &[&ProcessResult], &[&ProcessResult]); 4] = [
-        ("master_to_shim", m, sh),
-        ("shim_to_slave", sh, s),
-        ("slave_to_shim", s, sh),
-        ("shim_to_master", sh, m),
+    let legs: [(Hop, &[&ProcessResult], &[&ProcessResult]); 4] = [
+        (Hop::MasterToShim, m, sh),
+        (Hop::ShimToSlave, sh, s),
+        (Hop::SlaveToShim, s, sh),
+        (Hop::ShimToMaster, sh, m),
     ];
     for (hop, senders, receivers) in legs {
         let sent = sent_of(senders, hop);
         let rx = rx_of(receivers, hop);
         let delivered: u64 = rx.iter().map(|r| r.accepted).sum();
         let rejected: u64 = rx.iter().map(|r| r.rejected).sum();
-        let mut rejects = crate::stats::Rejects::default();
+        let mut rejects = Rejects::default();
         for r in &rx {
             rejects.add(&r.rejects);
         }
         let lat = merge(rx.iter().map(|r| &r.latency))?;
         out.insert(
-            hop.into(),
+            hop.name().into(),
             json!({
                 "sent": sent,
                 "delivered": delivered,
@@ -360,7 +408,7 @@ fn link_json(sh: &[&ProcessResult], m: &[&ProcessResult], s: &[&ProcessResult]) 
         fwd.add(&r.forward);
         bwd.add(&r.backward);
     }
-    let rej = |procs: &[&ProcessResult], hop: &str| -> u64 {
+    let rej = |procs: &[&ProcessResult], hop: Hop| -> u64 {
         rx_of(procs, hop).iter().map(|r| r.rejected).sum()
     };
     let one = |l: &LinkRecord, rejected: u64| {
@@ -376,31 +424,44 @@ fn link_json(sh: &[&ProcessResult], m: &[&ProcessResult], s: &[&ProcessResult]) 
         })
     };
     json!({
-        "forward": one(&fwd, rej(s, "shim_to_slave")),
-        "backward": one(&bwd, rej(m, "shim_to_master")),
+        "forward": one(&fwd, rej(s, Hop::ShimToSlave)),
+        "backward": one(&bwd, rej(m, Hop::ShimToMaster)),
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn safe_state_from_the_watchdog_column() {
-        let rows = |v: &[(f64, u8)]| v.to_vec();
-        // Trips at 1.6, clears at 2.4.
-        let r = [(1.0, 0), (1.4, 0), (1.6, 1), (2.0, 1), (2.4, 0), (2.6, 1)];
-        assert!((safe_state_s(rows(&r).into_iter(), 1.2, 0.2) - 0.8).abs() < 1e-12);
-        // Never clears: until the end of the rows.
-        let r = [(1.0, 0), (1.2, 1), (1.4, 1)];
-        assert!((safe_state_s(rows(&r).into_iter(), 1.0, 0.2) - 0.4).abs() < 1e-12);
-        // Never trips.
-        assert_eq!(
-            safe_state_s(rows(&[(1.0, 0), (2.0, 0)]).into_iter(), 0.5, 0.2),
-            0.0
+/// Adds `timing.safe_states` (every stretch per side, faults or not, e.g. a
+/// frozen link) and, to each fault, the survivors' first stretch that was
+/// still on at or after the fault (same rule as `safe_state_s`).
+fn annotate_safe_states(run: &mut ModeRun, master_dt: f64, slave_dt: f64) {
+    let master = safe_state_spans(
+        "master",
+        run.master.iter().map(|r| (r.t_s, r.watchdog)),
+        master_dt,
+    );
+    let slave = safe_state_spans(
+        "slave",
+        run.slave.iter().map(|r| (r.t_s, r.watchdog)),
+        slave_dt,
+    );
+    for f in run.faults.iter_mut() {
+        let survivors: &[(&[SafeState], f64)] = match f.process {
+            Role::Slave => &[(&master, master_dt)],
+            Role::Master => &[(&slave, slave_dt)],
+            _ => &[(&master, master_dt), (&slave, slave_dt)],
+        };
+        for (spans, dt) in survivors {
+            if let Some(s) = spans.iter().find(|s| s.from_s + dt >= f.at_s) {
+                f.safe_states.push(SafeState {
+                    after_fault_s: Some(s.from_s - f.at_s),
+                    ..s.clone()
+                });
+            }
+        }
+    }
+    if let serde_json::Value::Object(o) = &mut run.timing {
+        o.insert(
+            "safe_states".into(),
+            serde_json::json!({ "master": master, "slave": slave }),
         );
-        // A trip well before the fault does not count.
-        let r = [(0.2, 1), (0.4, 0), (3.0, 1), (3.2, 0)];
-        assert!((safe_state_s(rows(&r).into_iter(), 2.5, 0.2) - 0.2).abs() < 1e-12);
     }
 }

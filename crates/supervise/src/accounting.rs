@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::seqmap::SeqSet;
+use record::seqmap::SeqSet;
 
 /// A set as a bitmap, for O(1) membership while comparing.
 #[derive(Debug, Clone, Default)]
@@ -260,7 +260,7 @@ mod tests {
     fn receiver_bitmaps_with_a_gap_and_a_duplicate_are_caught() {
         // What a receiver's SeqMap records when one sample vanished and one
         // arrived twice: one unexplained loss, one duplicate.
-        let mut rx = crate::seqmap::SeqMap::new(1000);
+        let mut rx = record::seqmap::SeqMap::new(1000);
         for seq in (1..=100).filter(|&x| x != 42) {
             rx.mark(seq);
         }

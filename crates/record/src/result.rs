@@ -1,12 +1,12 @@
 //! The result file each process writes at the end of its run
 //! (`<role>-<incarnation>.json`), read back by the supervisor.
 
-use std::path::{Path, PathBuf};
-
+use protocol::Role;
 use serde::{Deserialize, Serialize};
 
-use crate::RuntimeError;
-use crate::stats::{HistDump, HopRx, HopTx, LoopTiming};
+use crate::hist::HistDump;
+use crate::hops::{HopRx, HopTx};
+use crate::loop_timing::LoopTiming;
 
 /// What real-time settings were asked for and what the kernel gave.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -19,7 +19,47 @@ pub struct RtRecord {
     pub core: Option<usize>,
     pub mlockall: bool,
     pub stack_prefaulted_kib: usize,
+    /// `/dev/cpu_dma_latency` held at this many µs for the run (as cyclictest does).
+    #[serde(default)]
+    pub cpu_dma_latency_us: Option<u32>,
+    /// The writer thread's scheduling (telemetry rows, live statistics).
+    #[serde(default)]
+    pub writer: Option<WriterRt>,
     pub not_applied: Vec<String>,
+}
+
+/// What the writer thread asked for and got.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WriterRt {
+    pub requested_core: Option<usize>,
+    /// 0: SCHED_OTHER.
+    pub requested_priority: u8,
+    pub policy: String,
+    pub priority: Option<u8>,
+    pub core: Option<usize>,
+}
+
+/// Why a loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The run's duration was over.
+    #[default]
+    Duration,
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// A stop command on `control`.
+    Control,
+}
+
+impl StopReason {
+    pub const fn name(self) -> &'static str {
+        match self {
+            StopReason::Duration => "duration",
+            StopReason::Signal => "signal",
+            StopReason::Control => "control",
+        }
+    }
 }
 
 /// One direction of the shim's link.
@@ -76,10 +116,25 @@ pub struct ShimRecord {
     pub release_lateness: HistDump,
 }
 
-/// Everything one process measured.
+/// The telemetry rows a process streamed to its CSV.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RowsRecord {
+    /// The CSV next to the result.
+    pub file: String,
+    /// Rows written.
+    pub written: u64,
+    /// Rows the loop could not hand over because the ring was full.
+    pub dropped: u64,
+    /// Ring capacity (rows) and the writer's flush interval: a crash loses
+    /// at most what was in the ring and not yet flushed.
+    pub ring_capacity: u64,
+    pub flush_interval_s: f64,
+}
+
+/// Everything one process measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProcessResult {
-    pub role: String,
+    pub role: Role,
     pub pid: u32,
     pub incarnation: u32,
     pub run_id: u64,
@@ -92,8 +147,7 @@ pub struct ProcessResult {
     /// joined a run in progress (after a restart).
     pub joined_at_s: f64,
     pub last_step_t_s: f64,
-    /// "duration", "signal" or "control".
-    pub stopped_by: String,
+    pub stopped_by: StopReason,
     /// Dead nodes whose iceoryx2 resources this process removed at start.
     pub cleaned_dead_nodes: usize,
     pub realtime: RtRecord,
@@ -110,38 +164,15 @@ pub struct ProcessResult {
     pub steady_state_allocs: u64,
     /// Allocation events inside iceoryx2 publishes (one per loan), served by the pool.
     pub steady_state_ipc_allocs: u64,
-    /// Allocations that reached the system allocator, whole process (None: allocator unknown).
+    /// Allocations of the loop thread that reached the system allocator
+    /// (None: the allocator is not `rtalloc`).
     pub steady_state_system_allocs: Option<u64>,
     /// Minor page faults of the loop thread.
     pub steady_state_minor_faults: Option<u64>,
-    /// Telemetry rows file next to this result, if written.
-    pub rows_file: Option<String>,
-    pub rows: u64,
-    /// Rows not kept because the pre-allocated buffer was full.
-    pub rows_dropped: u64,
+    /// Telemetry rows streamed to CSV (sides only).
+    pub rows: Option<RowsRecord>,
     /// Times this side's watchdog went from fresh to tripped.
     pub watchdog_trips: u64,
     /// Wall-clock time of the run's start (s since the Unix epoch), for the `.hlog`.
     pub wall_start_unix_s: f64,
-}
-
-/// `<dir>/<role>-<incarnation>.<ext>`.
-pub fn result_path(dir: &Path, role: &str, incarnation: u32, ext: &str) -> PathBuf {
-    dir.join(format!("{role}-{incarnation}.{ext}"))
-}
-
-pub fn write_result(path: &Path, r: &ProcessResult) -> Result<(), RuntimeError> {
-    let text = serde_json::to_string_pretty(r).map_err(|source| RuntimeError::Json {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    std::fs::write(path, text + "\n").map_err(|e| RuntimeError::io(path, e))
-}
-
-pub fn read_result(path: &Path) -> Result<ProcessResult, RuntimeError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RuntimeError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|source| RuntimeError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
 }

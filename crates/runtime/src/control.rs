@@ -1,31 +1,19 @@
-//! iceoryx2 ports of a process: publishing in place, heartbeats on `status`,
-//! the start/stop commands on `control`, and the wait for the start.
+//! The control plane of a process: heartbeats on `status`, start and stop
+//! commands on `control`, and the wait for the start. The loop sees it
+//! through [`Control`], so its stop and heartbeat logic runs on a scripted
+//! control plane in unit tests.
 
 use std::time::Duration;
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{Node, ZeroCopySend, ipc};
+use iceoryx2::prelude::{Node, ipc};
 use protocol::{
     ControlCommand, ControlSample, ProcState, Role, SERVICE_CONTROL, SERVICE_STATUS, ServiceQos,
     StatusSample, open_publisher, open_subscriber,
 };
 
-use crate::{ProcessOpts, RuntimeError, signals};
-
-pub type Pub<T> = Publisher<ipc::Service, T, ()>;
-pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
-
-/// Writes `value` straight into a loaned shared-memory slot and sends it.
-/// Returns false when iceoryx2 refused the loan or the send (counted by the
-/// caller; the loop goes on).
-#[inline]
-pub fn publish<T: core::fmt::Debug + ZeroCopySend + Copy>(p: &Pub<T>, value: T) -> bool {
-    match p.loan_uninit() {
-        Ok(slot) => slot.write_payload(value).send().is_ok(),
-        Err(_) => false,
-    }
-}
+use crate::iox::{Pub, Sub, publish};
+use crate::{ProcessOpts, RuntimeError};
+use rt::signals;
 
 /// The start command, as every process of a run sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,7 +23,29 @@ pub struct Start {
     pub duration_ns: u64,
 }
 
-/// Heartbeat publisher and control subscriber.
+/// What a heartbeat reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Beat {
+    pub t_ns: u64,
+    pub state: ProcState,
+    pub cycles: u64,
+    pub missed: u64,
+    pub rejected: u64,
+}
+
+/// The loop's view of the control plane.
+pub trait Control {
+    /// Whether a heartbeat is due at `now_ns`.
+    fn beat_due(&self, now_ns: u64) -> bool;
+    /// Publishes a heartbeat (and schedules the next one).
+    fn beat(&mut self, b: &Beat) -> bool;
+    /// Drains the control commands; true when a stop for this run arrived.
+    fn stop_commanded(&mut self) -> bool;
+    /// SIGINT/SIGTERM (or a test's request) arrived.
+    fn interrupted(&self) -> bool;
+}
+
+/// Heartbeat publisher and control subscriber on iceoryx2.
 #[derive(Debug)]
 pub struct Ctl {
     status: Pub<StatusSample>,
@@ -43,6 +53,7 @@ pub struct Ctl {
     role: Role,
     pid: u32,
     pub run_id: u64,
+    /// `status_flags` bits of every heartbeat (real-time settings in force).
     pub flags: u32,
     period_ns: u64,
     next_ns: u64,
@@ -67,48 +78,22 @@ impl Ctl {
         })
     }
 
-    /// Publishes a heartbeat now.
-    pub fn beat_now(
-        &mut self,
-        now_ns: u64,
-        state: ProcState,
-        cycle: u64,
-        missed: u64,
-        rejected: u64,
-    ) -> bool {
-        self.next_ns = now_ns.saturating_add(self.period_ns);
+    fn publish_beat(&mut self, b: &Beat) -> bool {
+        self.next_ns = b.t_ns.saturating_add(self.period_ns);
         publish(
             &self.status,
             StatusSample {
-                t_ns: now_ns,
-                cycle,
+                t_ns: b.t_ns,
+                cycle: b.cycles,
                 pid: self.pid,
                 role: self.role.to_wire(),
-                state: state.to_wire(),
+                state: b.state.to_wire(),
                 flags: self.flags,
-                missed_deadlines: missed,
-                rejected,
+                missed_deadlines: b.missed,
+                rejected: b.rejected,
                 run_id: self.run_id,
             },
         )
-    }
-
-    /// Whether a heartbeat is due at `now_ns`.
-    #[inline]
-    pub fn due(&self, now_ns: u64) -> bool {
-        now_ns >= self.next_ns
-    }
-
-    /// Drains the control subscriber; true when a stop for this run arrived.
-    pub fn stop_commanded(&mut self) -> bool {
-        let mut stop = false;
-        while let Ok(Some(s)) = self.control.receive() {
-            let c = *s.payload();
-            if c.command == ControlCommand::Stop.to_wire() && c.run_id == self.run_id {
-                stop = true;
-            }
-        }
-        stop
     }
 
     /// Announces readiness until a start command for this run arrives.
@@ -122,9 +107,9 @@ impl Ctl {
         &mut self,
         node: &Node<ipc::Service>,
         opts: &ProcessOpts,
-        default_duration_ns: u64,
         timeout_s: f64,
     ) -> Result<(Start, Option<Pub<ControlSample>>), RuntimeError> {
+        let default_duration_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
         let peers = if opts.start_now {
             Some(open_subscriber::<StatusSample>(
                 node,
@@ -144,7 +129,13 @@ impl Ctl {
             }
             let now = rt::now_ns();
             if now >= self.next_ns {
-                self.beat_now(now, ProcState::Ready, 0, 0, 0);
+                self.publish_beat(&Beat {
+                    t_ns: now,
+                    state: ProcState::Ready,
+                    cycles: 0,
+                    missed: 0,
+                    rejected: 0,
+                });
                 self.next_ns = now + 20_000_000;
             }
             while let Ok(Some(s)) = self.control.receive() {
@@ -209,11 +200,82 @@ impl Ctl {
     }
 }
 
+impl Control for Ctl {
+    #[inline]
+    fn beat_due(&self, now_ns: u64) -> bool {
+        now_ns >= self.next_ns
+    }
+
+    fn beat(&mut self, b: &Beat) -> bool {
+        self.publish_beat(b)
+    }
+
+    fn stop_commanded(&mut self) -> bool {
+        let mut stop = false;
+        while let Ok(Some(s)) = self.control.receive() {
+            let c = *s.payload();
+            if c.command == ControlCommand::Stop.to_wire() && c.run_id == self.run_id {
+                stop = true;
+            }
+        }
+        stop
+    }
+
+    #[inline]
+    fn interrupted(&self) -> bool {
+        signals::stop_requested()
+    }
+}
+
 fn role_index(role: u32) -> Option<usize> {
     match Role::from_wire(role)? {
         Role::Master => Some(0),
         Role::Slave => Some(1),
         Role::Shim => Some(2),
         Role::Supervisor => None,
+    }
+}
+
+/// A scripted control plane for unit tests: records every heartbeat; a
+/// stop arrives at a set time.
+#[derive(Debug, Default)]
+pub struct ScriptedControl {
+    pub period_ns: u64,
+    next_ns: u64,
+    pub beats: Vec<Beat>,
+    /// A stop command becomes visible at the first poll at or after this.
+    pub stop_at_ns: Option<u64>,
+    /// SIGINT at the first check at or after this (by heartbeat time).
+    pub interrupt_after_beats: Option<usize>,
+}
+
+impl ScriptedControl {
+    pub fn new(period_ns: u64) -> Self {
+        Self {
+            period_ns,
+            ..Self::default()
+        }
+    }
+}
+
+impl Control for ScriptedControl {
+    fn beat_due(&self, now_ns: u64) -> bool {
+        now_ns >= self.next_ns
+    }
+
+    fn beat(&mut self, b: &Beat) -> bool {
+        self.next_ns = b.t_ns.saturating_add(self.period_ns);
+        self.beats.push(*b);
+        true
+    }
+
+    fn stop_commanded(&mut self) -> bool {
+        let now = self.beats.last().map_or(0, |b| b.t_ns);
+        self.stop_at_ns.is_some_and(|t| now >= t)
+    }
+
+    fn interrupted(&self) -> bool {
+        self.interrupt_after_beats
+            .is_some_and(|n| self.beats.len() >= n)
     }
 }

@@ -1,10 +1,10 @@
 //! `--duration` values: plain seconds or a number with a unit.
 
-use crate::RuntimeError;
+use crate::SuperviseError;
 
 /// Parses `40`, `40s`, `2.5s`, `500ms`, `10m`, `1h` into seconds (> 0, finite).
-pub fn parse_duration_s(text: &str) -> Result<f64, RuntimeError> {
-    let err = |reason| RuntimeError::Duration {
+pub fn parse_duration_s(text: &str) -> Result<f64, SuperviseError> {
+    let err = |reason| SuperviseError::Duration {
         text: text.to_string(),
         reason,
     };

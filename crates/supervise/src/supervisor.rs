@@ -8,18 +8,22 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Duration;
 
 use config::{Experiment, RestartPolicy};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc;
 use protocol::{
-    ControlCommand, ControlSample, ProcState, SERVICE_CONTROL, SERVICE_STATUS, ServiceQos,
-    StatusSample, make_node, open_publisher, open_subscriber,
+    ControlCommand, ControlSample, ProcState, Role, SERVICE_CONTROL, SERVICE_STATUS, ServiceQos,
+    StatusSample, make_node, open_publisher, open_subscriber, publish,
 };
 use ptdpc::PcMode;
+use rt::signals;
 
-use serde::Serialize;
-
+use crate::SuperviseError;
 use crate::collect::{self, Fault, ModeRun};
-use crate::ports::{Pub, Sub, publish};
-use crate::{RuntimeError, period_ns, signals};
+
+type Pub<T> = Publisher<ipc::Service, T, ()>;
+type Sub<T> = Subscriber<ipc::Service, T, ()>;
 
 /// How the supervisor starts its children.
 #[derive(Debug, Clone)]
@@ -30,6 +34,9 @@ pub struct SupervisorOpts {
     pub config: Option<PathBuf>,
     pub namespace: String,
     pub duration_s: f64,
+    /// Passed to every child as `--live-interval` (None: the config's
+    /// `runtime.hlog_interval_s`).
+    pub live_interval_s: Option<f64>,
 }
 
 /// Lead time of the common start after the last readiness heartbeat.
@@ -37,10 +44,8 @@ const START_LEAD_NS: u64 = 20_000_000;
 /// How often the supervisor looks at its children.
 const POLL: Duration = Duration::from_millis(2);
 
-const ROLES: [&str; 3] = ["shim", "slave", "master"];
-
 struct Proc {
-    role: &'static str,
+    role: Role,
     child: Option<Child>,
     incarnation: u32,
     restarts: u32,
@@ -54,7 +59,7 @@ pub fn run(
     opts: &SupervisorOpts,
     modes: &[PcMode],
     result_dir: &dyn Fn(PcMode) -> PathBuf,
-) -> Result<Vec<ModeRun>, RuntimeError> {
+) -> Result<Vec<ModeRun>, SuperviseError> {
     for sig in signals::install() {
         eprintln!("run: warning: could not install a {sig} handler");
     }
@@ -83,7 +88,7 @@ fn run_modes(
     opts: &SupervisorOpts,
     modes: &[PcMode],
     result_dir: &dyn Fn(PcMode) -> PathBuf,
-) -> Result<Vec<ModeRun>, RuntimeError> {
+) -> Result<Vec<ModeRun>, SuperviseError> {
     let node = make_node(
         &opts.namespace,
         &format!("supervisor_{}", std::process::id()),
@@ -103,7 +108,7 @@ fn run_modes(
             break;
         }
         let dir = result_dir(*mode);
-        std::fs::create_dir_all(&dir).map_err(|e| RuntimeError::io(&dir, e))?;
+        std::fs::create_dir_all(&dir).map_err(|e| SuperviseError::io(&dir, e))?;
         let run_id = base_id + i as u64;
         runs.push(run_mode(exp, opts, *mode, run_id, &dir, &status, &control)?);
     }
@@ -118,13 +123,13 @@ fn run_mode(
     dir: &Path,
     status: &Sub<StatusSample>,
     control: &Pub<ControlSample>,
-) -> Result<ModeRun, RuntimeError> {
+) -> Result<ModeRun, SuperviseError> {
     let wall = std::time::Instant::now();
-    let spawn = |role: &'static str, incarnation: u32| -> Result<Child, RuntimeError> {
-        let log = dir.join(format!("{role}-{incarnation}.log"));
-        let out = std::fs::File::create(&log).map_err(|e| RuntimeError::io(&log, e))?;
+    let spawn = |role: Role, incarnation: u32| -> Result<Child, SuperviseError> {
+        let log = dir.join(format!("{}-{incarnation}.log", role.name()));
+        let out = std::fs::File::create(&log).map_err(|e| SuperviseError::io(&log, e))?;
         let mut cmd = Command::new(&opts.exe);
-        cmd.arg(role)
+        cmd.arg(role.name())
             .args(["--pc", mode.name()])
             .args(["--namespace", &opts.namespace])
             .args(["--run-id", &run_id.to_string()])
@@ -137,14 +142,19 @@ fn run_mode(
         if let Some(c) = &opts.config {
             cmd.arg("--config").arg(c);
         }
-        cmd.spawn()
-            .map_err(|source| RuntimeError::Spawn { role, source })
+        if let Some(s) = opts.live_interval_s {
+            cmd.args(["--live-interval", &format!("{s}s")]);
+        }
+        cmd.spawn().map_err(|source| SuperviseError::Spawn {
+            role: role.name(),
+            source,
+        })
     };
     // Old heartbeats (a previous mode's children) must not count as ready.
     while let Ok(Some(_)) = status.receive() {}
 
     let mut procs = Vec::new();
-    for role in ROLES {
+    for role in Role::PROCESSES {
         let child = match spawn(role, 0) {
             Ok(c) => c,
             Err(e) => {
@@ -210,13 +220,15 @@ fn run_mode(
                     let at_s = now.saturating_sub(start_at_ns) as f64 * 1e-9;
                     faults.push(Fault {
                         pc: mode.name().into(),
-                        process: p.role.into(),
+                        process: p.role,
                         incarnation: p.incarnation,
                         at_s,
                         exit: describe_exit(&st),
                         restarted_at_s: None,
                         safe_state_s: 0.0,
                         safe_states: Vec::new(),
+                        rows_kept: None,
+                        last_row_t_s: None,
                     });
                     let may_restart = exp.runtime.restart == RestartPolicy::OnFailure
                         && p.restarts < exp.runtime.max_restarts
@@ -256,8 +268,8 @@ fn run_mode(
         }
         std::thread::sleep(POLL);
     }
-    let incarnations: Vec<(&str, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
-    let mut run = collect::collect(
+    let incarnations: Vec<(Role, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
+    collect::collect(
         exp,
         mode,
         dir,
@@ -265,108 +277,7 @@ fn run_mode(
         faults,
         interrupted,
         wall.elapsed().as_secs_f64(),
-    )?;
-    let master_dt = period_ns(exp.master_hz)? as f64 * 1e-9;
-    let slave_dt = period_ns(exp.slave_hz)? as f64 * 1e-9;
-    annotate_safe_states(&mut run, master_dt, slave_dt);
-    Ok(run)
-}
-
-/// One stretch of a side's safe state, from its telemetry's `watchdog`
-/// column: the master's feedback watchdog (feedback ramped to zero) or the
-/// slave's command watchdog (steering held, vehicle stopped).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SafeState {
-    /// "master" or "slave".
-    pub side: String,
-    /// Run time of the first row with the watchdog set, s.
-    pub from_s: f64,
-    /// Run time of the first row after it with the watchdog clear; `None`:
-    /// still set on the side's last row.
-    pub to_s: Option<f64>,
-    /// `to_s − from_s`, or up to the end of the last row when it never cleared.
-    pub duration_s: f64,
-    /// In a fault entry: `from_s` − the fault's `at_s` (how long the
-    /// survivor took to enter its safe state after the supervisor saw the
-    /// death; the watchdog bound limits it).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub after_fault_s: Option<f64>,
-}
-
-/// Every safe-state stretch in `rows` (`(t_s, watchdog)` in time order, one
-/// row per `dt_s`).
-pub fn safe_state_spans(
-    side: &str,
-    rows: impl Iterator<Item = (f64, u8)>,
-    dt_s: f64,
-) -> Vec<SafeState> {
-    let mut out = Vec::new();
-    let mut open: Option<f64> = None;
-    let mut last_t = None;
-    for (t, wd) in rows {
-        last_t = Some(t);
-        match (open, wd != 0) {
-            (None, true) => open = Some(t),
-            (Some(from_s), false) => {
-                out.push(SafeState {
-                    side: side.into(),
-                    from_s,
-                    to_s: Some(t),
-                    duration_s: t - from_s,
-                    after_fault_s: None,
-                });
-                open = None;
-            }
-            _ => {}
-        }
-    }
-    if let (Some(from_s), Some(t1)) = (open, last_t) {
-        out.push(SafeState {
-            side: side.into(),
-            from_s,
-            to_s: None,
-            duration_s: t1 + dt_s - from_s,
-            after_fault_s: None,
-        });
-    }
-    out
-}
-
-/// Adds `timing.safe_states` (every stretch per side, faults or not, e.g. a
-/// frozen link) and, to each fault, the survivors' first stretch that was
-/// still on at or after the fault (same rule as `safe_state_s`).
-fn annotate_safe_states(run: &mut ModeRun, master_dt: f64, slave_dt: f64) {
-    let master = safe_state_spans(
-        "master",
-        run.master.iter().map(|r| (r.t_s, r.watchdog)),
-        master_dt,
-    );
-    let slave = safe_state_spans(
-        "slave",
-        run.slave.iter().map(|r| (r.t_s, r.watchdog)),
-        slave_dt,
-    );
-    for f in run.faults.iter_mut() {
-        let survivors: &[(&[SafeState], f64)] = match f.process.as_str() {
-            "slave" => &[(&master, master_dt)],
-            "master" => &[(&slave, slave_dt)],
-            _ => &[(&master, master_dt), (&slave, slave_dt)],
-        };
-        for (spans, dt) in survivors {
-            if let Some(s) = spans.iter().find(|s| s.from_s + dt >= f.at_s) {
-                f.safe_states.push(SafeState {
-                    after_fault_s: Some(s.from_s - f.at_s),
-                    ..s.clone()
-                });
-            }
-        }
-    }
-    if let serde_json::Value::Object(o) = &mut run.timing {
-        o.insert(
-            "safe_states".into(),
-            serde_json::json!({ "master": master, "slave": slave }),
-        );
-    }
+    )
 }
 
 /// Waits for a `Ready` heartbeat from each child's pid.
@@ -374,7 +285,7 @@ fn wait_ready(
     exp: &Experiment,
     procs: &mut [Proc],
     status: &Sub<StatusSample>,
-) -> Result<(), RuntimeError> {
+) -> Result<(), SuperviseError> {
     let began = rt::now_ns();
     loop {
         while let Ok(Some(s)) = status.receive() {
@@ -394,19 +305,23 @@ fn wait_ready(
             if let Some(c) = p.child.as_mut()
                 && let Ok(Some(st)) = c.try_wait()
             {
-                return Err(RuntimeError::EarlyExit {
-                    role: p.role,
+                return Err(SuperviseError::EarlyExit {
+                    role: p.role.name(),
                     exit: describe_exit(&st),
                 });
             }
         }
         if signals::stop_requested() {
-            return Err(RuntimeError::Interrupted);
+            return Err(SuperviseError::Interrupted);
         }
         let waited_s = (rt::now_ns() - began) as f64 * 1e-9;
         if waited_s > exp.runtime.startup_timeout_s {
-            let missing: Vec<&str> = procs.iter().filter(|p| !p.ready).map(|p| p.role).collect();
-            return Err(RuntimeError::Timeout {
+            let missing: Vec<&str> = procs
+                .iter()
+                .filter(|p| !p.ready)
+                .map(|p| p.role.name())
+                .collect();
+            return Err(SuperviseError::Timeout {
                 what: format!("readiness of {}", missing.join(", ")),
                 waited_s,
             });
@@ -471,23 +386,5 @@ pub fn describe_exit(st: &ExitStatus) -> String {
             }
         }
         None => "unknown".into(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn spans_from_the_watchdog_column() {
-        let rows = [(0.0, 0), (0.2, 1), (0.4, 1), (0.6, 0), (0.8, 1), (1.0, 1)];
-        let s = safe_state_spans("slave", rows.into_iter(), 0.2);
-        assert_eq!(s.len(), 2);
-        assert_eq!((s[0].from_s, s[0].to_s), (0.2, Some(0.6)));
-        assert!((s[0].duration_s - 0.4).abs() < 1e-12);
-        // Still set on the last row: held to the end of that row.
-        assert_eq!((s[1].from_s, s[1].to_s), (0.8, None));
-        assert!((s[1].duration_s - 0.4).abs() < 1e-12);
-        assert!(safe_state_spans("m", [(0.0, 0)].into_iter(), 1e-3).is_empty());
     }
 }

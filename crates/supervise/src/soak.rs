@@ -15,11 +15,15 @@ use config::Experiment;
 use ptdpc::PcMode;
 use serde_json::{Value, json};
 
+use protocol::{Hop, Role};
+use record::files::{read_json, result_path, snapshot_path, write_json_atomic};
+use record::result::{ProcessResult, StopReason};
+use record::seqfile::{Direction, LinkSeq, SeqFile};
+use record::seqmap::{SeqDump, SeqSet};
+
 use crate::accounting::{self, HopAccount, HopSpec};
-use crate::live::write_atomic;
-use crate::seqfile::{LinkSeq, SeqFile, read_seq_file};
-use crate::seqmap::{SeqDump, SeqSet};
-use crate::{ModeRun, ProcessResult, RuntimeError, SupervisorOpts, period_ns, result_path};
+use crate::error::period_ns;
+use crate::{ModeRun, SuperviseError, SupervisorOpts};
 
 /// Samples sent in the last `max delay + this` of the run are in flight at
 /// the stop: the receivers' poll periods, the slave's step and the stop
@@ -30,7 +34,7 @@ pub const IN_FLIGHT_MARGIN_S: f64 = 1.0;
 /// a minute (≈ 4 MiB), far above the writer thread's buffers settling.
 pub const RSS_TOLERANCE_KIB: u64 = 4096;
 
-const ROLES: [&str; 3] = ["master", "slave", "shim"];
+const ROLES: [Role; 3] = [Role::Master, Role::Slave, Role::Shim];
 
 /// How to run a soak.
 #[derive(Debug, Clone)]
@@ -56,22 +60,21 @@ pub struct SoakOutcome {
     pub interrupted: bool,
 }
 
-/// Runs the soak. The children's live interval comes from the
-/// [`crate::live::LIVE_ENV`] variable, which the caller must have set in this
-/// process's environment (children inherit it). `progress` is called from
-/// the monitor thread with each partial summary.
+/// Runs the soak; the children write their live snapshots and interval
+/// histograms every `interval_s`. `progress` is called from the monitor
+/// thread with each partial summary.
 pub fn run(
     exp: &Experiment,
     opts: &SoakOpts,
     progress: &(dyn Fn(&Value) + Sync),
-) -> Result<SoakOutcome, RuntimeError> {
+) -> Result<SoakOutcome, SuperviseError> {
     let dir = opts.out.join("processes");
-    std::fs::create_dir_all(&dir).map_err(|e| RuntimeError::io(&dir, e))?;
+    std::fs::create_dir_all(&dir).map_err(|e| SuperviseError::io(&dir, e))?;
     let soak_json = opts.out.join("soak.json");
     // A previous soak's files must not pass for this one's.
     let _ = std::fs::remove_file(&soak_json);
     for role in ROLES {
-        let _ = std::fs::remove_file(dir.join(format!("{role}-snapshot.json")));
+        let _ = std::fs::remove_file(snapshot_path(&dir, role));
     }
     let exp = exp
         .with_overrides(&[
@@ -81,12 +84,13 @@ pub fn run(
                 format!("{}", opts.duration_s),
             ),
         ])
-        .map_err(|e| RuntimeError::Other(e.to_string()))?;
+        .map_err(|e| SuperviseError::Config(e.to_string()))?;
     let sup = SupervisorOpts {
         exe: opts.exe.clone(),
         config: Some(opts.config.clone()),
         namespace: opts.namespace.clone(),
         duration_s: opts.duration_s,
+        live_interval_s: Some(opts.interval_s),
     };
     let began = Instant::now();
     let done = AtomicBool::new(false);
@@ -99,11 +103,11 @@ pub fn run(
         r
     })?;
     let Some(run) = runs.into_iter().next() else {
-        return Err(RuntimeError::Interrupted);
+        return Err(SuperviseError::Interrupted);
     };
     let (summary, held, interrupted) =
         final_summary(&exp, opts, &run, &dir, began.elapsed().as_secs_f64())?;
-    write_atomic(&soak_json, &summary)?;
+    write_json_atomic(&soak_json, &summary)?;
     Ok(SoakOutcome {
         summary,
         invariants_held: held,
@@ -136,14 +140,10 @@ fn monitor(
         k += 1;
         let snaps: BTreeMap<&str, Value> = ROLES
             .iter()
-            .filter_map(|r| {
-                let p = dir.join(format!("{r}-snapshot.json"));
-                let text = std::fs::read_to_string(p).ok()?;
-                Some((*r, serde_json::from_str(&text).ok()?))
-            })
+            .filter_map(|r| Some((r.name(), read_json(&snapshot_path(dir, *r)).ok()?)))
             .collect();
         let partial = partial_summary(opts, &snaps, began.elapsed().as_secs_f64());
-        if let Err(e) = write_atomic(soak_json, &partial) {
+        if let Err(e) = write_json_atomic(soak_json, &partial) {
             eprintln!("soak: warning: {e}");
         }
         progress(&partial);
@@ -209,12 +209,17 @@ pub fn partial_summary(opts: &SoakOpts, snaps: &BTreeMap<&str, Value>, elapsed_s
     let per = |f: &dyn Fn(&Value) -> Value| -> Value {
         ROLES
             .iter()
-            .map(|r| (r.to_string(), snaps.get(r).map_or(Value::Null, f)))
+            .map(|r| {
+                (
+                    r.name().to_string(),
+                    snaps.get(r.name()).map_or(Value::Null, f),
+                )
+            })
             .collect::<serde_json::Map<_, _>>()
             .into()
     };
     let mut violations = Vec::new();
-    for r in ROLES {
+    for r in ROLES.map(Role::name) {
         match snaps.get(r).and_then(|s| s["t_s"].as_f64()) {
             None if elapsed_s > 3.0 * opts.interval_s + 10.0 => {
                 violations.push(format!("{r}: no live snapshot"));
@@ -277,13 +282,13 @@ pub fn final_summary(
     run: &ModeRun,
     dir: &Path,
     elapsed_s: f64,
-) -> Result<(Value, bool, bool), RuntimeError> {
+) -> Result<(Value, bool, bool), SuperviseError> {
     let mut violations: Vec<String> = Vec::new();
     let mut seqs: BTreeMap<&str, SeqFile> = BTreeMap::new();
     for role in ROLES {
-        match read_seq_file(&result_path(dir, role, 0, "seq.json")) {
+        match read_json::<SeqFile>(&result_path(dir, role, 0, "seq.json")) {
             Ok(f) => {
-                seqs.insert(role, f);
+                seqs.insert(role.name(), f);
             }
             Err(e) => violations.push(format!("{role}: no sequence accounting ({e})")),
         }
@@ -297,10 +302,11 @@ pub fn final_summary(
             run.processes
                 .iter()
                 .find(|p| p.role == *r && p.incarnation == 0)
-                .map(|p| (*r, p))
+                .map(|p| (r.name(), p))
         })
         .collect();
-    let interrupted = run.interrupted || procs.values().any(|p| p.stopped_by != "duration");
+    let interrupted =
+        run.interrupted || procs.values().any(|p| p.stopped_by != StopReason::Duration);
     // The run's stop as the processes saw it (earlier than planned when
     // interrupted): samples sent in the last delay window before it are in
     // flight.
@@ -315,11 +321,21 @@ pub fn final_summary(
     let fwd_cut = accounting::cut_seq(stop_s + fwd_period_s, fwd_period_s, fwd_window_s);
     let bwd_cut = accounting::cut_seq(stop_s + bwd_period_s, bwd_period_s, bwd_window_s);
 
-    let (e, el) = (empty(), LinkSeq::default());
+    let e = empty();
+    let (unknown_f, unknown_b) = (
+        LinkSeq::unknown(Direction::Forward),
+        LinkSeq::unknown(Direction::Backward),
+    );
     let get = |role: &str| seqs.get(role);
-    let tx = |role: &str, hop: &str| get(role).and_then(|f| f.tx(hop)).unwrap_or(&e);
-    let rx = |role: &str, hop: &str| get(role).and_then(|f| f.rx(hop)).unwrap_or(&e);
-    let link = |d: &str| get("shim").and_then(|f| f.link(d)).unwrap_or(&el);
+    let tx = |role: &str, hop: Hop| get(role).and_then(|f| f.tx(hop)).unwrap_or(&e);
+    let rx = |role: &str, hop: Hop| get(role).and_then(|f| f.rx(hop)).unwrap_or(&e);
+    let link = |d: Direction| {
+        let unknown = match d {
+            Direction::Forward => &unknown_f,
+            Direction::Backward => &unknown_b,
+        };
+        get("shim").and_then(|f| f.link(d)).unwrap_or(unknown)
+    };
 
     let ipc = |sent: &SeqDump, recv: &SeqDump, cut: u64| {
         accounting::account(&HopSpec {
@@ -353,57 +369,57 @@ pub fn final_summary(
             duplicates: recv.duplicates + fwd.duplicates,
             reordered: recv.reordered,
             unrecorded: recv.beyond + fwd.beyond,
-            reorder_allowed: l.reorder == "deliver_all",
+            reorder_allowed: l.reorder == link::ReorderPolicy::DeliverAll,
         });
         let extra = json!({
             "forwarded_by_shim": fwd.count,
             "overflow": l.overflow.len(),
-            "reorder_policy": l.reorder,
+            "reorder_policy": l.reorder.name(),
         });
         (a, extra)
     };
-    let (lf, lb) = (link("forward"), link("backward"));
+    let (lf, lb) = (link(Direction::Forward), link(Direction::Backward));
     let m2s = ipc(
-        tx("master", "master_to_shim"),
-        rx("shim", "master_to_shim"),
+        tx("master", Hop::MasterToShim),
+        rx("shim", Hop::MasterToShim),
         fwd_cut,
     );
     let s2m_ipc = ipc(
-        tx("slave", "slave_to_shim"),
-        rx("shim", "slave_to_shim"),
+        tx("slave", Hop::SlaveToShim),
+        rx("shim", Hop::SlaveToShim),
         bwd_cut,
     );
-    let fwd_out = tx("shim", "shim_to_slave");
-    let bwd_out = tx("shim", "shim_to_master");
+    let fwd_out = tx("shim", Hop::ShimToSlave);
+    let bwd_out = tx("shim", Hop::ShimToMaster);
     let (sh2sl, x1) = through(
         &lf.offered,
         lf,
         fwd_out,
-        rx("slave", "shim_to_slave"),
+        rx("slave", Hop::ShimToSlave),
         fwd_cut,
     );
     let (sh2m, x2) = through(
         &lb.offered,
         lb,
         bwd_out,
-        rx("master", "shim_to_master"),
+        rx("master", Hop::ShimToMaster),
         bwd_cut,
     );
     let (e2e_f, x3) = through(
-        &tx("master", "master_to_shim").set,
+        &tx("master", Hop::MasterToShim).set,
         lf,
         fwd_out,
-        rx("slave", "shim_to_slave"),
+        rx("slave", Hop::ShimToSlave),
         fwd_cut,
     );
     let (e2e_b, x4) = through(
-        &tx("slave", "slave_to_shim").set,
+        &tx("slave", Hop::SlaveToShim).set,
         lb,
         bwd_out,
-        rx("master", "shim_to_master"),
+        rx("master", Hop::ShimToMaster),
         bwd_cut,
     );
-    let rejected = |role: &str, hop: &str| -> u64 {
+    let rejected = |role: &str, hop: Hop| -> u64 {
         procs
             .get(role)
             .and_then(|p| p.rx.iter().find(|r| r.hop == hop))
@@ -421,25 +437,25 @@ pub fn final_summary(
             "master_to_shim",
             &m2s,
             json!({}),
-            rejected("shim", "master_to_shim"),
+            rejected("shim", Hop::MasterToShim),
         ),
         (
             "shim_to_slave",
             &sh2sl,
             x1,
-            rejected("slave", "shim_to_slave"),
+            rejected("slave", Hop::ShimToSlave),
         ),
         (
             "slave_to_shim",
             &s2m_ipc,
             json!({}),
-            rejected("shim", "slave_to_shim"),
+            rejected("shim", Hop::SlaveToShim),
         ),
         (
             "shim_to_master",
             &sh2m,
             x2,
-            rejected("master", "shim_to_master"),
+            rejected("master", Hop::ShimToMaster),
         ),
     ];
     let mut hops_json = serde_json::Map::new();
@@ -463,7 +479,7 @@ pub fn final_summary(
     let mut rss_end = serde_json::Map::new();
     let mut growth = serde_json::Map::new();
     let (mut max_start, mut max_end) = (0u64, 0u64);
-    for role in ROLES {
+    for role in ROLES.map(Role::name) {
         let live = get(role).and_then(|f| f.live.as_ref());
         let (a, b) = (
             live.and_then(|l| l.rss_kib_start),
@@ -498,7 +514,12 @@ pub fn final_summary(
     let per = |f: &dyn Fn(&ProcessResult) -> Value| -> serde_json::Map<String, Value> {
         ROLES
             .iter()
-            .map(|r| (r.to_string(), procs.get(r).map_or(Value::Null, |p| f(p))))
+            .map(|r| {
+                (
+                    r.name().to_string(),
+                    procs.get(r.name()).map_or(Value::Null, |p| f(p)),
+                )
+            })
             .collect()
     };
     let mut faults = per(&|p| p.steady_state_minor_faults.into());
@@ -544,7 +565,7 @@ pub fn final_summary(
         "faults": serde_json::to_value(&run.faults).unwrap_or_default(),
         "files": {
             "processes": dir.display().to_string(),
-            "hlog": ROLES.iter().map(|r| format!("{r}-0.hlog")).collect::<Vec<_>>(),
+            "hlog": ROLES.iter().map(|r| format!("{}-0.hlog", r.name())).collect::<Vec<_>>(),
         },
     });
     Ok((summary, held, interrupted))
@@ -580,8 +601,11 @@ pub fn progress_line(v: &Value) -> String {
             .as_u64()
             .map_or("-".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
     };
-    let rejected: u64 = ROLES.iter().map(|r| u(&v["rejected"][r])).sum();
-    let missed: u64 = ROLES.iter().map(|r| u(&v["missed_deadlines"][r])).sum();
+    let rejected: u64 = ROLES.iter().map(|r| u(&v["rejected"][r.name()])).sum();
+    let missed: u64 = ROLES
+        .iter()
+        .map(|r| u(&v["missed_deadlines"][r.name()]))
+        .sum();
     format!(
         "[{el:>7.0} s / {dur:.0} s, {:>6.0} s left] cycles m {} s {} sh {} | missed {missed} | RSS MiB m {} s {} sh {} | rejected {rejected} | {}",
         (dur - el).max(0.0),

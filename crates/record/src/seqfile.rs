@@ -1,0 +1,105 @@
+//! `<role>-<incarnation>.seq.json`: the sequence numbers a process sent and
+//! received on each hop (and, for the shim, what its link did with them),
+//! written at the end of its run for the soak's per-sequence accounting.
+
+use link::ReorderPolicy;
+use protocol::{Hop, Role};
+use serde::{Deserialize, Serialize};
+
+use crate::seqmap::{SeqDump, SeqSet};
+use crate::writer::LiveEnd;
+
+/// A direction of the link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    /// Master → slave (commands).
+    Forward,
+    /// Slave → master (feedback).
+    Backward,
+}
+
+impl Direction {
+    pub const fn name(self) -> &'static str {
+        match self {
+            Direction::Forward => "forward",
+            Direction::Backward => "backward",
+        }
+    }
+
+    /// The hop into the shim and the hop out of it.
+    pub const fn hops(self) -> (Hop, Hop) {
+        match self {
+            Direction::Forward => (Hop::MasterToShim, Hop::ShimToSlave),
+            Direction::Backward => (Hop::SlaveToShim, Hop::ShimToMaster),
+        }
+    }
+}
+
+/// One direction of the shim's link, by sequence number.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LinkSeq {
+    pub direction: Direction,
+    pub reorder: ReorderPolicy,
+    /// Accepted by the shim's validator and given to the link model.
+    pub offered: SeqSet,
+    /// Lost by the link model (its verdict, never pushed).
+    pub lost: SeqSet,
+    /// Refused by the full delay line.
+    pub overflow: SeqSet,
+    /// Still held by the delay line when the shim stopped.
+    pub in_flight_at_stop: SeqSet,
+    /// Discarded by the delay line's policy (drop_late, relay supersede),
+    /// as it counts them; their seqs are the offered ones in no other set.
+    pub policy_dropped: u64,
+    /// Held at the stop but not identified by the drain (a relay's drain
+    /// supersedes instead of releasing): in `offered` and no other set.
+    pub in_flight_unidentified: u64,
+}
+
+impl LinkSeq {
+    /// A direction of which nothing is known (its shim wrote no accounting):
+    /// every set empty, and the strict policy, so nothing is excused.
+    pub fn unknown(direction: Direction) -> Self {
+        Self {
+            direction,
+            reorder: ReorderPolicy::DropLate,
+            offered: SeqSet::default(),
+            lost: SeqSet::default(),
+            overflow: SeqSet::default(),
+            in_flight_at_stop: SeqSet::default(),
+            policy_dropped: 0,
+            in_flight_unidentified: 0,
+        }
+    }
+}
+
+/// Everything one process knows by sequence number.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeqFile {
+    pub role: Role,
+    pub incarnation: u32,
+    pub pid: u32,
+    /// Published, per hop (`name` = the hop).
+    pub tx: Vec<SeqDump>,
+    /// Received (before validation), per hop.
+    pub rx: Vec<SeqDump>,
+    /// Shim only.
+    pub link: Vec<LinkSeq>,
+    /// Memory over the run, when live results were on.
+    pub live: Option<LiveEnd>,
+}
+
+impl SeqFile {
+    pub fn tx(&self, hop: Hop) -> Option<&SeqDump> {
+        self.tx.iter().find(|d| d.name == hop.name())
+    }
+
+    pub fn rx(&self, hop: Hop) -> Option<&SeqDump> {
+        self.rx.iter().find(|d| d.name == hop.name())
+    }
+
+    pub fn link(&self, direction: Direction) -> Option<&LinkSeq> {
+        self.link.iter().find(|l| l.direction == direction)
+    }
+}

@@ -1,0 +1,537 @@
+//! A real-time process from start to end, over iceoryx2: open the node and
+//! ports, build the role's work, start the writer thread (before the loop
+//! thread takes SCHED_FIFO, so it does not inherit it), apply the real-time
+//! settings, wait for the start, run [`crate::process_loop::run`], then
+//! write the result, the sequence accounting and let the writer finish the
+//! CSV and `.hlog`.
+
+use config::Experiment;
+use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role};
+use record::files::{result_path, write_json_atomic};
+use record::hist::Hist;
+use record::live::live;
+use record::loop_timing::LoopRecorder;
+use record::result::{ProcessResult, RowsRecord, RtRecord};
+use record::ring::ring;
+use record::seqfile::{Direction, SeqFile};
+use record::seqmap::SeqMap;
+use record::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
+use rt::{CpuDmaLatency, Monotonic, RtRequest};
+use serde::Serialize;
+use teleop::{Device, MasterSide, SlaveSide};
+
+use crate::codec::{FromWire, ToWire, wire_mode};
+use crate::control::{Beat, Control, Ctl, Start};
+use crate::iox::{self, IoxInbox, IoxOutbox};
+use crate::process_loop::{self, LoopEnd, LoopSpec, Schedule, Work, counter_names};
+use crate::shim::{LinkDirection, Shim};
+use crate::side::{Side, SidePorts};
+use crate::{ProcessOpts, RuntimeError};
+use rt::signals;
+
+/// The slave's and the shim's poll period between steps: a sample's
+/// receive time is known to within this.
+pub const POLL_NS: u64 = 200_000;
+/// How long before a release the shim stops sleeping and spins. Timer
+/// wake-ups on a stock kernel in a VM land 15-100 µs late (p50-p99);
+/// spinning this window makes the release error the spin loop's (≈ 1 µs),
+/// at the cost of up to this much CPU per release on the shim's core.
+pub const RELEASE_SPIN_NS: u64 = 100_000;
+/// The steady-state window opens after this much run time of cycles.
+const WARMUP_S: f64 = 0.5;
+/// The telemetry ring holds this many seconds of rows: the writer may
+/// stall this long (a slow disk) before rows are dropped.
+const RING_S: f64 = 8.0;
+
+/// The loop period in whole ns, rounded as the simulator rounds it.
+pub fn period_ns(hz: f64) -> Result<u64, RuntimeError> {
+    config::period_ns(hz).ok_or(RuntimeError::Rate { hz })
+}
+
+/// When each role wakes and steps.
+pub fn schedule_for(role: Role, exp: &Experiment) -> Result<Schedule, RuntimeError> {
+    Ok(match role {
+        Role::Master => Schedule {
+            tick_ns: period_ns(exp.master_hz)?,
+            phase_ns: 0,
+            step_every: 1,
+        },
+        Role::Slave => {
+            let step = period_ns(exp.slave_hz)?;
+            let tick = if step > POLL_NS && step.is_multiple_of(POLL_NS) {
+                POLL_NS
+            } else {
+                step
+            };
+            Schedule {
+                tick_ns: tick,
+                phase_ns: 0,
+                step_every: step / tick,
+            }
+        }
+        // The poll grid sits half a tick after the senders' grid: they
+        // publish a few tens of µs after their deadlines, so polling on
+        // their grid would find each sample just missed.
+        Role::Shim | Role::Supervisor => Schedule {
+            tick_ns: POLL_NS,
+            phase_ns: POLL_NS / 2,
+            step_every: 1,
+        },
+    })
+}
+
+/// The loop spec of `role`.
+pub fn loop_spec(
+    role: Role,
+    exp: &Experiment,
+    opts: &ProcessOpts,
+) -> Result<LoopSpec, RuntimeError> {
+    let schedule = schedule_for(role, exp)?;
+    let step_s = schedule.step_ns() as f64 * 1e-9;
+    Ok(LoopSpec {
+        schedule,
+        overrun: match exp.realtime.overrun_policy {
+            config::OverrunPolicy::Skip => rt::OverrunPolicy::Skip,
+            config::OverrunPolicy::CatchUp => rt::OverrunPolicy::CatchUp,
+        },
+        warmup_cycles: ((WARMUP_S / step_s).ceil() as u64).max(2),
+        spin_ns: RELEASE_SPIN_NS,
+        counts_system_allocs: opts.alloc.is_some(),
+    })
+}
+
+/// Runs the master process with the simulated wheel and operator.
+pub fn run_master(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
+    run_side(exp, opts, Role::Master, MasterSide::new(exp, opts.pc)?)
+}
+
+/// Runs the slave process with the simulated vehicle.
+pub fn run_slave(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
+    run_side(exp, opts, Role::Slave, SlaveSide::new(exp, opts.pc)?)
+}
+
+/// Runs a side process (`role` master or slave) over any device.
+pub fn run_side<D>(
+    exp: &Experiment,
+    opts: &ProcessOpts,
+    role: Role,
+    dev: D,
+) -> Result<ProcessResult, RuntimeError>
+where
+    D: Device,
+    D::In: FromWire,
+    D::Out: ToWire,
+    D::Row: Serialize + Send + 'static,
+{
+    let (rx_hop, tx_hop, own_hz, peer_hz, e2e) = match role {
+        Role::Master => (
+            Hop::ShimToMaster,
+            Hop::MasterToShim,
+            exp.master_hz,
+            exp.slave_hz,
+            "feedback_e2e",
+        ),
+        Role::Slave => (
+            Hop::ShimToSlave,
+            Hop::SlaveToShim,
+            exp.slave_hz,
+            exp.master_hz,
+            "command_e2e",
+        ),
+        _ => return Err(RuntimeError::Other(format!("{role} is not a side"))),
+    };
+    let mut shell = Shell::open(role, exp, opts)?;
+    let ns = opts.namespace.as_str();
+    let ports = SidePorts {
+        rx: iox::inbox::<<D::In as FromWire>::Wire>(&shell.node, ns, rx_hop)?,
+        rx_hop,
+        rx_seq_capacity: SeqMap::capacity_for(opts.duration_s, peer_hz),
+        tx: iox::outbox::<<D::Out as ToWire>::Wire>(&shell.node, ns, tx_hop)?,
+        tx_hop,
+        tx_seq_capacity: SeqMap::capacity_for(opts.duration_s, own_hz),
+    };
+    let (producer, drain): (_, Option<Box<dyn RowDrain>>) = if opts.write_rows {
+        let (p, c) = ring::<D::Row>((own_hz * RING_S).ceil().max(64.0) as usize);
+        let csv = result_path(&opts.result_dir, role, opts.incarnation, "csv");
+        (Some(p), Some(Box::new(CsvRows::open(c, csv)?)))
+    } else {
+        (None, None)
+    };
+    let mut work = Side::new(dev, ports, wire_mode(opts.pc), e2e, producer)?;
+    let spec = loop_spec(role, exp, opts)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, drain)?;
+    let mut result = ran.result(&shell, opts, &spec);
+    result.rx = vec![work.rx.dump()];
+    result.tx = vec![work.tx.stats.clone()];
+    result.e2e = Some(work.e2e_dump());
+    result.watchdog_trips = work.watchdog_trips;
+    result.rows = opts.write_rows.then(|| ran.rows_record(role, opts, exp));
+    let seqs = SeqFile {
+        role,
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: vec![work.tx.sent.dump(tx_hop.name())],
+        rx: vec![work.rx.stats.seen.dump(rx_hop.name())],
+        link: Vec::new(),
+        live: Some(ran.writer.live.clone()),
+    };
+    write_results(opts, &result, &seqs)?;
+    shell.close(opts);
+    Ok(result)
+}
+
+type IoxShim = Shim<
+    CommandSample,
+    FeedbackSample,
+    IoxInbox<CommandSample>,
+    IoxOutbox<CommandSample>,
+    IoxInbox<FeedbackSample>,
+    IoxOutbox<FeedbackSample>,
+>;
+
+/// Runs the shim process.
+pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
+    let role = Role::Shim;
+    let mut shell = Shell::open(role, exp, opts)?;
+    let (node, ns) = (&shell.node, opts.namespace.as_str());
+    let mut work: IoxShim = Shim {
+        forward: LinkDirection::new(
+            Direction::Forward,
+            (
+                iox::inbox(node, ns, Hop::MasterToShim)?,
+                iox::outbox(node, ns, Hop::ShimToSlave)?,
+            ),
+            &exp.link_forward,
+            exp.seed,
+            link::FORWARD_STREAM,
+            SeqMap::capacity_for(opts.duration_s, exp.master_hz),
+        )?,
+        backward: LinkDirection::new(
+            Direction::Backward,
+            (
+                iox::inbox(node, ns, Hop::SlaveToShim)?,
+                iox::outbox(node, ns, Hop::ShimToMaster)?,
+            ),
+            &exp.link_backward,
+            exp.seed,
+            link::BACKWARD_STREAM,
+            SeqMap::capacity_for(opts.duration_s, exp.slave_hz),
+        )?,
+    };
+    let spec = loop_spec(role, exp, opts)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, None)?;
+    let mut result = ran.result(&shell, opts, &spec);
+    let (link, shim) = work.finish();
+    result.rx = vec![work.forward.rx.dump(), work.backward.rx.dump()];
+    result.tx = vec![
+        work.forward.tx.stats.clone(),
+        work.backward.tx.stats.clone(),
+    ];
+    result.shim = Some(shim);
+    let seqs = SeqFile {
+        role,
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: vec![
+            work.forward.tx.sent.dump(Hop::ShimToSlave.name()),
+            work.backward.tx.sent.dump(Hop::ShimToMaster.name()),
+        ],
+        rx: vec![
+            work.forward.rx.stats.seen.dump(Hop::MasterToShim.name()),
+            work.backward.rx.stats.seen.dump(Hop::SlaveToShim.name()),
+        ],
+        link,
+        live: Some(ran.writer.live.clone()),
+    };
+    write_results(opts, &result, &seqs)?;
+    shell.close(opts);
+    Ok(result)
+}
+
+fn write_results(
+    opts: &ProcessOpts,
+    result: &ProcessResult,
+    seqs: &SeqFile,
+) -> Result<(), RuntimeError> {
+    let dir = &opts.result_dir;
+    let (role, inc) = (result.role, opts.incarnation);
+    let seq_path = result_path(dir, role, inc, "seq.json");
+    let text = serde_json::to_string(seqs).map_err(|source| RuntimeError::Json {
+        path: seq_path.clone(),
+        source,
+    })?;
+    std::fs::write(&seq_path, text + "\n").map_err(|e| RuntimeError::io(&seq_path, e))?;
+    // The result last: its presence tells the supervisor the rest is there.
+    write_json_atomic(&result_path(dir, role, inc, "json"), result)?;
+    Ok(())
+}
+
+/// A process's node and control plane.
+struct Shell {
+    role: Role,
+    node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    cleaned: usize,
+    ctl: Ctl,
+}
+
+/// What a finished loop leaves for the result.
+struct Ran {
+    start: Start,
+    end: LoopEnd,
+    timing: LoopRecorder,
+    realtime: RtRecord,
+    writer: WriterEnd,
+    wall_start_unix_s: f64,
+}
+
+impl Shell {
+    /// Signal handler, result folder, stale-resource cleanup, node, control plane.
+    fn open(role: Role, exp: &Experiment, opts: &ProcessOpts) -> Result<Self, RuntimeError> {
+        for sig in signals::install() {
+            eprintln!("{role}: warning: could not install a {sig} handler");
+        }
+        std::fs::create_dir_all(&opts.result_dir)
+            .map_err(|e| RuntimeError::io(&opts.result_dir, e))?;
+        // A peer (or this role's previous incarnation) may have crashed and
+        // left its node and ports behind; remove them before opening services.
+        let report = protocol::cleanup_dead_nodes(&opts.namespace)?;
+        if report.failed > 0 {
+            eprintln!(
+                "{role}: warning: {} dead iceoryx2 node(s) could not be cleaned up",
+                report.failed
+            );
+        }
+        let name = format!("{}_{}", role.name(), std::process::id());
+        let node = protocol::make_node(&opts.namespace, &name)?;
+        let ctl = Ctl::open(&node, &opts.namespace, role, exp.runtime.heartbeat_hz)?;
+        Ok(Self {
+            role,
+            node,
+            cleaned: report.cleaned,
+            ctl,
+        })
+    }
+
+    /// Drops the node; the last process of a namespace to leave (started by
+    /// hand, no supervisor to clean up after it) removes what iceoryx2
+    /// leaves behind. With peers still running this does nothing.
+    fn close(self, opts: &ProcessOpts) {
+        drop(self.ctl);
+        drop(self.node);
+        if let Err(e) = protocol::cleanup_namespace(&opts.namespace) {
+            eprintln!("{}: warning: namespace cleanup: {e}", self.role);
+        }
+    }
+
+    /// Everything from the writer's start to its end around one loop.
+    fn execute<W: Work>(
+        &mut self,
+        exp: &Experiment,
+        opts: &ProcessOpts,
+        spec: &LoopSpec,
+        work: &mut W,
+        rows: Option<Box<dyn RowDrain>>,
+    ) -> Result<Ran, RuntimeError> {
+        let role = self.role;
+        let mut timing = LoopRecorder::new(role.name())?;
+        let names = counter_names(work);
+        let (side, reader) = {
+            let mut hists: Vec<&mut Hist> = timing.hists_mut().into_iter().collect();
+            hists.extend(work.hists_mut());
+            live(&mut hists, names)?
+        };
+        let r = &exp.realtime;
+        let writer = Writer::start(
+            WriterSpec {
+                role,
+                incarnation: opts.incarnation,
+                dir: opts.result_dir.clone(),
+                flush_interval_s: exp.output.flush_interval_s,
+                live_interval_s: opts.live_interval_s.unwrap_or(exp.runtime.hlog_interval_s),
+                rt: RtRequest {
+                    core: r.writer_core,
+                    priority: (r.writer_priority > 0).then_some(r.writer_priority),
+                    mlockall: false,
+                    prefault_stack_kib: 0,
+                },
+            },
+            reader,
+            rows,
+        )?;
+        // After the writer exists: it must not inherit the loop's priority.
+        let (mut realtime, _dma) = apply_rt(role, exp);
+        self.ctl.flags = rt_flags(&realtime);
+        let (start, _leader) =
+            self.ctl
+                .wait_for_start(&self.node, opts, exp.runtime.startup_timeout_s)?;
+        let wall_start = wall_time_of(start.start_at_ns);
+        writer.started(start.start_at_ns);
+        let end = process_loop::run(
+            spec,
+            &start,
+            &mut Monotonic,
+            &mut self.ctl,
+            work,
+            &mut timing,
+            Some(&side),
+        );
+        side.close();
+        let wend = writer.finish();
+        for e in &wend.errors {
+            eprintln!("{role}: warning: {e}");
+        }
+        realtime.writer = Some(wend.rt.clone());
+        self.ctl.beat(&Beat {
+            t_ns: rt::now_ns(),
+            state: ProcState::Done,
+            cycles: timing.cycles(),
+            missed: timing.missed(),
+            rejected: 0,
+        });
+        Ok(Ran {
+            start,
+            end,
+            timing,
+            realtime,
+            writer: wend,
+            wall_start_unix_s: wall_start
+                .duration_since(std::time::SystemTime::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64()),
+        })
+    }
+}
+
+impl Ran {
+    fn result(&self, shell: &Shell, opts: &ProcessOpts, spec: &LoopSpec) -> ProcessResult {
+        let step_s = spec.schedule.step_ns() as f64 * 1e-9;
+        let s = &self.end.steady;
+        ProcessResult {
+            role: shell.role,
+            pid: std::process::id(),
+            incarnation: opts.incarnation,
+            run_id: self.start.run_id,
+            pc: opts.pc.name().into(),
+            namespace: opts.namespace.clone(),
+            start_at_ns: self.start.start_at_ns,
+            duration_ns: self.start.duration_ns,
+            joined_at_s: self.end.joined_index as f64 * step_s,
+            last_step_t_s: self.end.last_step.map_or(0.0, |k| k as f64 * step_s),
+            stopped_by: self.end.stopped_by,
+            cleaned_dead_nodes: shell.cleaned,
+            realtime: self.realtime.clone(),
+            loop_timing: self.timing.dump(),
+            rx: Vec::new(),
+            tx: Vec::new(),
+            e2e: None,
+            shim: None,
+            steady_state_cycles: s.cycles,
+            steady_state_allocs: s.allocs,
+            steady_state_ipc_allocs: s.ipc_allocs,
+            steady_state_system_allocs: s.system_allocs,
+            steady_state_minor_faults: s.minor_faults,
+            rows: None,
+            watchdog_trips: 0,
+            wall_start_unix_s: self.wall_start_unix_s,
+        }
+    }
+
+    fn rows_record(&self, role: Role, opts: &ProcessOpts, exp: &Experiment) -> RowsRecord {
+        let file = result_path(&opts.result_dir, role, opts.incarnation, "csv");
+        RowsRecord {
+            file: file
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            written: self.writer.rows_written,
+            dropped: self.writer.rows_dropped,
+            ring_capacity: self.writer.ring_capacity,
+            flush_interval_s: exp.output.flush_interval_s,
+        }
+    }
+}
+
+/// Applies the config's pinning, priority and memory locking to the calling
+/// thread, and holds `/dev/cpu_dma_latency`; warns once on stderr for each
+/// thing the kernel refused. The returned guard holds the latency request.
+fn apply_rt(role: Role, exp: &Experiment) -> (RtRecord, Option<CpuDmaLatency>) {
+    let r = &exp.realtime;
+    let (core, priority) = match role {
+        Role::Master => (r.master_core, r.master_priority),
+        Role::Slave => (r.slave_core, r.slave_priority),
+        Role::Shim | Role::Supervisor => (r.shim_core, r.shim_priority),
+    };
+    let req = RtRequest {
+        core,
+        priority: Some(priority),
+        mlockall: r.mlockall,
+        prefault_stack_kib: r.prefault_stack_kib,
+    };
+    let got = rt::apply(&req);
+    let mut not_applied = got.not_applied;
+    let dma = match u32::try_from(r.cpu_dma_latency_us) {
+        Ok(us) => match CpuDmaLatency::hold(us) {
+            Ok(g) => Some(g),
+            Err(e) => {
+                not_applied.push(format!("cpu_dma_latency {us} µs: {e}"));
+                None
+            }
+        },
+        Err(_) => None,
+    };
+    for what in &not_applied {
+        eprintln!("{role}: warning: not applied: {what}");
+    }
+    let rec = RtRecord {
+        requested_core: core,
+        requested_priority: Some(priority),
+        requested_mlockall: r.mlockall,
+        policy: got.policy,
+        priority: got.priority,
+        core: got.core,
+        mlockall: got.mlockall,
+        stack_prefaulted_kib: got.stack_prefaulted_kib,
+        cpu_dma_latency_us: dma.as_ref().map(CpuDmaLatency::requested_us),
+        writer: None,
+        not_applied,
+    };
+    (rec, dma)
+}
+
+fn rt_flags(r: &RtRecord) -> u32 {
+    let mut f = 0;
+    if r.policy == "SCHED_FIFO" {
+        f |= protocol::status_flags::SCHED_FIFO;
+    }
+    if r.mlockall {
+        f |= protocol::status_flags::MEMORY_LOCKED;
+    }
+    f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn period_matches_the_simulator() {
+        assert_eq!(period_ns(1000.0).unwrap(), 1_000_000);
+        assert_eq!(period_ns(5.0).unwrap(), 200_000_000);
+        assert!(period_ns(0.0).is_err());
+        assert!(period_ns(f64::NAN).is_err());
+        assert!(period_ns(1e12).is_err());
+    }
+
+    #[test]
+    fn schedules_of_the_paper_rates() {
+        let exp = config::Experiment::embedded_default().unwrap();
+        let m = schedule_for(Role::Master, &exp).unwrap();
+        assert_eq!((m.tick_ns, m.step_every), (1_000_000, 1));
+        let s = schedule_for(Role::Slave, &exp).unwrap();
+        assert_eq!(
+            (s.tick_ns, s.step_every, s.step_ns()),
+            (POLL_NS, 1000, 200_000_000)
+        );
+        let sh = schedule_for(Role::Shim, &exp).unwrap();
+        assert_eq!((sh.tick_ns, sh.phase_ns), (POLL_NS, POLL_NS / 2));
+    }
+}

@@ -1,0 +1,186 @@
+//! The work of a side process (master or slave): keep the newest valid
+//! sample from the peer, step the device on each cycle, publish its output,
+//! stream its telemetry row.
+
+use protocol::{Hop, ProcState, Wire};
+use record::hist::{Hist, HistDump, MAX_E2E_NS};
+use record::live::LiveCounters;
+use record::ring::Producer;
+use rt::Clock;
+use teleop::Device;
+
+use crate::RuntimeError;
+use crate::codec::{FromWire, ToWire};
+use crate::control::Start;
+use crate::lanes::{RxLane, TxLane};
+use crate::port::{Inbox, Outbox};
+use crate::process_loop::{Ctx, Work};
+
+type RxOf<D> = <<D as Device>::In as FromWire>::Wire;
+type TxOf<D> = <<D as Device>::Out as ToWire>::Wire;
+
+/// A side: one device, one input hop, one output hop.
+pub struct Side<D: Device, I, O>
+where
+    D::In: FromWire,
+    D::Out: ToWire,
+{
+    dev: D,
+    pub rx: RxLane<RxOf<D>, I>,
+    pub tx: TxLane<O>,
+    pc_mode: u32,
+    /// Peer's send time → this side's use of the sample.
+    pub e2e: Hist,
+    rows: Option<Producer<D::Row>>,
+    newest: Option<RxOf<D>>,
+    pub watchdog_trips: u64,
+    tripped: bool,
+}
+
+impl<D, I, O> std::fmt::Debug for Side<D, I, O>
+where
+    D: Device,
+    D::In: FromWire,
+    D::Out: ToWire,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Side")
+            .field("watchdog_trips", &self.watchdog_trips)
+            .finish_non_exhaustive()
+    }
+}
+
+/// What a side is built from.
+#[derive(Debug)]
+pub struct SidePorts<I, O> {
+    pub rx: I,
+    pub rx_hop: Hop,
+    pub rx_seq_capacity: u64,
+    pub tx: O,
+    pub tx_hop: Hop,
+    pub tx_seq_capacity: u64,
+}
+
+impl<D, I, O> Side<D, I, O>
+where
+    D: Device,
+    D::In: FromWire,
+    D::Out: ToWire,
+    I: Inbox<RxOf<D>>,
+    O: Outbox<TxOf<D>>,
+{
+    /// `rows`: the telemetry ring's producing end (None: rows not kept).
+    pub fn new(
+        dev: D,
+        ports: SidePorts<I, O>,
+        pc_mode: u32,
+        e2e_name: &str,
+        rows: Option<Producer<D::Row>>,
+    ) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            dev,
+            rx: RxLane::new(ports.rx, ports.rx_hop, ports.rx_seq_capacity)?,
+            tx: TxLane::new(ports.tx, ports.tx_hop, ports.tx_seq_capacity),
+            pc_mode,
+            e2e: Hist::new(e2e_name, MAX_E2E_NS)?,
+            rows,
+            newest: None,
+            watchdog_trips: 0,
+            tripped: false,
+        })
+    }
+
+    pub fn device(&self) -> &D {
+        &self.dev
+    }
+
+    pub fn e2e_dump(&self) -> HistDump {
+        HistDump::of(self.e2e.cum())
+    }
+
+    /// Rows the ring refused (it was full).
+    pub fn rows_dropped(&self) -> u64 {
+        self.rows.as_ref().map_or(0, |r| r.dropped())
+    }
+}
+
+impl<D, I, O> Work for Side<D, I, O>
+where
+    D: Device,
+    D::In: FromWire,
+    D::Out: ToWire,
+    I: Inbox<RxOf<D>>,
+    O: Outbox<TxOf<D>>,
+{
+    fn on_start(&mut self, _start: &Start, _now_ns: u64) {
+        let newest = &mut self.newest;
+        self.rx.drain_backlog(|v| *newest = Some(v));
+    }
+
+    #[inline]
+    fn on_wake<C: Clock>(&mut self, ctx: &mut Ctx<'_, C>) {
+        let newest = &mut self.newest;
+        self.rx.drain(ctx.woke_ns, |v| *newest = Some(v));
+        let Some(step) = ctx.step else {
+            return;
+        };
+        let received = self.newest.take();
+        if let Some(v) = &received {
+            self.e2e.record(ctx.woke_ns.saturating_sub(v.t_send_ns()));
+        }
+        let input = received.as_ref().map(D::In::from_wire);
+        let (row, out) = self.dev.step(step.t_s, step.dt_s, input.as_ref());
+        if let Some(r) = self.rows.as_mut() {
+            // A full ring counts the row as dropped; the loop never waits.
+            r.push(row);
+        }
+        if out.watchdog() && !self.tripped {
+            self.watchdog_trips += 1;
+        }
+        self.tripped = out.watchdog();
+        let mut sample = out.to_wire(self.pc_mode);
+        // The step index, not a per-process counter: a restarted process
+        // continues the sequence, so receivers never see it go backwards.
+        sample.stamp_send(step.index + 1, ctx.clock.now_ns(), out.flags());
+        self.tx.send(sample, ctx.steady);
+    }
+
+    fn state(&self) -> ProcState {
+        if self.tripped {
+            ProcState::SafeState
+        } else {
+            ProcState::Running
+        }
+    }
+
+    fn rejected(&self) -> u64 {
+        self.rx.rejected()
+    }
+
+    fn counter_names(&self) -> Vec<String> {
+        let (tx, rx) = (self.tx.stats.hop.name(), self.rx.stats.hop.name());
+        vec![
+            format!("{tx}_sent"),
+            format!("{rx}_received"),
+            format!("{rx}_duplicates"),
+            format!("{rx}_reordered"),
+        ]
+    }
+
+    #[inline]
+    fn store_counters(&self, c: &LiveCounters, first: usize) {
+        c.set(first, self.tx.stats.sent);
+        c.set(first + 1, self.rx.stats.received);
+        c.set(first + 2, self.rx.stats.seen.duplicates());
+        c.set(first + 3, self.rx.stats.seen.reordered());
+    }
+
+    fn hists_mut(&mut self) -> Vec<&mut Hist> {
+        vec![self.rx.latency_mut(), &mut self.e2e]
+    }
+
+    fn connect(&mut self) {
+        self.rx.connect();
+        self.tx.connect::<TxOf<D>>();
+    }
+}
