@@ -30,12 +30,11 @@ use iceoryx2::prelude::{
     ServiceName, ipc,
 };
 use protocol::{
-    CommandSample, FeedbackSample, Limits, SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_MASTER,
-    ServiceQos, Validator, WirePcMode, make_node, namespace_prefix, open_publisher,
-    open_subscriber, service_name,
+    CommandSample, FeedbackSample, Hop, Wire, WirePcMode, make_node, namespace_prefix, service_name,
 };
 use rt::{HlogWriter, LatencyHistogram, RtRequest};
-use runtime::iox::{Pub, Sub, publish};
+use runtime::lanes::{RxLane, TxLane};
+use runtime::steady::Steady;
 
 const ECHO_ENV: &str = "TELEPASS_IPC_ECHO";
 const NS_ENV: &str = "TELEPASS_IPC_NS";
@@ -55,6 +54,7 @@ const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum PathKind {
     Telepass,
+    IoxSamples,
     Iox,
     TelepassEvent,
     IoxEvent,
@@ -63,8 +63,9 @@ enum PathKind {
 }
 
 impl PathKind {
-    const ALL: [PathKind; 6] = [
+    const ALL: [PathKind; 7] = [
         PathKind::Telepass,
+        PathKind::IoxSamples,
         PathKind::Iox,
         PathKind::TelepassEvent,
         PathKind::IoxEvent,
@@ -75,6 +76,7 @@ impl PathKind {
     const fn name(self) -> &'static str {
         match self {
             PathKind::Telepass => "telepass",
+            PathKind::IoxSamples => "iceoryx2_samples",
             PathKind::Iox => "iceoryx2_u64",
             PathKind::TelepassEvent => "telepass_event",
             PathKind::IoxEvent => "iceoryx2_u64_event",
@@ -90,7 +92,7 @@ impl PathKind {
     /// Busy-polling paths are cheap per round; blocking ones sleep twice per round.
     const fn rounds(self, quick: bool) -> usize {
         let n = match self {
-            PathKind::Telepass | PathKind::Iox => 100_000,
+            PathKind::Telepass | PathKind::IoxSamples | PathKind::Iox => 100_000,
             _ => 20_000,
         };
         if quick { n / 10 } else { n }
@@ -141,19 +143,10 @@ fn widen_affinity() {
     }
 }
 
-fn describe_rt(a: &rt::RtApplied) -> String {
-    format!(
-        "{} prio {} core {}",
-        a.policy,
-        a.priority.map_or("-".into(), |p| p.to_string()),
-        a.core.map_or("-".into(), |c| c.to_string())
-    )
-}
-
 /// Busy-polls `f` until it yields, failing after [`PEER_TIMEOUT`]. The clock
 /// is read only every 4096 polls so the poll loop stays tight.
 #[inline]
-fn poll<T>(mut f: impl FnMut() -> Result<Option<T>>) -> Result<T> {
+fn poll<T>(f: &mut impl FnMut() -> Result<Option<T>>) -> Result<T> {
     let deadline = now_ns() + PEER_TIMEOUT.as_nanos() as u64;
     let mut spins = 0u32;
     loop {
@@ -172,7 +165,7 @@ fn poll<T>(mut f: impl FnMut() -> Result<Option<T>>) -> Result<T> {
 #[inline]
 fn wait_event<T>(
     listener: &Listener<ipc::Service>,
-    mut f: impl FnMut() -> Result<Option<T>>,
+    f: &mut impl FnMut() -> Result<Option<T>>,
 ) -> Result<T> {
     let deadline = now_ns() + PEER_TIMEOUT.as_nanos() as u64;
     loop {
@@ -305,15 +298,28 @@ fn echo_main(kind: PathKind) -> Result<()> {
         eprintln!("echo: not applied: {w}");
     }
     let ready = |extra: &str| {
-        println!("ready\t{}\t{extra}", describe_rt(&applied));
+        println!(
+            "ready\t{}\t{extra}",
+            common::describe_rt(&applied.policy, applied.priority, applied.core)
+        );
     };
     match kind {
         PathKind::Telepass | PathKind::TelepassEvent => {
             let node = make_node(&ns, "ipc_echo")?;
-            let cmd_sub: Sub<CommandSample> =
-                open_subscriber(&node, &ns, SERVICE_MASTER_TO_SHIM, &ServiceQos::DATA)?;
-            let fb_pub: Pub<FeedbackSample> =
-                open_publisher(&node, &ns, SERVICE_SHIM_TO_MASTER, &ServiceQos::DATA)?;
+            let cap = rounds as u64 + 1024;
+            // The runtime's own receive and send paths (the shim's hops):
+            // drain → count → validate → accept; publish → count → mark.
+            let mut rx = RxLane::new(
+                runtime::iox::inbox::<CommandSample>(&node, &ns, Hop::MasterToShim)?,
+                Hop::MasterToShim,
+                cap,
+            )?;
+            let mut tx = TxLane::new(
+                runtime::iox::outbox::<FeedbackSample>(&node, &ns, Hop::ShimToMaster)?,
+                Hop::ShimToMaster,
+                cap,
+            );
+            let mut steady = Steady::new(u64::MAX, false);
             let ev = if kind.evented() {
                 Some(event_ports(
                     &node,
@@ -323,52 +329,74 @@ fn echo_main(kind: PathKind) -> Result<()> {
             } else {
                 None
             };
-            let (mut validator, limits) = (Validator::new(), Limits::default());
             ready("");
-            // The receive path of the runtime: copy out, release the slot, validate.
-            let take = || -> Result<Option<(CommandSample, u64)>> {
-                match cmd_sub.receive() {
-                    Ok(Some(s)) => {
-                        let t_rx = now_ns();
-                        let v = *s.payload();
-                        drop(s);
-                        Ok(Some((v, t_rx)))
-                    }
+            let mut take = || -> Result<Option<(CommandSample, u64)>> {
+                let t_rx = now_ns();
+                let mut got = None;
+                rx.drain(t_rx, |v| got = Some((v, t_rx)));
+                Ok(got)
+            };
+            for _ in 0..rounds {
+                let (cmd, t_rx) = match &ev {
+                    Some((_, l)) => wait_event(l, &mut take)?,
+                    None => poll(&mut take)?,
+                };
+                let mut fb = FeedbackSample {
+                    f_s_lbf: 1.0,
+                    x_a_rad: cmd.x_m_rad,
+                    x_sc_rad: cmd.x_m_rad,
+                    shim_rx_ns: t_rx,
+                    // Bench use of the field: the forward leg's measured delay.
+                    requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
+                    pc_mode: cmd.pc_mode,
+                    ..FeedbackSample::default()
+                };
+                fb.stamp_send(cmd.seq, now_ns(), 0);
+                if !tx.send(fb, &mut steady) {
+                    bail!("echo: feedback publish refused");
+                }
+                if let Some((n, _)) = &ev {
+                    notify(n)?;
+                }
+            }
+            if rx.rejected() > 0 {
+                bail!("echo: {} commands rejected by validation", rx.rejected());
+            }
+        }
+        PathKind::IoxSamples => {
+            // The same samples and services, without the runtime's lanes.
+            let node = make_node(&ns, "ipc_echo")?;
+            let sub = protocol::open_subscriber::<CommandSample>(
+                &node,
+                &ns,
+                Hop::MasterToShim.service(),
+                &protocol::ServiceQos::DATA,
+            )?;
+            let publ = protocol::open_publisher::<FeedbackSample>(
+                &node,
+                &ns,
+                Hop::ShimToMaster.service(),
+                &protocol::ServiceQos::DATA,
+            )?;
+            ready("");
+            let mut take = || -> Result<Option<(CommandSample, u64)>> {
+                match sub.receive() {
+                    Ok(Some(s)) => Ok(Some((*s.payload(), now_ns()))),
                     Ok(None) => Ok(None),
                     Err(e) => Err(anyhow!("receive: {e:?}")),
                 }
             };
             for _ in 0..rounds {
-                let (cmd, t_rx) = match &ev {
-                    Some((_, l)) => wait_event(l, take)?,
-                    None => poll(take)?,
-                };
-                // A rejected command is still answered (the ping counts it from
-                // the flag), so one bad sample cannot stall the run.
-                let ok = validator.check_command(&cmd, &limits).is_ok();
+                let (cmd, t_rx) = poll(&mut take)?;
                 let fb = FeedbackSample {
                     seq: cmd.seq,
                     t_send_ns: now_ns(),
-                    f_s_lbf: 1.0,
-                    x_a_rad: cmd.x_m_rad,
-                    x_sc_rad: cmd.x_m_rad,
-                    energy_in_j: 0.0,
                     shim_rx_ns: t_rx,
-                    shim_tx_ns: 0,
-                    // Bench use of the field: the forward leg's measured delay.
                     requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
-                    pc_mode: cmd.pc_mode,
-                    flags: if ok {
-                        0
-                    } else {
-                        protocol::sample_flags::SAFE_STATE
-                    },
+                    ..FeedbackSample::default()
                 };
-                if !publish(&fb_pub, fb) {
+                if !protocol::publish(&publ, fb) {
                     bail!("echo: feedback publish refused");
-                }
-                if let Some((n, _)) = &ev {
-                    notify(n)?;
                 }
             }
         }
@@ -383,10 +411,11 @@ fn echo_main(kind: PathKind) -> Result<()> {
             ready("");
             let take =
                 || -> Result<Option<(u64, u64)>> { Ok(recv_u64(&s)?.map(|v| (v, now_ns()))) };
+            let mut take = take;
             for _ in 0..rounds {
                 let (t_tx, t_rx) = match &ev {
-                    Some((_, l)) => wait_event(l, take)?,
-                    None => poll(take)?,
+                    Some((_, l)) => wait_event(l, &mut take)?,
+                    None => poll(&mut take)?,
                 };
                 send_u64(&p, t_rx.saturating_sub(t_tx))?;
                 if let Some((n, _)) = &ev {
@@ -533,10 +562,19 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
     let echo_rt = match kind {
         PathKind::Telepass | PathKind::TelepassEvent => {
             let node = make_node(ns, "ipc_ping")?;
-            let cmd_pub: Pub<CommandSample> =
-                open_publisher(&node, ns, SERVICE_MASTER_TO_SHIM, &ServiceQos::DATA)?;
-            let fb_sub: Sub<FeedbackSample> =
-                open_subscriber(&node, ns, SERVICE_SHIM_TO_MASTER, &ServiceQos::DATA)?;
+            let cap = total as u64 + 1024;
+            // The master's side of the runtime: its send path and its receive path.
+            let mut tx = TxLane::new(
+                runtime::iox::outbox::<CommandSample>(&node, ns, Hop::MasterToShim)?,
+                Hop::MasterToShim,
+                cap,
+            );
+            let mut rx = RxLane::new(
+                runtime::iox::inbox::<FeedbackSample>(&node, ns, Hop::ShimToMaster)?,
+                Hop::ShimToMaster,
+                cap,
+            )?;
+            let mut steady = Steady::new(u64::MAX, false);
             let ev = if kind.evented() {
                 Some(event_ports(
                     &node,
@@ -547,48 +585,75 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
                 None
             };
             let peer = spawn_echo(kind, ns, total)?;
-            let (mut validator, limits) = (Validator::new(), Limits::default());
-            let take = || -> Result<Option<FeedbackSample>> {
-                match fb_sub.receive() {
-                    Ok(Some(s)) => {
-                        let v = *s.payload();
-                        drop(s);
-                        Ok(Some(v))
+            for seq in 1..=total as u64 {
+                let t_tx = now_ns();
+                let mut cmd = CommandSample {
+                    x_m_rad: 0.1,
+                    v_m_rad_s: -0.5,
+                    pc_mode: WirePcMode::Ptdpc.to_wire(),
+                    ..CommandSample::default()
+                };
+                cmd.stamp_send(seq, t_tx, 0);
+                if !tx.send(cmd, &mut steady) {
+                    bail!("command publish refused");
+                }
+                let mut take = || -> Result<Option<FeedbackSample>> {
+                    let mut got = None;
+                    rx.drain(t_tx, |v| got = Some(v));
+                    Ok(got)
+                };
+                let fb = match &ev {
+                    Some((notifier, listener)) => {
+                        notify(notifier)?;
+                        wait_event(listener, &mut take)?
                     }
+                    None => poll(&mut take)?,
+                };
+                let t_rx = now_ns();
+                if fb.seq != seq {
+                    mismatched += 1;
+                }
+                rec.record(t_rx - t_tx, fb.requested_delay_ns);
+            }
+            rejected += rx.rejected();
+            finish_peer(peer)?
+        }
+        PathKind::IoxSamples => {
+            let node = make_node(ns, "ipc_ping")?;
+            let publ = protocol::open_publisher::<CommandSample>(
+                &node,
+                ns,
+                Hop::MasterToShim.service(),
+                &protocol::ServiceQos::DATA,
+            )?;
+            let sub = protocol::open_subscriber::<FeedbackSample>(
+                &node,
+                ns,
+                Hop::ShimToMaster.service(),
+                &protocol::ServiceQos::DATA,
+            )?;
+            let peer = spawn_echo(kind, ns, total)?;
+            let mut take = || -> Result<Option<FeedbackSample>> {
+                match sub.receive() {
+                    Ok(Some(s)) => Ok(Some(*s.payload())),
                     Ok(None) => Ok(None),
                     Err(e) => Err(anyhow!("receive: {e:?}")),
                 }
             };
-            for seq in 0..total as u64 {
+            for seq in 1..=total as u64 {
                 let t_tx = now_ns();
                 let cmd = CommandSample {
                     seq,
                     t_send_ns: t_tx,
                     x_m_rad: 0.1,
-                    v_m_rad_s: -0.5,
-                    energy_in_j: 0.0,
-                    shim_rx_ns: 0,
-                    shim_tx_ns: 0,
-                    requested_delay_ns: 0,
                     pc_mode: WirePcMode::Ptdpc.to_wire(),
-                    flags: 0,
+                    ..CommandSample::default()
                 };
-                if !publish(&cmd_pub, cmd) {
+                if !protocol::publish(&publ, cmd) {
                     bail!("command publish refused");
                 }
-                let fb = match &ev {
-                    Some((notifier, listener)) => {
-                        notify(notifier)?;
-                        wait_event(listener, take)?
-                    }
-                    None => poll(take)?,
-                };
+                let fb = poll(&mut take)?;
                 let t_rx = now_ns();
-                if validator.check_feedback(&fb, &limits).is_err()
-                    || fb.flags & protocol::sample_flags::SAFE_STATE != 0
-                {
-                    rejected += 1;
-                }
                 if fb.seq != seq {
                     mismatched += 1;
                 }
@@ -605,16 +670,16 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
                 None
             };
             let peer = spawn_echo(kind, ns, total)?;
-            let take = || recv_u64(&s);
+            let mut take = || recv_u64(&s);
             for _ in 0..total {
                 let t_tx = now_ns();
                 send_u64(&p, t_tx)?;
                 let one_way = match &ev {
                     Some((notifier, listener)) => {
                         notify(notifier)?;
-                        wait_event(listener, take)?
+                        wait_event(listener, &mut take)?
                     }
-                    None => poll(take)?,
+                    None => poll(&mut take)?,
                 };
                 let t_rx = now_ns();
                 rec.record(t_rx - t_tx, one_way);
@@ -705,25 +770,6 @@ fn ratio(a: u64, b: u64) -> f64 {
     }
 }
 
-fn machine(ping_rt: &str) -> serde_json::Value {
-    let cpu = common::read_trim("/proc/cpuinfo")
-        .lines()
-        .find(|l| l.starts_with("model name"))
-        .and_then(|l| l.split(':').nth(1))
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_default();
-    serde_json::json!({
-        "hostname": common::read_trim("/proc/sys/kernel/hostname"),
-        "kernel": common::read_trim("/proc/sys/kernel/osrelease"),
-        "kernel_version": common::read_trim("/proc/sys/kernel/version"),
-        "cpu": cpu,
-        "cpus": common::online_cpus(),
-        "ping_core": PING_CORE,
-        "echo_core": ECHO_CORE,
-        "ping_sched": ping_rt,
-    })
-}
-
 fn us(ns: u64) -> String {
     format!("{:.2}", ns as f64 / 1e3)
 }
@@ -766,7 +812,7 @@ fn cleanup(ns: &str) -> Result<Vec<String>> {
 fn ping_main(quick: bool) -> Result<()> {
     let ns = format!("tp_ipc_bench_{}", std::process::id());
     let applied = apply_rt(PING_CORE);
-    let ping_rt = describe_rt(&applied);
+    let ping_rt = common::describe_rt(&applied.policy, applied.priority, applied.core);
     println!(
         "ipc_latency: {} round trips per busy path, {} per blocking path, in {PASSES} alternated \
          blocks (warm-up +10 % each)",
@@ -882,25 +928,37 @@ fn ping_main(quick: bool) -> Result<()> {
         );
     }
 
-    // Targets (figures, not assertions): within 15 % of bare iceoryx2, ≥ 5× faster than UDP.
+    // Targets (figures, not assertions): the typed path's p99 within 10 % of
+    // bare iceoryx2, ≥ 5× faster than UDP. `iceoryx2_samples` (the same
+    // samples and services without the runtime's lanes) splits the gap into
+    // what the payload size costs and what the runtime's code costs.
     let mut targets = serde_json::Map::new();
     println!("\ntargets:");
-    for (tp, iox) in [
-        (PathKind::Telepass, PathKind::Iox),
-        (PathKind::TelepassEvent, PathKind::IoxEvent),
+    for (tp, iox, limit) in [
+        (PathKind::Telepass, PathKind::Iox, 1.10),
+        (PathKind::Telepass, PathKind::IoxSamples, 1.10),
+        (PathKind::IoxSamples, PathKind::Iox, f64::NAN),
+        (PathKind::TelepassEvent, PathKind::IoxEvent, 1.10),
     ] {
         if let (Some(a), Some(b)) = (by(tp), by(iox)) {
             let (r50, r99) = (ratio(a.p50, b.p50), ratio(a.p99, b.p99));
-            let met = r50 <= 1.15 && r99 <= 1.15;
+            let met = r99 <= limit;
+            let verdict = if limit.is_nan() {
+                "(decomposition, no target)".to_string()
+            } else {
+                format!(
+                    "(target p99 ≤ {limit:.2}) → {}",
+                    if met { "met" } else { "NOT met" }
+                )
+            };
             println!(
-                "  {} vs {}: p50 ×{r50:.3}, p99 ×{r99:.3} (target ≤ 1.15) → {}",
+                "  {} vs {}: p50 ×{r50:.3}, p99 ×{r99:.3} {verdict}",
                 tp.name(),
                 iox.name(),
-                if met { "met" } else { "NOT met" }
             );
             targets.insert(
-                format!("{}_within_15pct_of_{}", tp.name(), iox.name()),
-                serde_json::json!({ "p50_ratio": r50, "p99_ratio": r99, "met": met }),
+                format!("{}_vs_{}", tp.name(), iox.name()),
+                serde_json::json!({ "p50_ratio": r50, "p99_ratio": r99, "limit_p99": (!limit.is_nan()).then_some(limit), "met": (!limit.is_nan()).then_some(met) }),
             );
         }
     }
@@ -937,7 +995,7 @@ fn ping_main(quick: bool) -> Result<()> {
         "one_way": "echo receive time minus ping send stamp, CLOCK_MONOTONIC, ping→echo leg",
         "failed": failed,
         "iceoryx2_files_left": left,
-        "machine": machine(&ping_rt),
+        "machine": common::machine(serde_json::json!({"ping_core": PING_CORE, "echo_core": ECHO_CORE, "ping_sched": &ping_rt})),
         "date": common::utc_now(),
     });
     let out = dir.join("ipc_latency.json");

@@ -42,7 +42,7 @@
 mod common;
 
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, SystemTime};
 
@@ -135,61 +135,8 @@ fn poll_ns() -> u64 {
         * 1_000
 }
 
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn find_binary() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("TELEPASS_BIN") {
-        return Some(PathBuf::from(p));
-    }
-    let mut candidates: Vec<PathBuf> = Vec::new();
-    if let Some(p) = option_env!("CARGO_BIN_EXE_telepass") {
-        candidates.push(PathBuf::from(p));
-    }
-    // <target>/release/deps/shim_fidelity-HASH → <target>/release/telepass
-    if let Ok(exe) = std::env::current_exe()
-        && let Some(profile_dir) = exe.parent().and_then(Path::parent)
-    {
-        candidates.push(profile_dir.join("telepass"));
-    }
-    candidates.push(manifest_dir().join("target/release/telepass"));
-    candidates.into_iter().find(|p| p.is_file())
-}
-
-fn telepass_binary() -> Result<PathBuf> {
-    if let Some(p) = find_binary() {
-        return Ok(p);
-    }
-    println!("telepass binary not found: running cargo build --release --bin telepass");
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let status = Command::new(cargo)
-        .args(["build", "--release", "--bin", "telepass"])
-        .current_dir(manifest_dir())
-        .status()
-        .context("cargo build")?;
-    if !status.success() {
-        bail!("cargo build --release failed: {status}");
-    }
-    find_binary().context("telepass binary still not found after cargo build --release")
-}
-
-fn describe_rt(policy: &str, priority: Option<u8>, core: Option<usize>) -> String {
-    format!(
-        "{policy} prio {} core {}",
-        priority.map_or("-".into(), |p| p.to_string()),
-        core.map_or("-".into(), |c| c.to_string())
-    )
-}
-
 fn hist(name: &str) -> Result<LatencyHistogram> {
     Ok(LatencyHistogram::new(name, HIST_MAX_NS)?)
-}
-
-fn pcts_json(p: &Percentiles) -> serde_json::Value {
-    serde_json::json!({
-        "p50": p.p50, "p99": p.p99, "p999": p.p999, "max": p.max, "mean": p.mean, "count": p.count
-    })
 }
 
 /// Wilson score interval of `k` successes in `n` trials at quantile `z`.
@@ -347,7 +294,7 @@ fn drive(ns: &str, rt_req: &RtRequest, send_ns: u64, drain_ns: u64, poll: u64) -
     let mut seen = vec![0u8; n];
     let mut m = Measured::new()?;
     let applied = rt::apply(rt_req);
-    m.bench_sched = describe_rt(&applied.policy, applied.priority, applied.core);
+    m.bench_sched = common::describe_rt(&applied.policy, applied.priority, applied.core);
     m.bench_not_applied = applied.not_applied;
 
     // The shim beats `Ready` every 20 ms until it gets the start command;
@@ -459,7 +406,7 @@ fn read_shim(dir: &Path) -> Result<ShimView> {
     let rec = &r.realtime;
     let shim = r.shim.as_ref();
     Ok(ShimView {
-        sched: describe_rt(&rec.policy, rec.priority, rec.core),
+        sched: common::describe_rt(&rec.policy, rec.priority, rec.core),
         not_applied: rec.not_applied.clone(),
         lost_by_model: shim.map(|s| s.forward.lost_by_model),
         delivered: shim.map(|s| s.forward.delivered),
@@ -610,25 +557,6 @@ fn loss_json(o: &Outcome) -> (serde_json::Value, bool) {
     )
 }
 
-fn machine(bench_sched: &str, shim_sched: &str) -> serde_json::Value {
-    let cpu = common::read_trim("/proc/cpuinfo")
-        .lines()
-        .find(|l| l.starts_with("model name"))
-        .and_then(|l| l.split(':').nth(1))
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_default();
-    serde_json::json!({
-        "hostname": common::read_trim("/proc/sys/kernel/hostname"),
-        "kernel": common::read_trim("/proc/sys/kernel/osrelease"),
-        "kernel_version": common::read_trim("/proc/sys/kernel/version"),
-        "cpu": cpu,
-        "cpus": common::online_cpus(),
-        "loadavg": common::read_trim("/proc/loadavg"),
-        "bench_sched": bench_sched,
-        "shim_sched": shim_sched,
-    })
-}
-
 fn f2(v: f64) -> String {
     format!("{v:.1}")
 }
@@ -636,8 +564,8 @@ fn f2(v: f64) -> String {
 fn main_inner(quick: bool) -> Result<()> {
     let send_ns: u64 = if quick { 2_000_000_000 } else { 8_000_000_000 };
     let poll = poll_ns().max(1_000);
-    let bin = telepass_binary()?;
-    let base_path = manifest_dir().join("rt-config/deterministic.toml");
+    let bin = common::telepass_binary()?;
+    let base_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("rt-config/deterministic.toml");
     let base_toml = std::fs::read_to_string(&base_path)
         .with_context(|| format!("reading {}", base_path.display()))?;
     let work = std::env::temp_dir().join(format!("telepass-shimfid-{}", std::process::id()));
@@ -696,7 +624,7 @@ fn main_inner(quick: bool) -> Result<()> {
         "99% CI (Wilson)",
         "in?"
     );
-    let dir = manifest_dir().join("target/telepass-bench");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/telepass-bench");
     std::fs::create_dir_all(&dir)?;
     let start = SystemTime::now();
     let mut paths = serde_json::Map::new();
@@ -738,7 +666,7 @@ fn main_inner(quick: bool) -> Result<()> {
                 "not_applied": s.not_applied,
                 "received": s.received,
                 "delivered": s.delivered,
-                "delay_error_us": s.delay_error.as_ref().map(pcts_json),
+                "delay_error_us": s.delay_error.as_ref().map(common::pcts_json),
             })
         });
         paths.insert(
@@ -747,12 +675,12 @@ fn main_inner(quick: bool) -> Result<()> {
                 "link": o.profile.describe,
                 "samples": m.distinct,
                 "sent": m.sent,
-                "error_us": pcts_json(&d),
-                "shim_error_us": pcts_json(&r),
-                "release_lateness_us": late.as_ref().map(pcts_json),
-                "shim_to_receiver_us": pcts_json(&m.hop.summary_us()),
-                "send_to_shim_rx_us": pcts_json(&m.shim_rx_wait.summary_us()),
-                "send_lateness_us": pcts_json(&m.send_lateness.summary_us()),
+                "error_us": common::pcts_json(&d),
+                "shim_error_us": common::pcts_json(&r),
+                "release_lateness_us": late.as_ref().map(common::pcts_json),
+                "shim_to_receiver_us": common::pcts_json(&m.hop.summary_us()),
+                "send_to_shim_rx_us": common::pcts_json(&m.shim_rx_wait.summary_us()),
+                "send_lateness_us": common::pcts_json(&m.send_lateness.summary_us()),
                 "requested_delay_ms": m.requested_ms(),
                 "loss": loss,
                 "early_delivered": m.early_delivered,
@@ -859,7 +787,7 @@ fn main_inner(quick: bool) -> Result<()> {
         },
         "failed": failed,
         "binary": bin.display().to_string(),
-        "machine": machine(&bench_sched, &shim_sched),
+        "machine": common::machine(serde_json::json!({"bench_sched": &bench_sched, "shim_sched": &shim_sched})),
         "date": common::utc_now(),
     });
     let out = dir.join("shim_fidelity.json");

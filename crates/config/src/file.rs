@@ -349,6 +349,15 @@ pub struct Realtime {
     /// Hold `/dev/cpu_dma_latency` at this many µs while a process runs (as
     /// cyclictest does); -1 = leave the CPU idle policy alone.
     pub cpu_dma_latency_us: i64,
+    /// The slave drains its subscriber this often between steps (a command's
+    /// receive time is known to within this); a divisor of its step period.
+    pub slave_poll_us: u64,
+    /// The shim's poll period for new samples (releases wake it on their own
+    /// due times, whatever this is).
+    pub shim_poll_us: u64,
+    /// The slave's and the shim's grids sit this far after the master's
+    /// deadlines, so their wake-ups never share an instant with the master's.
+    pub poll_offset_us: u64,
     pub mlockall: bool,
     pub overrun_policy: OverrunPolicy,
     /// Stack pre-faulted at start so the loop never page-faults on it.
@@ -367,6 +376,9 @@ impl Default for Realtime {
             shim_priority: 75,
             writer_priority: 0,
             cpu_dma_latency_us: 0,
+            slave_poll_us: 1000,
+            shim_poll_us: 1000,
+            poll_offset_us: 500,
             mlockall: true,
             overrun_policy: OverrunPolicy::Skip,
             prefault_stack_kib: 256,

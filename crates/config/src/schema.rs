@@ -190,6 +190,27 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("shim_priority", Leaf(PRIORITY)),
             ("writer_priority", Leaf(Int { min: 0, max: 98 })),
             (
+                "slave_poll_us",
+                Leaf(Int {
+                    min: 10,
+                    max: 10_000_000,
+                }),
+            ),
+            (
+                "shim_poll_us",
+                Leaf(Int {
+                    min: 10,
+                    max: 10_000_000,
+                }),
+            ),
+            (
+                "poll_offset_us",
+                Leaf(Int {
+                    min: 0,
+                    max: 10_000_000,
+                }),
+            ),
+            (
                 "cpu_dma_latency_us",
                 Leaf(Int {
                     min: -1,

@@ -195,6 +195,17 @@ pub(crate) fn experiment(
         ));
     }
 
+    let master_period_us = 1e6 / master_hz;
+    if realtime.poll_offset_us as f64 >= master_period_us {
+        return Err(ctx.invalid(
+            "realtime.poll_offset_us",
+            format!(
+                "must be below the master period ({master_period_us} µs; got {})",
+                realtime.poll_offset_us
+            ),
+        ));
+    }
+
     let rt = &f.runtime;
     let ns = &rt.namespace;
     let ns_ok = (1..=32).contains(&ns.len())

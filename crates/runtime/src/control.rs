@@ -279,3 +279,26 @@ impl Control for ScriptedControl {
             .is_some_and(|n| self.beats.len() >= n)
     }
 }
+
+/// No control plane: the loop body alone (a benchmark on in-memory ports).
+/// No heartbeats, no stop command; SIGINT/SIGTERM still stop it.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Detached;
+
+impl Control for Detached {
+    fn beat_due(&self, _now_ns: u64) -> bool {
+        false
+    }
+
+    fn beat(&mut self, _b: &Beat) -> bool {
+        true
+    }
+
+    fn stop_commanded(&mut self) -> bool {
+        false
+    }
+
+    fn interrupted(&self) -> bool {
+        signals::stop_requested()
+    }
+}

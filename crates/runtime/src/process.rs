@@ -29,9 +29,6 @@ use crate::side::{Side, SidePorts};
 use crate::{ProcessOpts, RuntimeError};
 use rt::signals;
 
-/// The slave's and the shim's poll period between steps: a sample's
-/// receive time is known to within this.
-pub const POLL_NS: u64 = 200_000;
 /// How long before a release the shim stops sleeping and spins. Timer
 /// wake-ups on a stock kernel in a VM land 15-100 µs late (p50-p99);
 /// spinning this window makes the release error the spin loop's (≈ 1 µs),
@@ -48,8 +45,14 @@ pub fn period_ns(hz: f64) -> Result<u64, RuntimeError> {
     config::period_ns(hz).ok_or(RuntimeError::Rate { hz })
 }
 
-/// When each role wakes and steps.
+/// When each role wakes and steps: the master on its period; the slave
+/// and the shim on their poll grids (`realtime.slave_poll_us`,
+/// `shim_poll_us`), shifted `realtime.poll_offset_us` after the master's
+/// deadlines. The slave steps every `period / poll` ticks (a poll that
+/// does not divide its period polls only at the steps).
 pub fn schedule_for(role: Role, exp: &Experiment) -> Result<Schedule, RuntimeError> {
+    let r = &exp.realtime;
+    let offset = r.poll_offset_us.saturating_mul(1_000);
     Ok(match role {
         Role::Master => Schedule {
             tick_ns: period_ns(exp.master_hz)?,
@@ -58,23 +61,21 @@ pub fn schedule_for(role: Role, exp: &Experiment) -> Result<Schedule, RuntimeErr
         },
         Role::Slave => {
             let step = period_ns(exp.slave_hz)?;
-            let tick = if step > POLL_NS && step.is_multiple_of(POLL_NS) {
-                POLL_NS
+            let poll = r.slave_poll_us.saturating_mul(1_000).max(1);
+            let tick = if step > poll && step.is_multiple_of(poll) {
+                poll
             } else {
                 step
             };
             Schedule {
                 tick_ns: tick,
-                phase_ns: 0,
+                phase_ns: offset,
                 step_every: step / tick,
             }
         }
-        // The poll grid sits half a tick after the senders' grid: they
-        // publish a few tens of µs after their deadlines, so polling on
-        // their grid would find each sample just missed.
         Role::Shim | Role::Supervisor => Schedule {
-            tick_ns: POLL_NS,
-            phase_ns: POLL_NS / 2,
+            tick_ns: r.shim_poll_us.saturating_mul(1_000).max(1),
+            phase_ns: offset,
             step_every: 1,
         },
     })
@@ -526,12 +527,21 @@ mod tests {
         let exp = config::Experiment::embedded_default().unwrap();
         let m = schedule_for(Role::Master, &exp).unwrap();
         assert_eq!((m.tick_ns, m.step_every), (1_000_000, 1));
+        let r = &exp.realtime;
+        let (poll, off) = (r.slave_poll_us * 1000, r.poll_offset_us * 1000);
         let s = schedule_for(Role::Slave, &exp).unwrap();
         assert_eq!(
-            (s.tick_ns, s.step_every, s.step_ns()),
-            (POLL_NS, 1000, 200_000_000)
+            (s.tick_ns, s.phase_ns, s.step_ns()),
+            (poll, off, 200_000_000)
         );
+        assert_eq!(s.step_every, 200_000_000 / poll);
         let sh = schedule_for(Role::Shim, &exp).unwrap();
-        assert_eq!((sh.tick_ns, sh.phase_ns), (POLL_NS, POLL_NS / 2));
+        assert_eq!((sh.tick_ns, sh.phase_ns), (r.shim_poll_us * 1000, off));
+        // A poll that does not divide the step period: polls only at steps.
+        let odd = exp
+            .with_overrides(&[("realtime.slave_poll_us".into(), "300".into())])
+            .unwrap();
+        let s = schedule_for(Role::Slave, &odd).unwrap();
+        assert_eq!((s.tick_ns, s.step_every), (200_000_000, 1));
     }
 }

@@ -41,8 +41,13 @@ pub struct SupervisorOpts {
 
 /// Lead time of the common start after the last readiness heartbeat.
 const START_LEAD_NS: u64 = 20_000_000;
-/// How often the supervisor looks at its children.
+/// How often the supervisor looks at its children while they start.
 const POLL: Duration = Duration::from_millis(2);
+/// While the run goes the supervisor sleeps on its children's pidfds (a
+/// death wakes it at once) and otherwise wakes this often, to drain the
+/// heartbeats and watch for signals and overruns: rarely, so it hardly
+/// disturbs the real-time cores.
+const WATCH_MS: i32 = 20;
 
 struct Proc {
     role: Role,
@@ -266,7 +271,7 @@ fn run_mode(
             }
             break;
         }
-        std::thread::sleep(POLL);
+        wait_for_exit(&procs, WATCH_MS);
     }
     let incarnations: Vec<(Role, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
     collect::collect(
@@ -351,6 +356,41 @@ fn forward_stop(procs: &[Proc], control: &Pub<ControlSample>, run_id: u64) {
             }
         }
     }
+}
+
+/// Sleeps until one of the children exits or `timeout_ms` passes (or a
+/// signal arrives). Uses pidfds (Linux ≥ 5.3); without them, a plain sleep.
+fn wait_for_exit(procs: &[Proc], timeout_ms: i32) {
+    let mut fds: Vec<libc::pollfd> = Vec::with_capacity(procs.len());
+    let mut owned = Vec::with_capacity(procs.len());
+    for p in procs {
+        let Some(c) = &p.child else { continue };
+        let Ok(pid) = libc::pid_t::try_from(c.id()) else {
+            continue;
+        };
+        // SAFETY: pidfd_open takes a pid and flags; it returns a new fd or -1.
+        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
+        let Ok(fd) = i32::try_from(fd) else { continue };
+        if fd < 0 {
+            continue;
+        }
+        // SAFETY: `fd` was just returned by pidfd_open and is owned here.
+        owned.push(unsafe { <std::os::fd::OwnedFd as std::os::fd::FromRawFd>::from_raw_fd(fd) });
+        fds.push(libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        });
+    }
+    if fds.is_empty() {
+        std::thread::sleep(Duration::from_millis(
+            u64::try_from(timeout_ms).unwrap_or(20),
+        ));
+        return;
+    }
+    // SAFETY: `fds` is a valid array of `fds.len()` pollfds that outlives the call.
+    unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, timeout_ms) };
+    drop(owned);
 }
 
 fn kill_all(procs: &mut [Proc]) {

@@ -520,11 +520,21 @@ fn the_shim_releases_each_sample_at_its_due_time_and_accounts_for_all() {
         ScriptedControl::new(100 * MS),
     );
     let got = fwd_got.take_all();
+    // Received at the first poll after the send: within one poll period (and
+    // the scripted 30 µs wake-up latency).
+    let poll = loop_spec(protocol::Role::Shim, &e, &opts())
+        .unwrap()
+        .schedule
+        .tick_ns;
     for s in &got {
         // Released on the due time exactly (the scripted spin is exact).
         assert_eq!(s.shim_tx_ns, s.t_send_ns + delay_ns, "seq {}", s.seq);
         assert_eq!(s.requested_delay_ns, delay_ns);
-        assert!(s.shim_rx_ns >= s.t_send_ns && s.shim_rx_ns - s.t_send_ns <= 200_000 + 30_000);
+        let waited = s.shim_rx_ns - s.t_send_ns;
+        assert!(
+            s.shim_rx_ns >= s.t_send_ns && waited <= poll + 30_000,
+            "{waited}"
+        );
     }
     let (links, rec) = ran.work.finish();
     let fwd = &links[0];
