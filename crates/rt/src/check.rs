@@ -131,6 +131,7 @@ pub(crate) fn evaluate(p: &Probe, required_priority: u8) -> RtCheckReport {
         check_governor(p),
         check_isolated(p, last_cpu),
         check_nohz_full(p, last_cpu),
+        check_irq_affinity(p, last_cpu),
         check_smt(p),
         check_cpus(p),
         check_clocksource(p),
@@ -374,6 +375,63 @@ fn check_nohz_full(p: &Probe, cpu: usize) -> RtCheckItem {
         value,
         ok,
         format!("boot with nohz_full={cpu} rcu_nocbs={cpu} (needs CONFIG_NO_HZ_FULL=y)"),
+    )
+}
+
+/// Whether the CPU list `list` ("0-1,3") contains `cpu`.
+fn list_has(list: &str, cpu: usize) -> bool {
+    list.split(',').any(|part| match part.trim().split_once('-') {
+        Some((a, b)) => matches!((a.parse::<usize>(), b.parse::<usize>()), (Ok(a), Ok(b)) if (a..=b).contains(&cpu)),
+        None => part.trim().parse::<usize>() == Ok(cpu),
+    })
+}
+
+/// Device interrupts delivered to the loop's CPU: each is a stall of the
+/// loop at an instant it does not choose (a disk write of any process on
+/// the box completes there).
+fn check_irq_affinity(p: &Probe, cpu: usize) -> RtCheckItem {
+    let Some(table) = p.read("/proc/interrupts") else {
+        return item("device IRQs on the loop CPU", UNAVAILABLE.into(), false, "mount /proc");
+    };
+    let mut lines = table.lines();
+    let col = lines
+        .next()
+        .and_then(|h| h.split_whitespace().position(|c| c == format!("CPU{cpu}")));
+    let mut hits: Vec<String> = Vec::new();
+    for l in lines {
+        let mut f = l.split_whitespace();
+        let Some(irq) = f.next().and_then(|n| n.strip_suffix(':')) else {
+            continue;
+        };
+        if irq.parse::<u32>().is_err() {
+            continue; // NMI, LOC, ...: per-CPU, not movable
+        }
+        let counts: Vec<&str> = f.collect();
+        let on_cpu = col.and_then(|c| counts.get(c)).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+        let name = counts.last().copied().unwrap_or("?");
+        let eff = p
+            .read(&format!("/proc/irq/{irq}/effective_affinity_list"))
+            .or_else(|| p.read(&format!("/proc/irq/{irq}/smp_affinity_list")));
+        if on_cpu > 0 && eff.as_deref().is_some_and(|e| list_has(e, cpu)) {
+            hits.push(format!("{irq} {name}"));
+        }
+    }
+    let ok = hits.is_empty();
+    let value = if ok {
+        format!("none on CPU {cpu}")
+    } else {
+        format!("CPU {cpu} serves {}", hits.join(", "))
+    };
+    let first = hits.first().and_then(|h| h.split_whitespace().next()).unwrap_or("N");
+    item(
+        "device IRQs on the loop CPU",
+        value,
+        ok,
+        format!(
+            "move them off CPU {cpu}: echo 0 > /proc/irq/{first}/smp_affinity_list (each listed \
+             IRQ; irqbalance may undo it: stop it or give it IRQBALANCE_BANNED_CPULIST={cpu}), or \
+             boot with irqaffinity=0"
+        ),
     )
 }
 
@@ -733,9 +791,36 @@ mod tests {
     }
 
     #[test]
+    fn device_irqs_on_the_loop_cpu() {
+        let root_dir = fresh_root();
+        let root = root_dir.path().to_path_buf();
+        write_file(
+            &root,
+            "/proc/interrupts",
+            "           CPU0       CPU1\n 36:          0     117778  PCI-MSIX  1-edge  virtio1-req.0\n 41:       1857          0  PCI-MSIX  1-edge  virtio3-rx\n 42:          0       4773  PCI-MSIX  2-edge  virtio3-tx\nLOC:    5639977    1279997   Local timer interrupts\n",
+        );
+        write_file(&root, "/proc/irq/36/effective_affinity_list", "1\n");
+        write_file(&root, "/proc/irq/41/effective_affinity_list", "0\n");
+        // Moved away since it fired on CPU 1: not a finding.
+        write_file(&root, "/proc/irq/42/effective_affinity_list", "0\n");
+        // Two CPUs: the loop's is the last, CPU 1.
+        let mut pr = probe(&root);
+        pr.online_cpus = Some(2);
+        let r = evaluate(&pr, 80);
+        let i = get(&r, "device IRQs on the loop CPU");
+        assert!(!i.ok);
+        assert_eq!(i.value, "CPU 1 serves 36 virtio1-req.0");
+        assert!(i.fix.as_deref().unwrap().contains("/proc/irq/36/smp_affinity_list"));
+        write_file(&root, "/proc/irq/36/effective_affinity_list", "0\n");
+        let r = evaluate(&pr, 80);
+        assert!(get(&r, "device IRQs on the loop CPU").ok);
+        assert!(list_has("0-1,3", 1) && list_has("0-1,3", 3) && !list_has("0-1,3", 2));
+    }
+
+    #[test]
     fn runs_and_renders_on_this_machine() {
         let r = rt_check();
-        assert_eq!(r.items.len(), 11);
+        assert_eq!(r.items.len(), 12);
         assert_eq!(r.all_ok, r.items.iter().all(|i| i.ok));
         for i in &r.items {
             assert!(!i.value.is_empty(), "{}", i.name);
@@ -746,6 +831,6 @@ mod tests {
             assert!(text.contains(&i.name));
         }
         let json = serde_json::to_value(&r).unwrap();
-        assert_eq!(json["items"].as_array().unwrap().len(), 11);
+        assert_eq!(json["items"].as_array().unwrap().len(), 12);
     }
 }
