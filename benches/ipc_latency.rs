@@ -331,10 +331,16 @@ fn echo_main(kind: PathKind) -> Result<()> {
             };
             ready("");
             let mut take = || -> Result<Option<(CommandSample, u64)>> {
-                let t_rx = now_ns();
                 let mut got = None;
-                rx.drain(t_rx, |v| got = Some((v, t_rx)));
-                Ok(got)
+                let mut t_rx = 0;
+                rx.drain_with(
+                    || {
+                        t_rx = now_ns();
+                        t_rx
+                    },
+                    |v| got = Some(v),
+                );
+                Ok(got.map(|v| (v, t_rx)))
             };
             for _ in 0..rounds {
                 let (cmd, t_rx) = match &ev {
@@ -597,19 +603,25 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
                 if !tx.send(cmd, &mut steady) {
                     bail!("command publish refused");
                 }
-                let mut take = || -> Result<Option<FeedbackSample>> {
-                    let mut got = None;
-                    rx.drain(t_tx, |v| got = Some(v));
-                    Ok(got)
+                // The receive time is the one the lane read when the sample came.
+                let mut take = || -> Result<Option<(FeedbackSample, u64)>> {
+                    let (mut got, mut t_rx) = (None, 0);
+                    rx.drain_with(
+                        || {
+                            t_rx = now_ns();
+                            t_rx
+                        },
+                        |v| got = Some(v),
+                    );
+                    Ok(got.map(|v| (v, t_rx)))
                 };
-                let fb = match &ev {
+                let (fb, t_rx) = match &ev {
                     Some((notifier, listener)) => {
                         notify(notifier)?;
                         wait_event(listener, &mut take)?
                     }
                     None => poll(&mut take)?,
                 };
-                let t_rx = now_ns();
                 if fb.seq != seq {
                     mismatched += 1;
                 }

@@ -391,7 +391,12 @@ fn list_has(list: &str, cpu: usize) -> bool {
 /// the box completes there).
 fn check_irq_affinity(p: &Probe, cpu: usize) -> RtCheckItem {
     let Some(table) = p.read("/proc/interrupts") else {
-        return item("device IRQs on the loop CPU", UNAVAILABLE.into(), false, "mount /proc");
+        return item(
+            "device IRQs on the loop CPU",
+            UNAVAILABLE.into(),
+            false,
+            "mount /proc",
+        );
     };
     let mut lines = table.lines();
     let col = lines
@@ -407,7 +412,10 @@ fn check_irq_affinity(p: &Probe, cpu: usize) -> RtCheckItem {
             continue; // NMI, LOC, ...: per-CPU, not movable
         }
         let counts: Vec<&str> = f.collect();
-        let on_cpu = col.and_then(|c| counts.get(c)).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+        let on_cpu = col
+            .and_then(|c| counts.get(c))
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(0);
         let name = counts.last().copied().unwrap_or("?");
         let eff = p
             .read(&format!("/proc/irq/{irq}/effective_affinity_list"))
@@ -422,7 +430,10 @@ fn check_irq_affinity(p: &Probe, cpu: usize) -> RtCheckItem {
     } else {
         format!("CPU {cpu} serves {}", hits.join(", "))
     };
-    let first = hits.first().and_then(|h| h.split_whitespace().next()).unwrap_or("N");
+    let first = hits
+        .first()
+        .and_then(|h| h.split_whitespace().next())
+        .unwrap_or("N");
     item(
         "device IRQs on the loop CPU",
         value,
@@ -810,7 +821,12 @@ mod tests {
         let i = get(&r, "device IRQs on the loop CPU");
         assert!(!i.ok);
         assert_eq!(i.value, "CPU 1 serves 36 virtio1-req.0");
-        assert!(i.fix.as_deref().unwrap().contains("/proc/irq/36/smp_affinity_list"));
+        assert!(
+            i.fix
+                .as_deref()
+                .unwrap()
+                .contains("/proc/irq/36/smp_affinity_list")
+        );
         write_file(&root, "/proc/irq/36/effective_affinity_list", "0\n");
         let r = evaluate(&pr, 80);
         assert!(get(&r, "device IRQs on the loop CPU").ok);

@@ -38,13 +38,23 @@ impl<T: Wire, P: Inbox<T>> RxLane<T, P> {
     /// (`rx_ns` − its last transmission) recorded and goes to `accept`.
     /// Nothing rejected ever reaches `accept`.
     #[inline]
-    pub fn drain(&mut self, rx_ns: u64, mut accept: impl FnMut(T)) {
+    pub fn drain(&mut self, rx_ns: u64, accept: impl FnMut(T)) {
+        self.drain_with(|| rx_ns, accept);
+    }
+
+    /// As [`drain`](Self::drain), reading the receive time from `now` only
+    /// once a sample has arrived (a busy-polling reader then pays no clock
+    /// read per empty poll).
+    #[inline]
+    pub fn drain_with(&mut self, mut now: impl FnMut() -> u64, mut accept: impl FnMut(T)) {
+        let mut rx_ns = None;
         loop {
             match self.port.receive() {
                 Ok(Some(v)) => {
                     self.stats.on_receive(v.seq());
                     if v.validate(&mut self.validator, &self.limits).is_ok() {
-                        self.stats.record_latency(rx_ns, v.tx_stamp_ns());
+                        let t = *rx_ns.get_or_insert_with(&mut now);
+                        self.stats.record_latency(t, v.tx_stamp_ns());
                         accept(v);
                     }
                 }
