@@ -53,18 +53,22 @@ class CommandSample(ctypes.Structure):
 
 
 class FeedbackSample(ctypes.Structure):
-    """`telepass::FeedbackSample::v1`: 80 bytes, align 8, little-endian."""
+    """`telepass::FeedbackSample::v2`: 112 bytes, align 8, little-endian."""
 
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("t_send_ns", ctypes.c_uint64),
         ("f_s_lbf", ctypes.c_double),
         ("x_a_rad", ctypes.c_double),
+        ("v_a_rad_s", ctypes.c_double),
         ("x_sc_rad", ctypes.c_double),
         ("energy_in_j", ctypes.c_double),
         ("shim_rx_ns", ctypes.c_uint64),
         ("shim_tx_ns", ctypes.c_uint64),
         ("requested_delay_ns", ctypes.c_uint64),
+        ("cmd_seq", ctypes.c_uint64),
+        ("cmd_t_send_ns", ctypes.c_uint64),
+        ("cmd_hold_ns", ctypes.c_uint64),
         ("pc_mode", ctypes.c_uint32),
         ("flags", ctypes.c_uint32),
     ]
@@ -72,7 +76,7 @@ class FeedbackSample(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The versioned name iceoryx2 compares when opening the service."""
-        return "telepass::FeedbackSample::v1"
+        return "telepass::FeedbackSample::v2"
 
 
 # Documented size and field offsets; a mismatch means this file and LAYOUT.md
@@ -83,8 +87,8 @@ _LAYOUT = {
         [0, 8, 16, 24, 32, 40, 48, 56, 64, 68],
     ),
     FeedbackSample: (
-        80,
-        [0, 8, 16, 24, 32, 40, 48, 56, 64, 72, 76],
+        112,
+        [0, 8, 16, 24, 32, 40, 48, 56, 64, 72, 80, 88, 96, 104, 108],
     ),
 }
 

@@ -31,8 +31,10 @@ wire_struct! {
 }
 
 wire_struct! {
-    /// Slave → shim → master, published every slave cycle (5 Hz).
-    type_name = "telepass::FeedbackSample::v1";
+    /// Slave → shim → master, published every slave cycle (5 Hz). v2 carries
+    /// back the newest command the slave had received, so the master measures
+    /// the round trip on its own clock (no clock sync between hosts).
+    type_name = "telepass::FeedbackSample::v2";
     pub struct FeedbackSample {
         /// Sender loop index on the common run timeline + 1; a restarted process continues it.
         seq: u64 ["count"],
@@ -40,8 +42,10 @@ wire_struct! {
         t_send_ns: u64 ["ns"],
         /// Load-cell (tie-rod) force reading.
         f_s_lbf: f64 ["lbf"],
-        /// Actual steering angle of the vehicle.
+        /// The slave's actual position (vehicle: its steering angle).
         x_a_rad: f64 ["rad"],
+        /// The slave's actual velocity (vehicle: its steering rate).
+        v_a_rad_s: f64 ["rad/s"],
         /// Steering angle commanded to the servo (after the slave's controller).
         x_sc_rad: f64 ["rad"],
         /// TDPA: the slave's cumulative input energy (0 in other modes).
@@ -52,6 +56,12 @@ wire_struct! {
         shim_tx_ns: u64 ["ns"],
         /// Delay the shim's link model drew for this sample (0 from the slave).
         requested_delay_ns: u64 ["ns"],
+        /// `seq` of the newest command the slave had received when it sent this (0: none yet).
+        cmd_seq: u64 ["count"],
+        /// That command's `t_send_ns`: the master's clock, echoed back unchanged.
+        cmd_t_send_ns: u64 ["ns"],
+        /// How long the slave held that command before sending this (its own clock, a duration).
+        cmd_hold_ns: u64 ["ns"],
         /// Passivity mode: 0 off, 1 ptdpc, 2 tdpa.
         pc_mode: u32 ["enum"],
         /// Bit 0: slave watchdog active; bit 1: passivity controller acting; bit 2: safe state.
@@ -203,18 +213,22 @@ mod tests {
 
     #[test]
     fn feedback_layout() {
-        assert_eq!(size_of::<FeedbackSample>(), 80);
+        assert_eq!(size_of::<FeedbackSample>(), 112);
         assert_eq!(offset_of!(FeedbackSample, seq), 0);
         assert_eq!(offset_of!(FeedbackSample, t_send_ns), 8);
         assert_eq!(offset_of!(FeedbackSample, f_s_lbf), 16);
         assert_eq!(offset_of!(FeedbackSample, x_a_rad), 24);
-        assert_eq!(offset_of!(FeedbackSample, x_sc_rad), 32);
-        assert_eq!(offset_of!(FeedbackSample, energy_in_j), 40);
-        assert_eq!(offset_of!(FeedbackSample, shim_rx_ns), 48);
-        assert_eq!(offset_of!(FeedbackSample, shim_tx_ns), 56);
-        assert_eq!(offset_of!(FeedbackSample, requested_delay_ns), 64);
-        assert_eq!(offset_of!(FeedbackSample, pc_mode), 72);
-        assert_eq!(offset_of!(FeedbackSample, flags), 76);
+        assert_eq!(offset_of!(FeedbackSample, v_a_rad_s), 32);
+        assert_eq!(offset_of!(FeedbackSample, x_sc_rad), 40);
+        assert_eq!(offset_of!(FeedbackSample, energy_in_j), 48);
+        assert_eq!(offset_of!(FeedbackSample, shim_rx_ns), 56);
+        assert_eq!(offset_of!(FeedbackSample, shim_tx_ns), 64);
+        assert_eq!(offset_of!(FeedbackSample, requested_delay_ns), 72);
+        assert_eq!(offset_of!(FeedbackSample, cmd_seq), 80);
+        assert_eq!(offset_of!(FeedbackSample, cmd_t_send_ns), 88);
+        assert_eq!(offset_of!(FeedbackSample, cmd_hold_ns), 96);
+        assert_eq!(offset_of!(FeedbackSample, pc_mode), 104);
+        assert_eq!(offset_of!(FeedbackSample, flags), 108);
     }
 
     #[test]
@@ -269,7 +283,7 @@ mod tests {
             names,
             [
                 "telepass::CommandSample::v1",
-                "telepass::FeedbackSample::v1",
+                "telepass::FeedbackSample::v2",
                 "telepass::StatusSample::v1",
                 "telepass::ControlSample::v1",
             ]

@@ -168,6 +168,7 @@ impl Validator {
         let r = self.sequence(s.seq).and_then(|()| {
             within(s.f_s_lbf, l.max_abs_force_lbf, "f_s_lbf")?;
             within(s.x_a_rad, l.max_abs_angle_rad, "x_a_rad")?;
+            within(s.v_a_rad_s, l.max_abs_velocity_rad_s, "v_a_rad_s")?;
             within(s.x_sc_rad, l.max_abs_angle_rad, "x_sc_rad")?;
             within(s.energy_in_j, l.max_abs_energy_j, "energy_in_j")?;
             mode(s.pc_mode)

@@ -31,10 +31,22 @@ pub trait Wire: Copy + Default + Debug + ZeroCopySend + 'static {
     fn stamp_send(&mut self, seq: u64, t_send_ns: u64, flags: u32);
     fn stamp_shim_rx(&mut self, t_ns: u64);
     fn stamp_shim_tx(&mut self, t_ns: u64, requested_delay_ns: u64);
+    /// The peer's newest sample this one answers: its `seq`, its sender's
+    /// send stamp, and how long this sender held it (a duration on its own
+    /// clock). Only feedback carries it; a command ignores it.
+    #[inline]
+    fn stamp_echo(&mut self, seq: u64, t_send_ns: u64, hold_ns: u64) {
+        let _ = (seq, t_send_ns, hold_ns);
+    }
+    /// `(seq, t_send_ns, hold_ns)` of the echoed sample, if any.
+    #[inline]
+    fn echo(&self) -> Option<(u64, u64, u64)> {
+        None
+    }
 }
 
 macro_rules! impl_wire {
-    ($t:ty, $check:ident) => {
+    ($t:ty, $check:ident, { $($extra:item)* }) => {
         impl Wire for $t {
             #[inline]
             fn seq(&self) -> u64 {
@@ -67,12 +79,24 @@ macro_rules! impl_wire {
                 self.shim_tx_ns = t_ns;
                 self.requested_delay_ns = requested_delay_ns;
             }
+            $($extra)*
         }
     };
 }
 
-impl_wire!(CommandSample, check_command);
-impl_wire!(FeedbackSample, check_feedback);
+impl_wire!(CommandSample, check_command, {});
+impl_wire!(FeedbackSample, check_feedback, {
+    #[inline]
+    fn stamp_echo(&mut self, seq: u64, t_send_ns: u64, hold_ns: u64) {
+        self.cmd_seq = seq;
+        self.cmd_t_send_ns = t_send_ns;
+        self.cmd_hold_ns = hold_ns;
+    }
+    #[inline]
+    fn echo(&self) -> Option<(u64, u64, u64)> {
+        (self.cmd_seq != 0).then_some((self.cmd_seq, self.cmd_t_send_ns, self.cmd_hold_ns))
+    }
+});
 
 #[cfg(test)]
 mod tests {
@@ -97,5 +121,11 @@ mod tests {
         assert!(f.validate(&mut v, &Limits::default()).is_err());
         f.f_s_lbf = 1.0;
         assert!(f.validate(&mut v, &Limits::default()).is_ok());
+        // Only feedback echoes the command it answers.
+        assert_eq!(f.echo(), None);
+        f.stamp_echo(41, 1_000, 30);
+        assert_eq!(f.echo(), Some((41, 1_000, 30)));
+        c.stamp_echo(41, 1_000, 30);
+        assert_eq!(c.echo(), None);
     }
 }

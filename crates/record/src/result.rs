@@ -157,6 +157,10 @@ pub struct ProcessResult {
     /// Sender's send time → this process's use of the sample (master:
     /// feedback; slave: command).
     pub e2e: Option<HistDump>,
+    /// Master: the round trip from the feedback's echo of its commands,
+    /// on its own clock (forward + backward transit, the slave's hold removed).
+    #[serde(default)]
+    pub round_trip: Option<HistDump>,
     pub shim: Option<ShimRecord>,
     /// Steady state: the cycles after warm-up, to the end of the loop.
     pub steady_state_cycles: u64,

@@ -38,6 +38,8 @@ impl FromWire for FeedbackIn {
     fn from_wire(w: &FeedbackSample) -> Self {
         FeedbackIn {
             f_s_lbf: w.f_s_lbf,
+            x_a_rad: w.x_a_rad,
+            v_a_rad_s: w.v_a_rad_s,
             energy_in_j: w.energy_in_j,
         }
     }
@@ -82,6 +84,7 @@ impl ToWire for FeedbackOut {
         FeedbackSample {
             f_s_lbf: self.f_s_lbf,
             x_a_rad: self.x_a_rad,
+            v_a_rad_s: self.v_a_rad_s,
             x_sc_rad: self.x_sc_rad,
             energy_in_j: self.energy_in_j,
             pc_mode,

@@ -165,6 +165,7 @@ where
     result.rx = vec![work.rx.dump()];
     result.tx = vec![work.tx.stats.clone()];
     result.e2e = Some(work.e2e_dump());
+    result.round_trip = work.round_trip_dump();
     result.watchdog_trips = work.watchdog_trips;
     result.rows = opts.write_rows.then(|| ran.rows_record(role, opts, exp));
     let seqs = SeqFile {
@@ -424,6 +425,7 @@ impl Ran {
             rx: Vec::new(),
             tx: Vec::new(),
             e2e: None,
+            round_trip: None,
             shim: None,
             steady_state_cycles: s.cycles,
             steady_state_allocs: s.allocs,

@@ -31,8 +31,16 @@ where
     pc_mode: u32,
     /// Peer's send time → this side's use of the sample.
     pub e2e: Hist,
+    /// Round trip measured on this side's clock alone, from the peer's echo
+    /// of this side's newest sample (feedback echoes the command): receive
+    /// time − the echoed send stamp − the peer's hold time. Across hosts it
+    /// needs no clock synchronisation.
+    pub round_trip: Hist,
     rows: Option<Producer<D::Row>>,
     newest: Option<RxOf<D>>,
+    /// The newest sample received ever: (seq, its send stamp, our receive time),
+    /// echoed back in our outputs.
+    last_in: Option<(u64, u64, u64)>,
     pub watchdog_trips: u64,
     tripped: bool,
 }
@@ -83,8 +91,10 @@ where
             tx: TxLane::new(ports.tx, ports.tx_hop, ports.tx_seq_capacity),
             pc_mode,
             e2e: Hist::new(e2e_name, MAX_E2E_NS)?,
+            round_trip: Hist::new("round_trip", MAX_E2E_NS)?,
             rows,
             newest: None,
+            last_in: None,
             watchdog_trips: 0,
             tripped: false,
         })
@@ -96,6 +106,11 @@ where
 
     pub fn e2e_dump(&self) -> HistDump {
         HistDump::of(self.e2e.cum())
+    }
+
+    /// The round trip measured from echoes, if the peer echoes (feedback does).
+    pub fn round_trip_dump(&self) -> Option<HistDump> {
+        (self.round_trip.cum().count() > 0).then(|| HistDump::of(self.round_trip.cum()))
     }
 
     /// Rows the ring refused (it was full).
@@ -112,15 +127,25 @@ where
     I: Inbox<RxOf<D>>,
     O: Outbox<TxOf<D>>,
 {
-    fn on_start(&mut self, _start: &Start, _now_ns: u64) {
-        let newest = &mut self.newest;
-        self.rx.drain_backlog(|v| *newest = Some(v));
+    fn on_start(&mut self, _start: &Start, now_ns: u64) {
+        let (newest, last_in) = (&mut self.newest, &mut self.last_in);
+        self.rx.drain_backlog(|v| {
+            *last_in = Some((v.seq(), v.t_send_ns(), now_ns));
+            *newest = Some(v);
+        });
     }
 
     #[inline]
     fn on_wake<C: Clock>(&mut self, ctx: &mut Ctx<'_, C>) {
-        let newest = &mut self.newest;
-        self.rx.drain(ctx.woke_ns, |v| *newest = Some(v));
+        let (newest, last_in, rtt) = (&mut self.newest, &mut self.last_in, &mut self.round_trip);
+        let rx_ns = ctx.woke_ns;
+        self.rx.drain(rx_ns, |v| {
+            if let Some((_, t_send, hold)) = v.echo() {
+                rtt.record(rx_ns.saturating_sub(t_send).saturating_sub(hold));
+            }
+            *last_in = Some((v.seq(), v.t_send_ns(), rx_ns));
+            *newest = Some(v);
+        });
         let Some(step) = ctx.step else {
             return;
         };
@@ -141,7 +166,11 @@ where
         let mut sample = out.to_wire(self.pc_mode);
         // The step index, not a per-process counter: a restarted process
         // continues the sequence, so receivers never see it go backwards.
-        sample.stamp_send(step.index + 1, ctx.clock.now_ns(), out.flags());
+        let t_send = ctx.clock.now_ns();
+        sample.stamp_send(step.index + 1, t_send, out.flags());
+        if let Some((seq, t, rx)) = self.last_in {
+            sample.stamp_echo(seq, t, t_send.saturating_sub(rx));
+        }
         self.tx.send(sample, ctx.steady);
     }
 
@@ -176,7 +205,7 @@ where
     }
 
     fn hists_mut(&mut self) -> Vec<&mut Hist> {
-        vec![self.rx.latency_mut(), &mut self.e2e]
+        vec![self.rx.latency_mut(), &mut self.e2e, &mut self.round_trip]
     }
 
     fn connect(&mut self) {

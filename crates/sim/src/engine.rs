@@ -123,6 +123,8 @@ pub fn simulate_with_progress(
             seq_fb += 1;
             let sample = FeedbackIn {
                 f_s_lbf: out.f_s_lbf,
+                x_a_rad: out.x_a_rad,
+                v_a_rad_s: out.v_a_rad_s,
                 energy_in_j: out.energy_in_j,
             };
             send(&mut bwd_model, &mut bwd_line, seq_fb, t, sample);

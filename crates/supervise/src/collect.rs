@@ -207,6 +207,8 @@ pub(crate) fn collect(
         "e2e": {
             "command_us": pct_json(&merge(s.iter().filter_map(|p| p.e2e.as_ref()))?, "e2e command (master send → slave use)", &mut tables),
             "feedback_us": pct_json(&merge(m.iter().filter_map(|p| p.e2e.as_ref()))?, "e2e feedback (slave send → master use)", &mut tables),
+            // On the master's clock alone: valid across hosts without clock sync.
+            "round_trip_us": pct_json(&merge(m.iter().filter_map(|p| p.round_trip.as_ref()))?, "round trip (master's clock, slave hold removed)", &mut tables),
         },
         "steady_state": {
             "master": steady_json(&m),

@@ -13,6 +13,10 @@ use ptdpc::{MasterPc, MasterPcInput, PcMode};
 pub struct FeedbackIn {
     /// Load-cell reading at the slave (lbf, positive resists positive steering).
     pub f_s_lbf: f64,
+    /// The slave's actual position and velocity (vehicle: steering angle
+    /// and rate), for devices that couple on them.
+    pub x_a_rad: f64,
+    pub v_a_rad_s: f64,
     /// TDPA: the slave's cumulative input energy, master-side joules.
     pub energy_in_j: f64,
 }

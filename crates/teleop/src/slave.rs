@@ -27,6 +27,7 @@ pub struct CommandIn {
 pub struct FeedbackOut {
     pub f_s_lbf: f64,
     pub x_a_rad: f64,
+    pub v_a_rad_s: f64,
     pub x_sc_rad: f64,
     /// TDPA: the slave's cumulative input energy, master-side joules.
     pub energy_in_j: f64,
@@ -157,6 +158,7 @@ impl SlaveSide {
         let out = FeedbackOut {
             f_s_lbf,
             x_a_rad: state.x_a_rad,
+            v_a_rad_s: state.v_a_rad_s,
             x_sc_rad: self.x_sc_rad,
             energy_in_j: pc.energy_in_j * self.units.slave_obs_to_channel_j,
             watchdog: stale,

@@ -8,7 +8,7 @@
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
-use protocol::{CommandSample, FeedbackSample, Hop, ProcState, WirePcMode};
+use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Wire, WirePcMode};
 use record::live::live;
 use record::loop_timing::LoopRecorder;
 use record::result::StopReason;
@@ -548,4 +548,96 @@ fn the_shim_releases_each_sample_at_its_due_time_and_accounts_for_all() {
     assert_eq!(rec.forward.delivered, got.len() as u64);
     // 0 ns late (the histogram's lowest bucket is 1 ns).
     assert!(rec.release_lateness.percentiles_us.max <= 0.001);
+}
+
+#[test]
+fn feedback_echoes_the_newest_command_and_the_master_measures_the_round_trip() {
+    // Slave: commands at 1 kHz; each feedback echoes the newest one and how
+    // long the slave held it.
+    let clock = Shared::new(ManualClock::new(T0 - 10 * MS).with_latency(5_000));
+    let c2 = clock.clone();
+    let next = Rc::new(Cell::new(T0));
+    let feed = move || {
+        let now = c2.now();
+        if now < next.get() {
+            return None;
+        }
+        let k = (next.get() - T0) / MS;
+        next.set(next.get() + MS);
+        Some(CommandSample {
+            seq: k + 1,
+            t_send_ns: T0 + k * MS,
+            pc_mode: WirePcMode::Ptdpc.to_wire(),
+            ..Default::default()
+        })
+    };
+    let e = exp();
+    let (tx, sent) = channel(64);
+    let work = Side::new(
+        SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
+        SidePorts {
+            rx: FnInbox(feed),
+            rx_hop: Hop::ShimToSlave,
+            rx_seq_capacity: 10_000,
+            tx,
+            tx_hop: Hop::SlaveToShim,
+            tx_seq_capacity: 100,
+        },
+        wire_mode(ptdpc::PcMode::Ptdpc),
+        "command_e2e",
+        None,
+    )
+    .unwrap();
+    let mut c = clock.clone();
+    run_loop(
+        protocol::Role::Slave,
+        &mut c,
+        work,
+        start(1.0),
+        ScriptedControl::new(100 * MS),
+    );
+    for f in sent.take_all() {
+        let (seq, t_send, hold) = f.echo().unwrap();
+        assert_eq!(
+            t_send,
+            T0 + (seq - 1) * MS,
+            "the command's own stamp, unchanged"
+        );
+        // Sent after that command arrived (its first poll after the send).
+        assert!(f.t_send_ns >= t_send + hold && hold < 2 * MS, "{f:?}");
+    }
+    // Master: feedback echoing commands sent 100 ms before it arrives,
+    // held 30 ms by the slave: the round trip is the transit, 70 ms + the
+    // 10 µs wake-up latency.
+    let clock = Shared::new(ManualClock::new(T0 - 10 * MS).with_latency(10_000));
+    let c2 = clock.clone();
+    let next = Rc::new(Cell::new(T0 + 200 * MS));
+    let mut seq = 0;
+    let (work, _sent, _rows) = master_work(move || {
+        let now = c2.now();
+        if now < next.get() {
+            return None;
+        }
+        let t = next.get();
+        next.set(t + 200 * MS);
+        seq += 1;
+        let mut f = feedback(seq, t, 10.0);
+        f.stamp_echo(seq * 100, t - 100 * MS, 30 * MS);
+        Some(f)
+    });
+    let mut c = clock.clone();
+    let ran = run_loop(
+        protocol::Role::Master,
+        &mut c,
+        work,
+        start(1.0),
+        ScriptedControl::new(100 * MS),
+    );
+    let rt = ran.work.round_trip_dump().unwrap();
+    assert_eq!(rt.count(), 4);
+    let p = rt.percentiles_us;
+    assert!(
+        (p.min - 70_010.0).abs() < 70.0 && (p.max - 70_010.0).abs() < 70.0,
+        "{p:?}"
+    );
 }
