@@ -324,10 +324,11 @@ fn drive(ns: &str, rt_req: &RtRequest, send_ns: u64, drain_ns: u64, poll: u64) -
         ControlSample {
             run_id: t0,
             command: ControlCommand::Start.to_wire(),
-            _pad: 0,
+            clock_id: protocol::clock::clock_id(),
             start_at_ns: t0,
             // Outlives the drain: the bench stops the shim with SIGINT.
             duration_ns: end - t0 + 2_000_000_000,
+            issued_ns: rt::now_ns(),
         },
     );
     if !sent_start {

@@ -10,9 +10,14 @@
 //! - [`ipc`]: per-namespace iceoryx2 config, nodes, ports, dead-node cleanup.
 //! - [`cleanup`]: end-of-run removal of everything a namespace left behind,
 //!   and [`TestNamespace`], the guard that makes a test clean up its namespace.
+//! - [`catalog`]: a namespace's prefix, services and type names (`ns-info`).
 //! - [`layout`]: field tables and the `LAYOUT.md` generator.
+//! - [`clock`]: which CLOCK_MONOTONIC a start command was issued on, and
+//!   where its start falls on the receiver's.
 
+pub mod catalog;
 pub mod cleanup;
+pub mod clock;
 pub mod ipc;
 pub mod layout;
 pub mod samples;
@@ -33,8 +38,9 @@ pub use samples::{
     WirePcMode, sample_flags, status_flags,
 };
 pub use services::{
-    Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE,
-    SERVICE_SLAVE_TO_SHIM, SERVICE_STATUS, service_name,
+    Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_MASTER_TO_SLAVE, SERVICE_SHIM_TO_MASTER,
+    SERVICE_SHIM_TO_SLAVE, SERVICE_SLAVE_TO_MASTER, SERVICE_SLAVE_TO_SHIM, SERVICE_STATUS,
+    service_name,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
 pub use wire::Wire;

@@ -95,19 +95,23 @@ wire_struct! {
 }
 
 wire_struct! {
-    /// Supervisor → every process on `control`.
-    type_name = "telepass::ControlSample::v1";
+    /// Supervisor → every process on `control`. v2 names the publisher's
+    /// clock, so a process on another host (another CLOCK_MONOTONIC) can
+    /// place the start on its own clock (`protocol::clock`).
+    type_name = "telepass::ControlSample::v2";
     pub struct ControlSample {
         /// Identifies one experiment run; new run id ⇒ peers reset their sequence validators.
         run_id: u64 ["-"],
         /// 1 start, 2 stop.
         command: u32 ["enum"],
-        /// Explicit padding, always 0.
-        _pad: u32 ["-"],
-        /// Common absolute CLOCK_MONOTONIC start time for all loops.
+        /// The publisher's clock domain (a hash of its kernel's boot id; 0 unknown): equal ⇒ same CLOCK_MONOTONIC.
+        clock_id: u32 ["-"],
+        /// Common absolute CLOCK_MONOTONIC start time for all loops, on the publisher's clock.
         start_at_ns: u64 ["ns"],
         /// Run length after `start_at_ns`.
         duration_ns: u64 ["ns"],
+        /// The publisher's CLOCK_MONOTONIC when it published.
+        issued_ns: u64 ["ns"],
     }
 }
 
@@ -244,12 +248,13 @@ mod tests {
         assert_eq!(offset_of!(StatusSample, rejected), 40);
         assert_eq!(offset_of!(StatusSample, run_id), 48);
 
-        assert_eq!(size_of::<ControlSample>(), 32);
+        assert_eq!(size_of::<ControlSample>(), 40);
         assert_eq!(offset_of!(ControlSample, run_id), 0);
         assert_eq!(offset_of!(ControlSample, command), 8);
-        assert_eq!(offset_of!(ControlSample, _pad), 12);
+        assert_eq!(offset_of!(ControlSample, clock_id), 12);
         assert_eq!(offset_of!(ControlSample, start_at_ns), 16);
         assert_eq!(offset_of!(ControlSample, duration_ns), 24);
+        assert_eq!(offset_of!(ControlSample, issued_ns), 32);
     }
 
     #[test]
@@ -285,7 +290,7 @@ mod tests {
                 "telepass::CommandSample::v1",
                 "telepass::FeedbackSample::v2",
                 "telepass::StatusSample::v1",
-                "telepass::ControlSample::v1",
+                "telepass::ControlSample::v2",
             ]
         );
         assert_eq!(names[0], CommandSample::TYPE_NAME);

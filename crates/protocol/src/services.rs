@@ -5,6 +5,9 @@ pub const SERVICE_MASTER_TO_SHIM: &str = "command/master_to_shim";
 pub const SERVICE_SHIM_TO_SLAVE: &str = "command/shim_to_slave";
 pub const SERVICE_SLAVE_TO_SHIM: &str = "feedback/slave_to_shim";
 pub const SERVICE_SHIM_TO_MASTER: &str = "feedback/shim_to_master";
+/// Without a shim (`deploy.shim = "none"`) the sides meet on these two.
+pub const SERVICE_MASTER_TO_SLAVE: &str = "command/master_to_slave";
+pub const SERVICE_SLAVE_TO_MASTER: &str = "feedback/slave_to_master";
 pub const SERVICE_STATUS: &str = "status";
 pub const SERVICE_CONTROL: &str = "control";
 
@@ -13,7 +16,9 @@ pub fn service_name(namespace: &str, hop: &str) -> String {
     format!("{namespace}/{hop}")
 }
 
-/// One directed leg of the data path through the shim.
+/// One directed leg of the data path: four through the shim, or two
+/// straight from side to side when there is no shim (then the real network,
+/// or shared memory on one host, is the link).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Hop {
@@ -21,15 +26,47 @@ pub enum Hop {
     ShimToSlave,
     SlaveToShim,
     ShimToMaster,
+    MasterToSlave,
+    SlaveToMaster,
 }
 
 impl Hop {
-    pub const ALL: [Hop; 4] = [
+    pub const ALL: [Hop; 6] = [
+        Hop::MasterToShim,
+        Hop::ShimToSlave,
+        Hop::SlaveToShim,
+        Hop::ShimToMaster,
+        Hop::MasterToSlave,
+        Hop::SlaveToMaster,
+    ];
+    /// The hops of a deployment with a shim.
+    pub const THROUGH_SHIM: [Hop; 4] = [
         Hop::MasterToShim,
         Hop::ShimToSlave,
         Hop::SlaveToShim,
         Hop::ShimToMaster,
     ];
+    /// The hops of a deployment without one.
+    pub const DIRECT: [Hop; 2] = [Hop::MasterToSlave, Hop::SlaveToMaster];
+
+    /// (master's input, master's output, slave's input, slave's output).
+    pub const fn of_sides(shim: bool) -> [Hop; 4] {
+        if shim {
+            [
+                Hop::ShimToMaster,
+                Hop::MasterToShim,
+                Hop::ShimToSlave,
+                Hop::SlaveToShim,
+            ]
+        } else {
+            [
+                Hop::SlaveToMaster,
+                Hop::MasterToSlave,
+                Hop::MasterToSlave,
+                Hop::SlaveToMaster,
+            ]
+        }
+    }
 
     /// Short name used in telemetry and logs.
     pub const fn name(self) -> &'static str {
@@ -38,6 +75,8 @@ impl Hop {
             Hop::ShimToSlave => "shim_to_slave",
             Hop::SlaveToShim => "slave_to_shim",
             Hop::ShimToMaster => "shim_to_master",
+            Hop::MasterToSlave => "master_to_slave",
+            Hop::SlaveToMaster => "slave_to_master",
         }
     }
 
@@ -48,12 +87,17 @@ impl Hop {
             Hop::ShimToSlave => SERVICE_SHIM_TO_SLAVE,
             Hop::SlaveToShim => SERVICE_SLAVE_TO_SHIM,
             Hop::ShimToMaster => SERVICE_SHIM_TO_MASTER,
+            Hop::MasterToSlave => SERVICE_MASTER_TO_SLAVE,
+            Hop::SlaveToMaster => SERVICE_SLAVE_TO_MASTER,
         }
     }
 
     /// True for the hops carrying `CommandSample`, false for `FeedbackSample`.
     pub const fn is_command(self) -> bool {
-        matches!(self, Hop::MasterToShim | Hop::ShimToSlave)
+        matches!(
+            self,
+            Hop::MasterToShim | Hop::ShimToSlave | Hop::MasterToSlave
+        )
     }
 
     /// Human-readable "publisher → subscriber".
@@ -63,6 +107,8 @@ impl Hop {
             Hop::ShimToSlave => "shim → slave",
             Hop::SlaveToShim => "slave → shim",
             Hop::ShimToMaster => "shim → master",
+            Hop::MasterToSlave => "master → slave (no shim)",
+            Hop::SlaveToMaster => "slave → master (no shim)",
         }
     }
 

@@ -8,7 +8,7 @@ use std::time::Duration;
 use iceoryx2::prelude::{Node, ipc};
 use protocol::{
     ControlCommand, ControlSample, ProcState, Role, SERVICE_CONTROL, SERVICE_STATUS, ServiceQos,
-    StatusSample, open_publisher, open_subscriber,
+    StatusSample, clock, open_publisher, open_subscriber,
 };
 
 use crate::iox::{Pub, Sub, publish};
@@ -99,7 +99,8 @@ impl Ctl {
     /// Announces readiness until a start command for this run arrives.
     ///
     /// With `opts.start_now` (no supervisor), it also watches the peers'
-    /// heartbeats and, once the two other roles are ready, issues the start
+    /// heartbeats and, once the other roles are ready (the shim only when
+    /// the deployment has one), issues the start
     /// command itself (`start_at` 50 ms ahead); the returned publisher holds
     /// it in the control service's history for peers that join later, so it
     /// must live as long as the run.
@@ -141,12 +142,22 @@ impl Ctl {
             while let Ok(Some(s)) = self.control.receive() {
                 let c = *s.payload();
                 let ours = opts.run_id.is_none_or(|id| id == c.run_id);
-                let live = c.start_at_ns.saturating_add(c.duration_ns) > now;
+                // A start issued on another host's clock is placed on ours.
+                let (start_at_ns, translated) = clock::local_start_ns(&c, now, clock::clock_id());
+                let live = start_at_ns.saturating_add(c.duration_ns) > now;
                 if c.command == ControlCommand::Start.to_wire() && ours && live {
+                    if translated {
+                        eprintln!(
+                            "{}: start command issued on another host's clock: starting {:.1} ms \
+                             from its receipt (late by its transit through the bridge)",
+                            self.role,
+                            start_at_ns.saturating_sub(now) as f64 * 1e-6
+                        );
+                    }
                     self.run_id = c.run_id;
                     let start = Start {
                         run_id: c.run_id,
-                        start_at_ns: c.start_at_ns,
+                        start_at_ns,
                         duration_ns: c.duration_ns,
                     };
                     return Ok((start, leader));
@@ -165,7 +176,9 @@ impl Ctl {
                     }
                 }
                 let own = role_index(self.role.to_wire());
-                let all = seen.iter().enumerate().all(|(i, s)| *s || Some(i) == own);
+                // Without a shim (`deploy.shim = "none"`) only the other side is awaited.
+                let awaited = |i: usize| Some(i) != own && (opts.with_shim || i != SHIM_INDEX);
+                let all = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i));
                 if all && leader.is_none() {
                     let p = open_publisher::<ControlSample>(
                         node,
@@ -179,9 +192,10 @@ impl Ctl {
                         ControlSample {
                             run_id: opts.run_id.unwrap_or(start_at_ns),
                             command: ControlCommand::Start.to_wire(),
-                            _pad: 0,
+                            clock_id: clock::clock_id(),
                             start_at_ns,
                             duration_ns: default_duration_ns,
+                            issued_ns: rt::now_ns(),
                         },
                     );
                     leader = Some(p);
@@ -226,6 +240,9 @@ impl Control for Ctl {
         signals::stop_requested()
     }
 }
+
+/// The shim's slot in the start handshake's `seen` roles.
+const SHIM_INDEX: usize = 2;
 
 fn role_index(role: u32) -> Option<usize> {
     match Role::from_wire(role)? {

@@ -32,6 +32,11 @@ pub struct ProcessOpts {
     /// Live statistics (interval `.hlog`, `<role>-snapshot.json`) every this
     /// many seconds; `None`: the config's `runtime.hlog_interval_s`.
     pub live_interval_s: Option<f64>,
+    /// The deployment has a shim (`deploy.shim`): the sides publish and
+    /// subscribe the hops through it; without one they meet on
+    /// `command/master_to_slave` and `feedback/slave_to_master`, and the
+    /// start handshake does not wait for a shim.
+    pub with_shim: bool,
 }
 
 impl ProcessOpts {
@@ -48,6 +53,7 @@ impl ProcessOpts {
             alloc: None,
             write_rows: true,
             live_interval_s: None,
+            with_shim: true,
         }
     }
 }

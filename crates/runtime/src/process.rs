@@ -124,21 +124,10 @@ where
     D::Out: ToWire,
     D::Row: Serialize + Send + 'static,
 {
+    let [m_rx, m_tx, s_rx, s_tx] = Hop::of_sides(opts.with_shim);
     let (rx_hop, tx_hop, own_hz, peer_hz, e2e) = match role {
-        Role::Master => (
-            Hop::ShimToMaster,
-            Hop::MasterToShim,
-            exp.master_hz,
-            exp.slave_hz,
-            "feedback_e2e",
-        ),
-        Role::Slave => (
-            Hop::ShimToSlave,
-            Hop::SlaveToShim,
-            exp.slave_hz,
-            exp.master_hz,
-            "command_e2e",
-        ),
+        Role::Master => (m_rx, m_tx, exp.master_hz, exp.slave_hz, "feedback_e2e"),
+        Role::Slave => (s_rx, s_tx, exp.slave_hz, exp.master_hz, "command_e2e"),
         _ => return Err(RuntimeError::Other(format!("{role} is not a side"))),
     };
     let mut shell = Shell::open(role, exp, opts)?;
@@ -194,6 +183,11 @@ type IoxShim = Shim<
 /// Runs the shim process.
 pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
     let role = Role::Shim;
+    if !opts.with_shim {
+        return Err(RuntimeError::Other(
+            "deploy.shim = \"none\": this deployment has no shim".into(),
+        ));
+    }
     let mut shell = Shell::open(role, exp, opts)?;
     let (node, ns) = (&shell.node, opts.namespace.as_str());
     let mut work: IoxShim = Shim {

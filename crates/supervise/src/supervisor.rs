@@ -187,9 +187,10 @@ fn run_mode(
         ControlSample {
             run_id,
             command: ControlCommand::Start.to_wire(),
-            _pad: 0,
+            clock_id: protocol::clock::clock_id(),
             start_at_ns,
             duration_ns,
+            issued_ns: rt::now_ns(),
         },
     );
     let end_ns = start_at_ns + duration_ns;
@@ -341,9 +342,10 @@ fn forward_stop(procs: &[Proc], control: &Pub<ControlSample>, run_id: u64) {
         ControlSample {
             run_id,
             command: ControlCommand::Stop.to_wire(),
-            _pad: 0,
+            clock_id: protocol::clock::clock_id(),
             start_at_ns: 0,
             duration_ns: 0,
+            issued_ns: rt::now_ns(),
         },
     );
     for p in procs {

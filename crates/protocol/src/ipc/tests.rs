@@ -122,9 +122,10 @@ fn control_history_reaches_late_subscriber() {
     let start = ControlSample {
         run_id: 9,
         command: 1,
-        _pad: 0,
+        clock_id: 3,
         start_at_ns: 5,
         duration_ns: 6,
+        issued_ns: 4,
     };
     p.send_copy(start).unwrap();
     let late = open_subscriber::<ControlSample>(&node, &ns, SERVICE_CONTROL, &ServiceQos::CONTROL)
