@@ -17,6 +17,22 @@ pub fn load_experiment(path: Option<&Path>) -> Result<Experiment> {
     }
 }
 
+/// `telepass run` and `soak` supervise master, shim and slave on one host;
+/// a deployment without a shim, or over two hosts, is started by hand.
+pub fn require_supervisable(exp: &Experiment, command: &str) -> Result<()> {
+    let d = &exp.deploy;
+    if !d.shim.has_shim() || d.bridged {
+        bail!(
+            "{}: deploy.shim = {:?}, deploy.bridged = {}: telepass {command} supervises master, \
+             shim and slave on one host; start this deployment's processes by hand (README \"Two hosts\")",
+            exp.origin,
+            d.shim.name(),
+            d.bridged
+        );
+    }
+    Ok(())
+}
+
 /// `--pc off|ptdpc|tdpa|all`; absent: the preset's `experiment.pc` list.
 pub fn pc_modes(arg: Option<&str>, exp: &Experiment) -> Result<Vec<PcMode>> {
     match arg {

@@ -109,6 +109,7 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         duration_s,
         alloc: Some(&crate::ALLOC),
         write_rows: exp.output.telemetry,
+        with_shim: exp.deploy.shim.has_shim(),
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {

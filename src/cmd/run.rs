@@ -3,7 +3,9 @@
 //! timing of every loop and hop, what real-time settings were applied, and
 //! any process faults.
 
-use super::common::{load_experiment, pc_modes, run_summary, write_plots, write_telemetry};
+use super::common::{
+    load_experiment, pc_modes, require_supervisable, run_summary, write_plots, write_telemetry,
+};
 use anyhow::{Context, Result};
 use report::{OutputDir, Report, RunSummary};
 use std::path::PathBuf;
@@ -64,6 +66,7 @@ fn realtime_json(runs: &[ModeRun]) -> serde_json::Value {
 
 pub fn run(args: RunArgs) -> Result<ExitCode> {
     let mut exp = load_experiment(args.config.as_deref())?;
+    require_supervisable(&exp, "run")?;
     if let Some(d) = args.duration.as_deref() {
         let s = supervise::parse_duration_s(d)?;
         exp = exp

@@ -38,6 +38,7 @@ pub struct SoakArgs {
 
 pub fn run(args: SoakArgs) -> Result<ExitCode> {
     let exp = load_experiment(Some(&args.config))?;
+    super::common::require_supervisable(&exp, "soak")?;
     let duration_s = match args.duration.as_deref() {
         Some(d) => supervise::parse_duration_s(d)?,
         None => exp.duration_s,

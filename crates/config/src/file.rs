@@ -24,6 +24,8 @@ pub(crate) struct File {
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
+    pub deploy: Deploy,
+    pub bridge: BridgeSection,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -462,4 +464,106 @@ impl Default for Output {
             plots: true,
         }
     }
+}
+
+/// `[deploy]`: where the processes run, and what `telepass deploy systemd`
+/// writes into the unit files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Deploy {
+    pub shim: ShimPlacement,
+    /// Master and slave run on two hosts, joined by `telepass bridge` on each.
+    pub bridged: bool,
+    /// The `telepass` binary the units start.
+    pub binary: PathBuf,
+    /// Result folder of the units (each role writes `<role>-<inc>.*` there).
+    pub result_dir: PathBuf,
+    /// Folder of the units' log files (stdout and stderr of each role).
+    pub log_dir: PathBuf,
+}
+
+impl Default for Deploy {
+    fn default() -> Self {
+        Self {
+            shim: ShimPlacement::WithMaster,
+            bridged: false,
+            binary: PathBuf::from("/usr/local/bin/telepass"),
+            result_dir: PathBuf::from("/var/lib/telepass"),
+            log_dir: PathBuf::from("/var/log/telepass"),
+        }
+    }
+}
+
+/// Where the shim runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShimPlacement {
+    /// On the master's host: the bridge carries `shim_to_slave` and `slave_to_shim`.
+    WithMaster,
+    /// On the slave's host: the bridge carries `master_to_shim` and `shim_to_master`.
+    WithSlave,
+    /// No shim: the sides meet on `master_to_slave` and `slave_to_master`;
+    /// the real network (or shared memory) is the link and `[link]` is unused.
+    None,
+}
+
+impl ShimPlacement {
+    pub fn has_shim(self) -> bool {
+        self != ShimPlacement::None
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShimPlacement::WithMaster => "with_master",
+            ShimPlacement::WithSlave => "with_slave",
+            ShimPlacement::None => "none",
+        }
+    }
+}
+
+/// `[bridge]` as written: TLS files (relative to the config's folder), the
+/// outbound poll period and the status line interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct BridgeSection {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_root_ca: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_cert: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls_key: Option<String>,
+    pub poll_us: u64,
+    pub status_interval_s: f64,
+}
+
+impl Default for BridgeSection {
+    fn default() -> Self {
+        Self {
+            tls_root_ca: None,
+            tls_cert: None,
+            tls_key: None,
+            poll_us: 500,
+            status_interval_s: 2.0,
+        }
+    }
+}
+
+/// `[bridge]` after validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bridge {
+    /// Mutual TLS: every peer must present a certificate signed by the CA.
+    pub tls: Option<Tls>,
+    /// How often the bridge looks for local samples to send.
+    pub poll_us: u64,
+    /// How often the bridge prints its status line while it has no peer.
+    pub status_interval_s: f64,
+}
+
+/// The files of mutual TLS, resolved against the config's folder and
+/// checked to be readable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tls {
+    pub root_ca: PathBuf,
+    pub cert: PathBuf,
+    pub key: PathBuf,
 }

@@ -25,19 +25,22 @@ mod validate;
 use std::path::{Path, PathBuf};
 
 pub use error::{ConfigError, Location};
-pub use file::{Output, OverrunPolicy, Realtime, RestartPolicy, Runtime};
+pub use file::{
+    Bridge, Deploy, Output, OverrunPolicy, Realtime, RestartPolicy, Runtime, ShimPlacement, Tls,
+};
 pub use units::{MasterForceUnit, ObserverUnits, SlaveForceUnit, SlaveVelocityUnit};
 
 use ctx::Ctx;
 use error::{io_reason, one_line};
 
 /// Names accepted by [`embedded_preset`] and [`Experiment::embedded`].
-pub const PRESET_NAMES: [&str; 4] = ["paper", "paper-si", "deterministic", "soak"];
+pub const PRESET_NAMES: [&str; 5] = ["paper", "paper-si", "deterministic", "soak", "rt-box"];
 
 const PAPER: &str = include_str!("../../../rt-config/paper.toml");
 const PAPER_SI: &str = include_str!("../../../rt-config/paper-si.toml");
 const DETERMINISTIC: &str = include_str!("../../../rt-config/deterministic.toml");
 const SOAK: &str = include_str!("../../../rt-config/soak.toml");
+const RT_BOX: &str = include_str!("../../../rt-config/rt-box.toml");
 
 /// The text of a preset compiled into the binary. Embedded presets use no
 /// trace files (there is no config directory to resolve them against).
@@ -47,6 +50,7 @@ pub fn embedded_preset(name: &str) -> Option<&'static str> {
         "paper-si" => Some(PAPER_SI),
         "deterministic" => Some(DETERMINISTIC),
         "soak" => Some(SOAK),
+        "rt-box" => Some(RT_BOX),
         _ => None,
     }
 }
@@ -124,6 +128,8 @@ pub struct Experiment {
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
+    pub deploy: Deploy,
+    pub bridge: Bridge,
     provenance: Provenance,
 }
 

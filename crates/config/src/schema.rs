@@ -44,6 +44,7 @@ const SLAVE_FORCE_UNITS: &[&str] = &["lbf", "newton"];
 const SLAVE_VELOCITY_UNITS: &[&str] = &["deg_s", "rad_s"];
 const OVERRUN_POLICIES: &[&str] = &["skip", "catch_up"];
 const RESTART_POLICIES: &[&str] = &["never", "on_failure"];
+const SHIM_PLACEMENTS: &[&str] = &["with_master", "with_slave", "none"];
 
 const PRIORITY: Kind = Int { min: 1, max: 99 };
 const CORE: Kind = Int { min: 0, max: 4095 };
@@ -249,6 +250,32 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("telemetry", Leaf(Bool)),
             ("flush_interval_s", Leaf(Float)),
             ("plots", Leaf(Bool)),
+        ]),
+    ),
+    (
+        "deploy",
+        Node::Table(&[
+            ("shim", Leaf(Enum(SHIM_PLACEMENTS))),
+            ("bridged", Leaf(Bool)),
+            ("binary", Leaf(Str)),
+            ("result_dir", Leaf(Str)),
+            ("log_dir", Leaf(Str)),
+        ]),
+    ),
+    (
+        "bridge",
+        Node::Table(&[
+            ("tls_root_ca", Optional(Str)),
+            ("tls_cert", Optional(Str)),
+            ("tls_key", Optional(Str)),
+            (
+                "poll_us",
+                Leaf(Int {
+                    min: 10,
+                    max: 1_000_000,
+                }),
+            ),
+            ("status_interval_s", Leaf(Float)),
         ]),
     ),
 ];
@@ -480,6 +507,9 @@ mod tests {
         file.realtime.slave_core = Some(0);
         file.realtime.shim_core = Some(0);
         file.realtime.writer_core = Some(0);
+        file.bridge.tls_root_ca = Some("ca.pem".into());
+        file.bridge.tls_cert = Some("c.pem".into());
+        file.bridge.tls_key = Some("k.pem".into());
         let table = Table::try_from(&file).unwrap();
         let mut from_file = Vec::new();
         value_keys(&table, "", &mut from_file);
@@ -506,6 +536,7 @@ mod tests {
         all::<crate::SlaveVelocityUnit>(SLAVE_VELOCITY_UNITS);
         all::<crate::OverrunPolicy>(OVERRUN_POLICIES);
         all::<crate::RestartPolicy>(RESTART_POLICIES);
+        all::<crate::ShimPlacement>(SHIM_PLACEMENTS);
         for m in PC_MODES {
             assert!(ptdpc::PcMode::from_name(m).is_some());
         }

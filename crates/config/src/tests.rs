@@ -600,3 +600,46 @@ fn resolved_json_round_trips() {
         assert_eq!(back.resolved_json(), json);
     }
 }
+
+#[test]
+fn deploy_and_bridge_sections() {
+    let e = parse("").unwrap();
+    assert_eq!(e.deploy.shim, ShimPlacement::WithMaster);
+    assert!(!e.deploy.bridged && e.bridge.tls.is_none());
+    let e = parse("[deploy]\nshim = \"none\"\nbridged = true\n").unwrap();
+    assert!(!e.deploy.shim.has_shim() && e.deploy.bridged);
+    let x = err("[deploy]\nshim = \"far\"\n");
+    assert!(x.contains("x.toml:2") && x.contains("deploy.shim"), "{x}");
+    let x = err("[deploy]\nbinary = \"telepass\"\n");
+    assert!(x.contains("deploy.binary") && x.contains("absolute"), "{x}");
+
+    // TLS: all three files or none; each readable, relative to the config.
+    let tmp = temp_dir();
+    let dir = tmp.path();
+    for f in ["ca.pem", "a.pem", "a.key"] {
+        std::fs::write(dir.join(f), "x").unwrap();
+    }
+    let at = |text: &str| Experiment::parse(text, "t.toml", dir);
+    let e = at("[bridge]\ntls_root_ca = \"ca.pem\"\ntls_cert = \"a.pem\"\ntls_key = \"a.key\"\n")
+        .unwrap();
+    let tls = e.bridge.tls.unwrap();
+    assert_eq!(tls.root_ca, dir.join("ca.pem"));
+    let x = at("[bridge]\ntls_root_ca = \"ca.pem\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        x.contains("bridge.tls_cert") && x.contains("together"),
+        "{x}"
+    );
+    let x =
+        at("[bridge]\ntls_root_ca = \"ca.pem\"\ntls_cert = \"a.pem\"\ntls_key = \"gone.key\"\n")
+            .unwrap_err()
+            .to_string();
+    assert!(
+        x.contains("t.toml:4") && x.contains("bridge.tls_key"),
+        "{x}"
+    );
+    assert!(x.contains("gone.key"), "{x}");
+    let x = err("[bridge]\npoll_us = 1\n");
+    assert!(x.contains("bridge.poll_us"), "{x}");
+}

@@ -3,7 +3,7 @@
 //! finiteness were already checked by `schema`; the range checks below still
 //! reject non-finite values so they stay correct on their own.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use link::{DelayModel, LinkParams, LossModel, ReorderPolicy};
 use plant::{OperatorParams, ReferenceParams, RoadParams, SteeringParams, Waveform, WheelParams};
@@ -11,7 +11,9 @@ use ptdpc::{MasterPcParams, PcMode, SlavePcParams};
 
 use crate::ctx::Ctx;
 use crate::error::{ConfigError, io_reason};
-use crate::file::{DelayName, File, LinkDir, LossName, ReorderName, WaveformName};
+use crate::file::{
+    Bridge, BridgeSection, DelayName, File, LinkDir, LossName, ReorderName, Tls, WaveformName,
+};
 use crate::units::ObserverUnits;
 use crate::{Experiment, MasterForceUnit, Provenance};
 
@@ -232,6 +234,23 @@ pub(crate) fn experiment(
     ctx.positive("output.flush_interval_s", f.output.flush_interval_s)?;
     let output = f.output.clone();
 
+    let deploy = f.deploy.clone();
+    for (key, path) in [
+        ("deploy.binary", &deploy.binary),
+        ("deploy.result_dir", &deploy.result_dir),
+        ("deploy.log_dir", &deploy.log_dir),
+    ] {
+        // systemd takes absolute paths only, and a unit file is one line per key.
+        let text = path.to_string_lossy();
+        if !path.is_absolute() || text.contains(['\n', '\r', ' ', '"', '\\']) {
+            return Err(ctx.invalid(
+                key,
+                format!("must be an absolute path without spaces or quotes (got {text:?})"),
+            ));
+        }
+    }
+    let bridge = bridge(&f.bridge, ctx, base_dir)?;
+
     Ok(Experiment {
         origin: ctx.origin.to_string(),
         name: e.name.clone(),
@@ -255,6 +274,8 @@ pub(crate) fn experiment(
         realtime,
         runtime,
         output,
+        deploy,
+        bridge,
         provenance: Provenance { file, ..provenance },
     })
 }
@@ -380,5 +401,59 @@ fn link_dir(d: &LinkDir, p: &str, ctx: &Ctx<'_>, base_dir: &Path) -> Result<Link
         relay_period_s,
         reorder,
         capacity: d.capacity,
+    })
+}
+
+/// `[bridge]`: the three TLS files come together or not at all, each
+/// readable; a relative path is relative to the config's folder.
+fn bridge(b: &BridgeSection, ctx: &Ctx<'_>, base_dir: &Path) -> Result<Bridge> {
+    let status_interval_s = ctx.positive("bridge.status_interval_s", b.status_interval_s)?;
+    let named = [
+        ("bridge.tls_root_ca", &b.tls_root_ca),
+        ("bridge.tls_cert", &b.tls_cert),
+        ("bridge.tls_key", &b.tls_key),
+    ];
+    let given = named.iter().filter(|(_, v)| v.is_some()).count();
+    if given != 0 && given != named.len() {
+        let (missing, _) = named
+            .iter()
+            .find(|(_, v)| v.is_none())
+            .copied()
+            .unwrap_or(named[0]);
+        let (present, _) = named
+            .iter()
+            .find(|(_, v)| v.is_some())
+            .copied()
+            .unwrap_or(named[0]);
+        return Err(ctx.invalid_at(
+            &[missing, present],
+            "mutual TLS needs bridge.tls_root_ca, bridge.tls_cert and bridge.tls_key together",
+        ));
+    }
+    let mut paths = Vec::new();
+    for (key, value) in named {
+        if let Some(name) = value {
+            let path = base_dir.join(name);
+            std::fs::File::open(&path).map_err(|e| {
+                ctx.invalid(
+                    key,
+                    format!(
+                        "cannot read {:?}: {}",
+                        path.display().to_string(),
+                        io_reason(&e)
+                    ),
+                )
+            })?;
+            paths.push(path);
+        }
+    }
+    let tls = match <[PathBuf; 3]>::try_from(paths) {
+        Ok([root_ca, cert, key]) => Some(Tls { root_ca, cert, key }),
+        Err(_) => None,
+    };
+    Ok(Bridge {
+        tls,
+        poll_us: b.poll_us,
+        status_interval_s,
     })
 }
