@@ -41,6 +41,17 @@ enum Command {
     Slave(cmd::process::ProcessArgs),
     /// The delay/loss link process between master and slave.
     Shim(cmd::process::ProcessArgs),
+    /// Carry a namespace's services to and from another host over Zenoh.
+    Bridge(cmd::bridge::BridgeArgs),
+    /// Print a namespace's iceoryx2 prefix, services and type names (for foreign clients).
+    NsInfo(cmd::ns_info::NsInfoArgs),
+    /// Per-sequence accounting of processes started by hand (one host or two).
+    Account(cmd::account::AccountArgs),
+    /// Print the heartbeats of a namespace's processes as JSON lines.
+    Status(cmd::status::StatusArgs),
+    /// Write deployment files (systemd units) for an RT box.
+    #[command(subcommand)]
+    Deploy(cmd::deploy::DeployCommand),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +65,11 @@ fn main() -> ExitCode {
         Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
         Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
         Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),
+        Command::Bridge(a) => cmd::bridge::run(a),
+        Command::NsInfo(a) => cmd::ns_info::run(a),
+        Command::Deploy(c) => cmd::deploy::run(c),
+        Command::Status(a) => cmd::status::run(a),
+        Command::Account(a) => cmd::account::run(a),
     };
     match result {
         Ok(code) => code,

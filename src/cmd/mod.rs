@@ -1,9 +1,14 @@
 //! One module per subcommand, plus the pieces they share.
 
+pub mod account;
+pub mod bridge;
 pub mod common;
+pub mod deploy;
+pub mod ns_info;
 pub mod process;
 pub mod rt_check;
 pub mod run;
 pub mod sim;
 pub mod soak;
+pub mod status;
 pub mod sweep;

@@ -7,9 +7,12 @@
 //! - [`safe_state`]: the safe-state stretches in the rows, per fault;
 //! - [`soak`] and [`accounting`]: `telepass soak` and its per-sequence
 //!   verdict at every hop;
+//! - [`bridged`]: the same accounting for processes started by hand, on one
+//!   host or two joined by `telepass bridge` (`telepass account`);
 //! - [`duration`]: `--duration` values.
 
 pub mod accounting;
+pub mod bridged;
 pub mod collect;
 pub mod duration;
 mod error;

@@ -1,0 +1,35 @@
+//! `telepass bridge`: carries one namespace's iceoryx2 services between two
+//! hosts, so a master on host A and a slave on host B (with the shim on
+//! either side, or none) exchange the same `#[repr(C)]` samples they
+//! exchange through shared memory on one host.
+//!
+//! The transport is iceoryx2's own link (`iceoryx2-link`: discovery,
+//! bridges, propagation) over its tunnel backend (`iceoryx2-link-tunnel`)
+//! and Zenoh carrier (`iceoryx2-integrations-zenoh-link-carrier`): a local
+//! service is exported, relayed as the bytes it holds, and mirrored on the
+//! far host, where the real-time processes open it as they would any other.
+//! Nothing here runs inside a real-time loop, and the processes are
+//! unchanged: the bridge is one more iceoryx2 node of the namespace.
+//!
+//! - [`endpoint`]: the `--listen`/`--connect` endpoints, checked before
+//!   anything opens.
+//! - [`zconfig`]: the Zenoh configuration: explicit endpoints only (no
+//!   scouting), mutual TLS when certificates are configured.
+//! - [`log`]: iceoryx2's warnings as one-line bridge messages, a peer's
+//!   differing sample types as a plain type error.
+//! - [`run`]: the loop: discovery, propagation, status lines, stop on a signal.
+//!
+//! What only the namespace's services cross: the bridge's node lives under
+//! the namespace's iceoryx2 `global.prefix` (it sees no other namespace) and
+//! its link admits only names starting with `{namespace}/`.
+
+pub mod endpoint;
+pub mod log;
+pub mod run;
+pub mod zconfig;
+
+mod error;
+
+pub use endpoint::{Endpoint, Scheme};
+pub use error::BridgeError;
+pub use run::{BridgeSpec, TlsFiles, run};

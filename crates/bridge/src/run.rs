@@ -1,0 +1,357 @@
+//! The bridge process's loop.
+//!
+//! Inbound (peer → this host): the Zenoh carrier wakes the link's listener
+//! when a frame arrives, and the loop propagates at once. Outbound (this
+//! host → peer): a local publish does not wake the link, so the loop
+//! propagates at least every `poll_us` (default 500 µs: a sample waits
+//! 250 µs on average before it leaves). Discovery (listing the local
+//! services, opening and closing bridges) runs every 100 ms: it reads
+//! iceoryx2's service folder and is too costly for every wake.
+//!
+//! Status on stdout, one line each: the start (endpoints, and a plain
+//! warning when the link is neither authenticated nor encrypted), every peer
+//! that connects or goes, every service that starts or stops being carried,
+//! and, while no peer is connected, every `status_interval_s` a line saying
+//! what is being retried. Nothing hangs silently.
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::{CallbackProgression, MessagingPattern, Node, NodeState, ServiceName, ipc};
+use iceoryx2::service::Service;
+use iceoryx2::service::service_hash::ServiceHash;
+use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
+use iceoryx2_link::Link;
+use iceoryx2_link_tunnel::Tunnel;
+use protocol::{ServiceQos, catalog::catalog};
+use rt::signals;
+use zenoh::Wait;
+
+use crate::endpoint::{Endpoint, Scheme};
+use crate::error::{BridgeError, one_line};
+
+/// The bridge's iceoryx2 node is named this, then its pid.
+const NODE_PREFIX: &str = "bridge_";
+
+/// How often the link looks for services that appeared or went.
+const DISCOVER_EVERY: Duration = Duration::from_millis(100);
+
+/// The three files of mutual TLS.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlsFiles {
+    pub root_ca: PathBuf,
+    pub cert: PathBuf,
+    pub key: PathBuf,
+}
+
+/// What one bridge process carries, and how.
+#[derive(Debug, Clone)]
+pub struct BridgeSpec {
+    pub namespace: String,
+    pub listen: Vec<Endpoint>,
+    pub connect: Vec<Endpoint>,
+    pub zenoh_config: Option<PathBuf>,
+    pub tls: Option<TlsFiles>,
+    pub poll_us: u64,
+    pub status_interval_s: f64,
+}
+
+impl BridgeSpec {
+    /// The endpoints agree with the TLS setting: `tls/` needs certificates
+    /// (from `[bridge]` or the Zenoh file), and with certificates configured
+    /// a plain `tcp/` endpoint would bypass them.
+    pub fn check(&self) -> Result<(), BridgeError> {
+        if self.listen.is_empty() && self.connect.is_empty() {
+            return Err(BridgeError::NoEndpoint);
+        }
+        let all = self
+            .listen
+            .iter()
+            .map(|e| ("--listen", e))
+            .chain(self.connect.iter().map(|e| ("--connect", e)));
+        for (flag, e) in all {
+            let bad = |reason: &str| BridgeError::Endpoint {
+                flag,
+                value: e.text.clone(),
+                reason: reason.to_string(),
+            };
+            match (e.scheme, self.tls.is_some()) {
+                (Scheme::Tcp, true) => {
+                    return Err(bad(
+                        "mutual TLS is configured ([bridge] tls_*): use a tls/ endpoint",
+                    ));
+                }
+                (Scheme::Tls, false) if self.zenoh_config.is_none() => {
+                    return Err(bad(
+                        "a tls/ endpoint needs [bridge] tls_root_ca, tls_cert and tls_key in --config",
+                    ));
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The services the link may mirror are created with these defaults: at
+/// least what any telepass process asks of a service (buffer, history,
+/// ports), so a process that opens a mirror the bridge created first gets
+/// the service it would have created itself.
+fn mirror_config(namespace: &str) -> Result<iceoryx2::config::Config, BridgeError> {
+    let mut config = protocol::ipc_config(namespace)?;
+    let ps = &mut config.defaults.publish_subscribe;
+    for q in [ServiceQos::DATA, ServiceQos::STATUS, ServiceQos::CONTROL] {
+        ps.max_subscribers = ps.max_subscribers.max(q.max_subscribers);
+        ps.max_publishers = ps.max_publishers.max(q.max_publishers);
+        ps.max_nodes = ps.max_nodes.max(q.max_nodes);
+        ps.subscriber_max_buffer_size = ps.subscriber_max_buffer_size.max(q.buffer_size);
+        ps.publisher_history_size = ps.publisher_history_size.max(q.history_size);
+    }
+    ps.enable_safe_overflow = true;
+    Ok(config)
+}
+
+/// The name of a live bridge node of `namespace` on this host, if any.
+fn other_bridge(namespace: &str) -> Result<Option<String>, BridgeError> {
+    let config = protocol::ipc_config(namespace)?;
+    let mut found = None;
+    Node::<ipc::Service>::list(&config, |state| {
+        if let NodeState::Alive(view) = state
+            && let Some(d) = view.details().as_ref()
+            && d.name().as_str().starts_with(NODE_PREFIX)
+        {
+            found = Some(d.name().as_str().to_string());
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(protocol::ProtocolError::NodeList)?;
+    Ok(found)
+}
+
+/// Runs the bridge until SIGINT/SIGTERM.
+pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
+    spec.check()?;
+    crate::log::install();
+    for sig in signals::install() {
+        eprintln!("bridge: warning: could not install a {sig} handler");
+    }
+    let ns = spec.namespace.as_str();
+    let zconfig = crate::zconfig::build(
+        spec.zenoh_config.as_deref(),
+        &spec.listen,
+        &spec.connect,
+        spec.tls.as_ref(),
+    )?;
+    // A bridge killed before may have left its node behind.
+    let cleaned = protocol::cleanup_dead_nodes(ns)?;
+    // Two bridges of one namespace on one host would hand each other's
+    // publications back and forth without end.
+    if let Some(name) = other_bridge(ns)? {
+        return Err(BridgeError::AlreadyBridged {
+            namespace: ns.to_string(),
+            node: name,
+        });
+    }
+    let iox_config = mirror_config(ns)?;
+    let node = protocol::make_node(ns, &format!("{NODE_PREFIX}{}", std::process::id()))?;
+    let session = zenoh::open(zconfig)
+        .wait()
+        .map_err(|e| BridgeError::Session(one_line(&e.to_string())))?;
+    let carrier =
+        ZenohCarrier::open(session.clone()).map_err(|e| BridgeError::Link(e.to_string()))?;
+    let prefix = format!("{ns}/");
+    let mut link = Link::new(node, Tunnel::new(carrier, &iox_config))
+        .with_filter(move |name: &ServiceName| name.as_str().starts_with(&prefix));
+    let listener = link
+        .listener()
+        .map_err(|e| BridgeError::Link(e.to_string()))?;
+
+    let list = |e: &[Endpoint]| {
+        if e.is_empty() {
+            "-".to_string()
+        } else {
+            e.iter()
+                .map(|e| e.text.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    println!(
+        "bridge: namespace {ns} (iceoryx2 prefix {}): listening on {}; connecting to {}{}",
+        protocol::namespace_prefix(ns)?,
+        list(&spec.listen),
+        list(&spec.connect),
+        if cleaned.cleaned > 0 {
+            format!("; removed {} dead node(s)", cleaned.cleaned)
+        } else {
+            String::new()
+        }
+    );
+    match &spec.tls {
+        Some(t) => println!(
+            "bridge: mutual TLS: peers must present a certificate signed by {}",
+            t.root_ca.display()
+        ),
+        None if spec.zenoh_config.is_some() => println!(
+            "bridge: no [bridge] TLS files: the link is authenticated only if {} configures it",
+            spec.zenoh_config
+                .as_deref()
+                .map_or(String::new(), |p| p.display().to_string())
+        ),
+        None => println!(
+            "bridge: WARNING: the link is unauthenticated and unencrypted: anyone who reaches \
+             these endpoints can read and inject samples; configure [bridge] tls_root_ca, \
+             tls_cert and tls_key for mutual TLS"
+        ),
+    }
+
+    // The services we may carry, by hash, to report what is bridged.
+    let services: Vec<(ServiceHash, String)> = catalog(ns)?
+        .services
+        .into_iter()
+        .filter_map(|s| {
+            let name = ServiceName::new(&s.name).ok()?;
+            let hash = ServiceHash::new::<<ipc::Service as Service>::ServiceNameHasher>(
+                &name,
+                MessagingPattern::PublishSubscribe,
+            );
+            Some((hash, s.name))
+        })
+        .collect();
+
+    let poll = Duration::from_micros(spec.poll_us.max(1));
+    let status_every = Duration::from_secs_f64(spec.status_interval_s.max(0.1));
+    let began = Instant::now();
+    let mut next_discover = began;
+    let mut next_status = began + status_every;
+    let mut peers: BTreeSet<String> = BTreeSet::new();
+    let mut carried: BTreeSet<String> = BTreeSet::new();
+    let (mut discover_failed, mut propagate_failed) = (false, false);
+    while !signals::stop_requested() {
+        // Inbound frames wake this at once; otherwise it is the outbound poll.
+        let _ = listener.timed_wait(|_| {}, poll);
+        let now = Instant::now();
+        if now >= next_discover {
+            next_discover = now + DISCOVER_EVERY;
+            match link.discover() {
+                Ok(()) => discover_failed = false,
+                Err(e) if !discover_failed => {
+                    discover_failed = true;
+                    eprintln!("bridge: warning: discovery failed ({e}); retrying");
+                }
+                Err(_) => {}
+            }
+            let now_carried: BTreeSet<String> = services
+                .iter()
+                .filter(|(h, _)| link.bridges().contains(h))
+                .map(|(_, n)| n.clone())
+                .collect();
+            for s in now_carried.difference(&carried) {
+                println!("bridge: carrying {s}");
+            }
+            for s in carried.difference(&now_carried) {
+                println!("bridge: no longer carrying {s}");
+            }
+            carried = now_carried;
+            let now_peers: BTreeSet<String> = session
+                .info()
+                .peers_zid()
+                .wait()
+                .map(|z| z.to_string())
+                .collect();
+            for p in now_peers.difference(&peers) {
+                println!("bridge: peer {p} connected ({} peer(s))", now_peers.len());
+            }
+            for p in peers.difference(&now_peers) {
+                println!("bridge: peer {p} gone ({} peer(s))", now_peers.len());
+                next_status = now + status_every;
+            }
+            peers = now_peers;
+        }
+        match link.propagate() {
+            Ok(()) => propagate_failed = false,
+            Err(e) if !propagate_failed => {
+                propagate_failed = true;
+                eprintln!("bridge: warning: propagation failed ({e}); retrying");
+            }
+            Err(_) => {}
+        }
+        if peers.is_empty() && now >= next_status {
+            next_status = now + status_every;
+            let waiting = if spec.connect.is_empty() {
+                format!("waiting for a peer on {}", list(&spec.listen))
+            } else {
+                format!("retrying {}", list(&spec.connect))
+            };
+            println!(
+                "bridge: no peer connected ({waiting}; {:.0} s so far)",
+                began.elapsed().as_secs_f64()
+            );
+        }
+    }
+    println!("bridge: stopping on signal {}", signals::last_signal());
+    drop(listener);
+    drop(link);
+    let _ = session.close().wait();
+    // The last node of the namespace on this host removes what iceoryx2 left.
+    if let Err(e) = protocol::cleanup_namespace(ns) {
+        eprintln!("bridge: warning: namespace cleanup: {e}");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(listen: &[&str], connect: &[&str], tls: bool) -> BridgeSpec {
+        BridgeSpec {
+            namespace: "t".into(),
+            listen: listen
+                .iter()
+                .map(|t| Endpoint::parse("--listen", t).unwrap())
+                .collect(),
+            connect: connect
+                .iter()
+                .map(|t| Endpoint::parse("--connect", t).unwrap())
+                .collect(),
+            zenoh_config: None,
+            tls: tls.then(|| TlsFiles {
+                root_ca: "ca.pem".into(),
+                cert: "c.pem".into(),
+                key: "k.pem".into(),
+            }),
+            poll_us: 500,
+            status_interval_s: 2.0,
+        }
+    }
+
+    #[test]
+    fn endpoints_must_agree_with_tls() {
+        assert!(matches!(
+            spec(&[], &[], false).check(),
+            Err(BridgeError::NoEndpoint)
+        ));
+        spec(&["tcp/0.0.0.0:7447"], &[], false).check().unwrap();
+        spec(&[], &["tls/10.0.0.1:7447"], true).check().unwrap();
+        let e = spec(&[], &["tcp/10.0.0.1:7447"], true).check().unwrap_err();
+        assert!(e.to_string().contains("use a tls/ endpoint"), "{e}");
+        let e = spec(&["tls/0.0.0.0:7447"], &[], false).check().unwrap_err();
+        assert!(e.to_string().contains("needs [bridge] tls_root_ca"), "{e}");
+    }
+
+    #[test]
+    fn mirrors_satisfy_every_telepass_service() {
+        let c = mirror_config("t").unwrap();
+        let ps = &c.defaults.publish_subscribe;
+        for q in [ServiceQos::DATA, ServiceQos::STATUS, ServiceQos::CONTROL] {
+            assert!(ps.subscriber_max_buffer_size >= q.buffer_size);
+            assert!(ps.publisher_history_size >= q.history_size);
+            assert!(ps.max_publishers >= q.max_publishers);
+            assert!(ps.max_subscribers >= q.max_subscribers);
+        }
+        assert!(ps.enable_safe_overflow);
+    }
+}
