@@ -19,14 +19,25 @@ pub struct BridgeArgs {
     /// Connect to a peer's endpoint, e.g. tcp/10.0.0.1:7447; retried until it answers (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     connect: Vec<String>,
-    /// Experiment TOML whose [bridge] section names the TLS files and the poll period
-    /// (default: the embedded paper.toml preset: no TLS).
+    /// Experiment TOML: [bridge] names the TLS files and the poll period, [deploy] the
+    /// placement, hence the hops that must cross (default: the embedded paper.toml preset).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// A Zenoh configuration file (JSON5) to start from; endpoints, peer mode and
     /// scouting (off) are then set by the bridge.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+}
+
+/// The hops that cross between the hosts for a placement.
+fn crossing(shim: config::ShimPlacement) -> Vec<protocol::Hop> {
+    use config::ShimPlacement::*;
+    use protocol::Hop::*;
+    match shim {
+        WithMaster => vec![ShimToSlave, SlaveToShim],
+        WithSlave => vec![MasterToShim, ShimToMaster],
+        None => vec![MasterToSlave, SlaveToMaster],
+    }
 }
 
 pub fn run(args: BridgeArgs) -> Result<ExitCode> {
@@ -49,6 +60,7 @@ pub fn run(args: BridgeArgs) -> Result<ExitCode> {
     {
         bail!("--zenoh-config {}: no such file", p.display());
     }
+    let required = bridge::required_services(&args.namespace, &crossing(exp.deploy.shim));
     let spec = BridgeSpec {
         namespace: args.namespace,
         listen: parse("--listen", &args.listen)?,
@@ -61,6 +73,9 @@ pub fn run(args: BridgeArgs) -> Result<ExitCode> {
         }),
         poll_us: exp.bridge.poll_us,
         status_interval_s: exp.bridge.status_interval_s,
+        required,
+        core: exp.bridge.core.or(exp.realtime.writer_core),
+        priority: (exp.bridge.priority > 0).then_some(exp.bridge.priority),
     };
     bridge::run(&spec)?;
     Ok(ExitCode::SUCCESS)

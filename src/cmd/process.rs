@@ -110,6 +110,7 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         alloc: Some(&crate::ALLOC),
         write_rows: exp.output.telemetry,
         with_shim: exp.deploy.shim.has_shim(),
+        bridges: if exp.deploy.bridged { 2 } else { 0 },
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {

@@ -32,4 +32,4 @@ mod error;
 
 pub use endpoint::{Endpoint, Scheme};
 pub use error::BridgeError;
-pub use run::{BridgeSpec, TlsFiles, run};
+pub use run::{BridgeSpec, TlsFiles, required_services, run};

@@ -14,8 +14,15 @@ use iceoryx2_log::{Log, LogLevel};
 /// What the resolver says of a service a peer offers with other types.
 const OTHER_TYPES: &str = " has other types on a peer";
 
+/// What the carrier says when a frame arrives while its inbox (64 frames)
+/// is full: the frame is gone.
+const INBOX_FULL: &str = "inbox is full";
+
 /// Type errors reported so far (the run loop reads it for its summary).
 pub static TYPE_ERRORS: AtomicU64 = AtomicU64::new(0);
+/// Inbound frames the carrier dropped and not yet reported; the run loop
+/// reports them once a second instead of one line each.
+pub static INBOX_DROPS: AtomicU64 = AtomicU64::new(0);
 
 #[derive(Debug)]
 struct BridgeLog;
@@ -33,6 +40,10 @@ impl Log for BridgeLog {
             return;
         }
         let text = formatted_message.to_string();
+        if text.contains(INBOX_FULL) {
+            INBOX_DROPS.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
         eprintln!("bridge: iceoryx2: {}", text.replace('\n', " "));
         if let Some(line) = type_error_line(&text) {
             TYPE_ERRORS.fetch_add(1, Ordering::Relaxed);

@@ -4,9 +4,18 @@
 //! when a frame arrives, and the loop propagates at once. Outbound (this
 //! host → peer): a local publish does not wake the link, so the loop
 //! propagates at least every `poll_us` (default 500 µs: a sample waits
-//! 250 µs on average before it leaves). Discovery (listing the local
-//! services, opening and closing bridges) runs every 100 ms: it reads
-//! iceoryx2's service folder and is too costly for every wake.
+//! 250 µs on average before it leaves).
+//!
+//! Discovery (listing the local services, opening and closing bridges)
+//! cannot run beside propagation (both need the link), and while it runs
+//! inbound frames queue in the carrier's inbox, which holds 64 and drops the
+//! rest (64 ms of commands at 1 kHz). It takes milliseconds when nothing
+//! changed and far longer when it opens bridges, so it runs every 100 ms
+//! only while something changes (iceoryx2's service folder, the peers, the
+//! bridges: for 3 s after the last change) and every second otherwise.
+//! Frames the inbox dropped are reported once a second; on a hop that
+//! crosses the bridge they are what `telepass account` counts as lost in
+//! transit.
 //!
 //! Status on stdout, one line each: the start (endpoints, and a plain
 //! warning when the link is neither authenticated nor encrypted), every peer
@@ -16,27 +25,43 @@
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeView;
+use iceoryx2::prelude::SemanticString;
 use iceoryx2::prelude::{CallbackProgression, MessagingPattern, Node, NodeState, ServiceName, ipc};
 use iceoryx2::service::Service;
 use iceoryx2::service::service_hash::ServiceHash;
 use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
 use iceoryx2_link::Link;
 use iceoryx2_link_tunnel::Tunnel;
-use protocol::{ServiceQos, catalog::catalog};
+use protocol::{ProcState, Role, ServiceQos, StatusSample, catalog::catalog};
 use rt::signals;
 use zenoh::Wait;
 
 use crate::endpoint::{Endpoint, Scheme};
 use crate::error::{BridgeError, one_line};
 
+/// A discovery longer than this is reported: while it runs, inbound frames
+/// queue in the carrier's inbox (64 frames, 64 ms of commands at 1 kHz).
+const SLOW_DISCOVERY: Duration = Duration::from_millis(10);
+
+/// Heartbeat period of the bridge on `status`.
+const BEAT_EVERY: Duration = Duration::from_millis(100);
+
 /// The bridge's iceoryx2 node is named this, then its pid.
 const NODE_PREFIX: &str = "bridge_";
 
-/// How often the link looks for services that appeared or went.
-const DISCOVER_EVERY: Duration = Duration::from_millis(100);
+/// How often the loop checks whether discovery is due: the local service
+/// folder changed, peers came or went, or a peer's offers changed.
+const DISCOVER_CHECK: Duration = Duration::from_millis(100);
+/// Discovery runs at least this often anyway (what the checks cannot see:
+/// the last local user of a service leaving it to the bridge alone).
+const DISCOVER_EVERY: Duration = Duration::from_secs(10);
+/// The Zenoh carrier's liveliness key of every peer's offers.
+const OFFERS_KEY: &str = "iox2/v1/offer/*/*/*";
 
 /// The three files of mutual TLS.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -56,6 +81,24 @@ pub struct BridgeSpec {
     pub tls: Option<TlsFiles>,
     pub poll_us: u64,
     pub status_interval_s: f64,
+    /// The services (full names) this deployment needs carried: the bridge
+    /// reports `Ready` on `status` only once it carries all of them and a
+    /// peer is connected (the start handshake waits for that).
+    pub required: Vec<String>,
+    /// Where the bridge (and the Zenoh threads it starts) runs: a CPU and a
+    /// SCHED_FIFO priority below the loops' (None: as started).
+    pub core: Option<usize>,
+    pub priority: Option<u8>,
+}
+
+/// The services a deployment needs carried: the hops that cross between the
+/// hosts for this placement, the heartbeats and the start/stop commands.
+pub fn required_services(namespace: &str, hops: &[protocol::Hop]) -> Vec<String> {
+    hops.iter()
+        .map(|h| h.service())
+        .chain([protocol::SERVICE_STATUS, protocol::SERVICE_CONTROL])
+        .map(|s| protocol::service_name(namespace, s))
+        .collect()
 }
 
 impl BridgeSpec {
@@ -130,6 +173,47 @@ fn other_bridge(namespace: &str) -> Result<Option<String>, BridgeError> {
     Ok(found)
 }
 
+/// One heartbeat of this bridge (`cycle`: the services it carries).
+fn beat(
+    p: &iceoryx2::port::publisher::Publisher<ipc::Service, StatusSample, ()>,
+    state: ProcState,
+    carried: u64,
+) {
+    protocol::publish(
+        p,
+        StatusSample {
+            t_ns: rt::now_ns(),
+            cycle: carried,
+            pid: std::process::id(),
+            role: Role::Bridge.to_wire(),
+            state: state.to_wire(),
+            flags: 0,
+            missed_deadlines: 0,
+            rejected: 0,
+            run_id: 0,
+        },
+    );
+}
+
+/// iceoryx2's folder of service files (under the namespace's root path).
+fn services_dir(namespace: &str) -> Result<PathBuf, BridgeError> {
+    let config = protocol::ipc_config(namespace)?;
+    let root = String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned();
+    Ok(PathBuf::from(root).join("services"))
+}
+
+/// The names in `dir` (a service appears or goes: discovery is due).
+fn folder_listing(dir: &std::path::Path) -> Vec<std::ffi::OsString> {
+    let mut names: Vec<_> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    names.sort();
+    names
+}
+
 /// Runs the bridge until SIGINT/SIGTERM.
 pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     spec.check()?;
@@ -138,6 +222,16 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
         eprintln!("bridge: warning: could not install a {sig} handler");
     }
     let ns = spec.namespace.as_str();
+    // Before Zenoh starts its threads: they inherit CPU and priority.
+    let got = rt::apply(&rt::RtRequest {
+        core: spec.core,
+        priority: spec.priority,
+        mlockall: false,
+        prefault_stack_kib: 0,
+    });
+    for what in &got.not_applied {
+        eprintln!("bridge: warning: not applied: {what}");
+    }
     let zconfig = crate::zconfig::build(
         spec.zenoh_config.as_deref(),
         &spec.listen,
@@ -167,6 +261,17 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     let listener = link
         .listener()
         .map_err(|e| BridgeError::Link(e.to_string()))?;
+    // Heartbeats from a node of their own: the link does not pass on what
+    // its own node publishes, and the far host must see them.
+    let beat_node = protocol::make_node(ns, &format!("bridgebeat_{}", std::process::id()))?;
+    let beats = protocol::open_publisher::<StatusSample>(
+        &beat_node,
+        ns,
+        protocol::SERVICE_STATUS,
+        &ServiceQos::STATUS,
+    )?;
+    let mut next_beat = Instant::now();
+    let mut ready = false;
 
     let list = |e: &[Endpoint]| {
         if e.is_empty() {
@@ -224,18 +329,97 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     let poll = Duration::from_micros(spec.poll_us.max(1));
     let status_every = Duration::from_secs_f64(spec.status_interval_s.max(0.1));
     let began = Instant::now();
+    let services_dir = services_dir(ns)?;
+    let mut listing = folder_listing(&services_dir);
+    // The peers' offers change (a service appears or goes on the far host):
+    // the carrier's own liveliness key, watched here to know when to discover.
+    let offers_changed = Arc::new(AtomicBool::new(true));
+    let _offers = {
+        let flag = offers_changed.clone();
+        session
+            .liveliness()
+            .declare_subscriber(OFFERS_KEY)
+            .callback(move |_| flag.store(true, Ordering::Relaxed))
+            .wait()
+            .map_err(|e| BridgeError::Session(one_line(&e.to_string())))?
+    };
     let mut next_discover = began;
+    let mut next_check = began;
+    let mut again = true;
+    let mut reason = "start";
+    // TELEPASS_BRIDGE_TRACE=1: one line per discovery, with its reason and
+    // CLOCK_MONOTONIC time (to hold against a run's start_at_ns).
+    let trace = std::env::var_os("TELEPASS_BRIDGE_TRACE").is_some();
+    let mut next_drop_report = began + Duration::from_secs(1);
     let mut next_status = began + status_every;
     let mut peers: BTreeSet<String> = BTreeSet::new();
     let mut carried: BTreeSet<String> = BTreeSet::new();
     let (mut discover_failed, mut propagate_failed) = (false, false);
+    let mut slowest_discover = Duration::ZERO;
     while !signals::stop_requested() {
         // Inbound frames wake this at once; otherwise it is the outbound poll.
         let _ = listener.timed_wait(|_| {}, poll);
         let now = Instant::now();
+        if now >= next_check {
+            next_check = now + DISCOVER_CHECK;
+            let l = folder_listing(&services_dir);
+            let now_peers: BTreeSet<String> = session
+                .info()
+                .peers_zid()
+                .wait()
+                .map(|z| z.to_string())
+                .collect();
+            let why = if l != listing {
+                "local services"
+            } else if now_peers != peers {
+                "peers"
+            } else if offers_changed.swap(false, Ordering::Relaxed) {
+                "peer offers"
+            } else if again {
+                "confirm"
+            } else {
+                ""
+            };
+            let changed = !why.is_empty();
+            if changed {
+                reason = why;
+            }
+            listing = l;
+            for p in now_peers.difference(&peers) {
+                println!("bridge: peer {p} connected ({} peer(s))", now_peers.len());
+            }
+            for p in peers.difference(&now_peers) {
+                println!("bridge: peer {p} gone ({} peer(s))", now_peers.len());
+                next_status = now + status_every;
+            }
+            peers = now_peers;
+            if changed {
+                next_discover = now;
+            }
+        }
         if now >= next_discover {
             next_discover = now + DISCOVER_EVERY;
-            match link.discover() {
+            let t0 = Instant::now();
+            let discovered = link.discover();
+            let took = t0.elapsed();
+            if trace {
+                eprintln!(
+                    "bridge: trace: discovery ({reason}) at {} ns took {:.1} ms",
+                    rt::now_ns(),
+                    took.as_secs_f64() * 1e3
+                );
+            }
+            reason = "periodic";
+            if took > slowest_discover {
+                slowest_discover = took;
+                if took > SLOW_DISCOVERY {
+                    eprintln!(
+                        "bridge: note: discovery took {:.1} ms (inbound frames wait meanwhile)",
+                        took.as_secs_f64() * 1e3
+                    );
+                }
+            }
+            match discovered {
                 Ok(()) => discover_failed = false,
                 Err(e) if !discover_failed => {
                     discover_failed = true;
@@ -248,6 +432,8 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
                 .filter(|(h, _)| link.bridges().contains(h))
                 .map(|(_, n)| n.clone())
                 .collect();
+            // Until a discovery changes nothing, run the next at the next check.
+            again = now_carried != carried || discovered.is_err();
             for s in now_carried.difference(&carried) {
                 println!("bridge: carrying {s}");
             }
@@ -255,20 +441,6 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
                 println!("bridge: no longer carrying {s}");
             }
             carried = now_carried;
-            let now_peers: BTreeSet<String> = session
-                .info()
-                .peers_zid()
-                .wait()
-                .map(|z| z.to_string())
-                .collect();
-            for p in now_peers.difference(&peers) {
-                println!("bridge: peer {p} connected ({} peer(s))", now_peers.len());
-            }
-            for p in peers.difference(&now_peers) {
-                println!("bridge: peer {p} gone ({} peer(s))", now_peers.len());
-                next_status = now + status_every;
-            }
-            peers = now_peers;
         }
         match link.propagate() {
             Ok(()) => propagate_failed = false,
@@ -277,6 +449,37 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
                 eprintln!("bridge: warning: propagation failed ({e}); retrying");
             }
             Err(_) => {}
+        }
+        if now >= next_beat {
+            next_beat = now + BEAT_EVERY;
+            // Ready once settled too: a discovery still due would hold up the
+            // first samples of a run started on this word.
+            let all =
+                spec.required.iter().all(|s| carried.contains(s)) && !peers.is_empty() && !again;
+            if all != ready {
+                ready = all;
+                if ready {
+                    println!("bridge: ready: carrying every service this deployment needs");
+                } else {
+                    println!("bridge: not ready: a peer or a service is missing");
+                }
+            }
+            let state = if ready {
+                ProcState::Ready
+            } else {
+                ProcState::Starting
+            };
+            beat(&beats, state, carried.len() as u64);
+        }
+        if now >= next_drop_report {
+            next_drop_report = now + Duration::from_secs(1);
+            let dropped = crate::log::INBOX_DROPS.swap(0, std::sync::atomic::Ordering::Relaxed);
+            if dropped > 0 {
+                eprintln!(
+                    "bridge: {dropped} inbound frame(s) dropped in the last second: the carrier's \
+                     inbox (64 frames) was full while this bridge was busy"
+                );
+            }
         }
         if peers.is_empty() && now >= next_status {
             next_status = now + status_every;
@@ -292,6 +495,9 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
         }
     }
     println!("bridge: stopping on signal {}", signals::last_signal());
+    beat(&beats, ProcState::Done, carried.len() as u64);
+    drop(beats);
+    drop(beat_node);
     drop(listener);
     drop(link);
     let _ = session.close().wait();
@@ -325,6 +531,9 @@ mod tests {
             }),
             poll_us: 500,
             status_interval_s: 2.0,
+            required: Vec::new(),
+            core: None,
+            priority: None,
         }
     }
 

@@ -534,6 +534,9 @@ pub(crate) struct BridgeSection {
     pub tls_key: Option<String>,
     pub poll_us: u64,
     pub status_interval_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub core: Option<usize>,
+    pub priority: u8,
 }
 
 impl Default for BridgeSection {
@@ -544,6 +547,8 @@ impl Default for BridgeSection {
             tls_key: None,
             poll_us: 500,
             status_interval_s: 2.0,
+            core: None,
+            priority: 10,
         }
     }
 }
@@ -557,6 +562,12 @@ pub struct Bridge {
     pub poll_us: u64,
     /// How often the bridge prints its status line while it has no peer.
     pub status_interval_s: f64,
+    /// CPU of the bridge and its Zenoh threads (None: `realtime.writer_core`).
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority of the bridge and its Zenoh threads, below every
+    /// loop: best-effort load must not starve the path to the other host
+    /// (0: SCHED_OTHER).
+    pub priority: u8,
 }
 
 /// The files of mutual TLS, resolved against the config's folder and

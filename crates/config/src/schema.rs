@@ -276,6 +276,8 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
                 }),
             ),
             ("status_interval_s", Leaf(Float)),
+            ("core", Optional(CORE)),
+            ("priority", Leaf(Int { min: 0, max: 98 })),
         ]),
     ),
 ];
@@ -510,6 +512,7 @@ mod tests {
         file.bridge.tls_root_ca = Some("ca.pem".into());
         file.bridge.tls_cert = Some("c.pem".into());
         file.bridge.tls_key = Some("k.pem".into());
+        file.bridge.core = Some(0);
         let table = Table::try_from(&file).unwrap();
         let mut from_file = Vec::new();
         value_keys(&table, "", &mut from_file);

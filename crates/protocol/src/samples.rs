@@ -156,16 +156,17 @@ wire_enum! {
 }
 wire_enum! {
     /// `StatusSample::role`.
-    Role { Master = 1, Slave = 2, Shim = 3, Supervisor = 4 }
+    Role { Master = 1, Slave = 2, Shim = 3, Supervisor = 4, Bridge = 5 }
 }
 impl Role {
-    /// Name in file names, logs and JSON ("master", "slave", "shim", "supervisor").
+    /// Name in file names, logs and JSON ("master", "slave", "shim", "supervisor", "bridge").
     pub const fn name(self) -> &'static str {
         match self {
             Role::Master => "master",
             Role::Slave => "slave",
             Role::Shim => "shim",
             Role::Supervisor => "supervisor",
+            Role::Bridge => "bridge",
         }
     }
 

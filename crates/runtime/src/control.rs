@@ -100,7 +100,8 @@ impl Ctl {
     ///
     /// With `opts.start_now` (no supervisor), it also watches the peers'
     /// heartbeats and, once the other roles are ready (the shim only when
-    /// the deployment has one), issues the start
+    /// the deployment has one, and `opts.bridges` bridges that carry every
+    /// hop when it spans two hosts), issues the start
     /// command itself (`start_at` 50 ms ahead); the returned publisher holds
     /// it in the control service's history for peers that join later, so it
     /// must live as long as the run.
@@ -122,6 +123,8 @@ impl Ctl {
             None
         };
         let mut seen = [false; 3];
+        // Bridged: both hosts' bridges, by pid, once they carry every hop.
+        let mut bridges_ready: Vec<u32> = Vec::new();
         let mut leader: Option<Pub<ControlSample>> = None;
         let began = rt::now_ns();
         loop {
@@ -168,6 +171,12 @@ impl Ctl {
                     let st = *s.payload();
                     let ready = ProcState::from_wire(st.state)
                         .is_some_and(|p| matches!(p, ProcState::Ready | ProcState::Running));
+                    if st.role == Role::Bridge.to_wire()
+                        && ready
+                        && !bridges_ready.contains(&st.pid)
+                    {
+                        bridges_ready.push(st.pid);
+                    }
                     if let Some(i) = role_index(st.role)
                         && ready
                         && st.role != self.role.to_wire()
@@ -178,7 +187,8 @@ impl Ctl {
                 let own = role_index(self.role.to_wire());
                 // Without a shim (`deploy.shim = "none"`) only the other side is awaited.
                 let awaited = |i: usize| Some(i) != own && (opts.with_shim || i != SHIM_INDEX);
-                let all = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i));
+                let all = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i))
+                    && bridges_ready.len() >= opts.bridges;
                 if all && leader.is_none() {
                     let p = open_publisher::<ControlSample>(
                         node,
@@ -249,7 +259,7 @@ fn role_index(role: u32) -> Option<usize> {
         Role::Master => Some(0),
         Role::Slave => Some(1),
         Role::Shim => Some(2),
-        Role::Supervisor => None,
+        Role::Supervisor | Role::Bridge => None,
     }
 }
 

@@ -37,6 +37,10 @@ pub struct ProcessOpts {
     /// `command/master_to_slave` and `feedback/slave_to_master`, and the
     /// start handshake does not wait for a shim.
     pub with_shim: bool,
+    /// Bridges the start handshake waits for (`deploy.bridged`: one per
+    /// host, 2), each reporting `Ready` on `status` once it carries every
+    /// hop of the deployment, so the run never starts on a half-open path.
+    pub bridges: usize,
 }
 
 impl ProcessOpts {
@@ -54,6 +58,7 @@ impl ProcessOpts {
             write_rows: true,
             live_interval_s: None,
             with_shim: true,
+            bridges: 0,
         }
     }
 }

@@ -73,7 +73,7 @@ pub fn schedule_for(role: Role, exp: &Experiment) -> Result<Schedule, RuntimeErr
                 step_every: step / tick,
             }
         }
-        Role::Shim | Role::Supervisor => Schedule {
+        Role::Shim | Role::Supervisor | Role::Bridge => Schedule {
             tick_ns: r.shim_poll_us.saturating_mul(1_000).max(1),
             phase_ns: offset,
             step_every: 1,
@@ -455,7 +455,7 @@ fn apply_rt(role: Role, exp: &Experiment) -> (RtRecord, Option<CpuDmaLatency>) {
     let (core, priority) = match role {
         Role::Master => (r.master_core, r.master_priority),
         Role::Slave => (r.slave_core, r.slave_priority),
-        Role::Shim | Role::Supervisor => (r.shim_core, r.shim_priority),
+        Role::Shim | Role::Supervisor | Role::Bridge => (r.shim_core, r.shim_priority),
     };
     let req = RtRequest {
         core,

@@ -1,0 +1,213 @@
+//! Master on host A, slave on host B, each host its own network namespace
+//! with its own shared memory, joined by a veth pair; the only way across is
+//! `telepass bridge` on each host. Checked: the start handshake crosses (the
+//! master issues it, host B's processes run on another clock id, so they
+//! place it on their own clock), both loops run at their rates, every
+//! sample is accounted for per hop, and the master measures the round trip
+//! through the bridges. With the shim on host A, the link model's delay is
+//! in that round trip.
+
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+mod hosts;
+mod runtime_util;
+use hosts::*;
+use runtime_util::{ns, scratch};
+
+use std::time::Duration;
+
+/// Starts both bridges (B listens, A connects) and waits until they see
+/// each other.
+fn bridges(
+    h: &Hosts,
+    namespace: &str,
+    config: &str,
+    dir: &std::path::Path,
+) -> [(std::process::Child, Lines); 2] {
+    let args = |flag: &'static str, host: &Host| -> Vec<String> {
+        ["bridge", "--namespace", namespace, "--config", config, flag]
+            .iter()
+            .map(|s| s.to_string())
+            .chain([host.endpoint("tcp")])
+            .collect()
+    };
+    let b = start_bridge(
+        &h.b,
+        &argv(&args("--listen", &h.b)),
+        &dir.join("bridge-b.log"),
+    );
+    let mut a = start_bridge(
+        &h.a,
+        &argv(&args("--connect", &h.b)),
+        &dir.join("bridge-a.log"),
+    );
+    a.1.wait_for("A's peer", Duration::from_secs(30), |l| {
+        l.contains("bridge: peer") && l.contains("connected")
+    });
+    [a, b]
+}
+
+fn side_args<'a>(role: &'a str, config: &'a str, namespace: &'a str, dir: &'a str) -> Vec<&'a str> {
+    vec![
+        role,
+        "--config",
+        config,
+        "--namespace",
+        namespace,
+        "--pc",
+        "ptdpc",
+        "--result-dir",
+        dir,
+    ]
+}
+
+#[test]
+fn master_and_slave_on_two_hosts_without_a_shim() {
+    let mut h = Hosts::new("two");
+    // Host B's processes take the start as issued on another clock.
+    h.b.env.push(("TELEPASS_CLOCK_ID".into(), "host-b".into()));
+    let dir = scratch("two");
+    let duration_s = 5.0;
+    let config = bridged_config(&dir, duration_s, "shim = \"none\"", "");
+    let cfg = config.to_str().unwrap();
+    let namespace = ns("two");
+    let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
+    let (mut st, mut beats) = start_status(&h.a, &namespace, &dir.join("status-a.log"));
+    let (ra, rb) = (dir.join("a"), dir.join("b"));
+    let (ra_s, rb_s) = (ra.to_str().unwrap(), rb.to_str().unwrap());
+    let mut slave = h.b.spawn(
+        &side_args("slave", cfg, &namespace, rb_s),
+        &dir.join("slave.log"),
+    );
+    let mut margs = side_args("master", cfg, &namespace, ra_s);
+    margs.push("--start-now");
+    let mut master = h.a.spawn(&margs, &dir.join("master.log"));
+    // The slave's heartbeats reach host A only through the bridges.
+    beats.wait_for(
+        "the slave running, seen on A",
+        Duration::from_secs(30),
+        |l| is_beat(l, "slave", &["running"]),
+    );
+    let timeout = Duration::from_secs_f64(duration_s + 30.0);
+    assert!(wait_exit(&mut master, "master", timeout).success());
+    assert!(wait_exit(&mut slave, "slave", timeout).success());
+    interrupt(&mut st, "status watcher");
+    interrupt(&mut ba, "bridge A");
+    interrupt(&mut bb, "bridge B");
+    let slave_log = std::fs::read_to_string(dir.join("slave.log")).unwrap();
+    assert!(
+        slave_log.contains("issued on another host's clock"),
+        "{slave_log}"
+    );
+
+    let (m, s) = (result(&ra, "master"), result(&rb, "slave"));
+    // Rates: every deadline of the run is a cycle or a missed deadline.
+    for (r, hz) in [(&m, 1000.0), (&s, 5.0)] {
+        let t = &r["loop_timing"];
+        let grid = t["cycles"].as_u64().unwrap() + t["missed_deadlines"].as_u64().unwrap();
+        let want = duration_s * hz;
+        assert!(
+            (grid as f64 - want).abs() <= want * 0.01 + 2.0,
+            "{}: {grid} of {want} deadlines",
+            r["role"]
+        );
+    }
+    // Every sample accounted for, per hop; nothing lost with the link up.
+    let v = account(&config, &[&ra, &rb]);
+    assert_eq!(v["invariants_held"], true, "{v:#}");
+    for (name, min_sent) in [("master_to_slave", 3000), ("slave_to_master", 15)] {
+        let hop = hop(&v, name);
+        let a = &hop["account"];
+        assert_eq!(hop["crosses_bridge"], true);
+        assert!(a["sent"].as_u64().unwrap() >= min_sent, "{name}: {a}");
+        assert_eq!(a["sent"], a["delivered"], "{name}: {a}");
+        assert_eq!(hop["lost_in_transit"], 0, "{name}: {hop}");
+        assert_eq!(a["duplicates"], 0);
+        assert_eq!(a["reordered"], 0);
+    }
+    // The master's round trip, on its own clock, through both bridges: a
+    // slave step (the echo waits at most one slave poll) plus two crossings.
+    let rt = &m["round_trip"]["percentiles_us"];
+    let count = rt["count"].as_u64().unwrap();
+    let (p50, max) = (rt["p50"].as_f64().unwrap(), rt["max"].as_f64().unwrap());
+    assert!(count as f64 >= duration_s * 5.0 - 3.0, "{rt}");
+    assert!(p50 > 0.0 && p50 < 50_000.0, "round trip p50 {p50} µs");
+    eprintln!("two hosts, no shim: round trip p50 {p50:.0} µs, max {max:.0} µs over {count}");
+    for host in [&h.a, &h.b] {
+        assert_eq!(
+            host.leftovers(),
+            Vec::<std::path::PathBuf>::new(),
+            "host {}",
+            host.label
+        );
+    }
+}
+
+#[test]
+fn the_shim_on_the_master_host_delays_the_bridged_hops() {
+    let h = Hosts::new("shimA");
+    let dir = scratch("shimA");
+    let duration_s = 4.0;
+    let config = bridged_config(&dir, duration_s, "shim = \"with_master\"", "");
+    let cfg = config.to_str().unwrap();
+    let namespace = ns("shimA");
+    let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
+    let (ra, rb) = (dir.join("a"), dir.join("b"));
+    let (ra_s, rb_s) = (ra.to_str().unwrap(), rb.to_str().unwrap());
+    let mut shim = h.a.spawn(
+        &side_args("shim", cfg, &namespace, ra_s),
+        &dir.join("shim.log"),
+    );
+    let mut slave = h.b.spawn(
+        &side_args("slave", cfg, &namespace, rb_s),
+        &dir.join("slave.log"),
+    );
+    let mut margs = side_args("master", cfg, &namespace, ra_s);
+    margs.push("--start-now");
+    let mut master = h.a.spawn(&margs, &dir.join("master.log"));
+    let timeout = Duration::from_secs_f64(duration_s + 30.0);
+    for (p, what) in [
+        (&mut master, "master"),
+        (&mut slave, "slave"),
+        (&mut shim, "shim"),
+    ] {
+        assert!(wait_exit(p, what, timeout).success(), "{what}");
+    }
+    interrupt(&mut ba, "bridge A");
+    interrupt(&mut bb, "bridge B");
+
+    let v = account(&config, &[&ra, &rb]);
+    assert_eq!(v["invariants_held"], true, "{v:#}");
+    for (name, crosses) in [
+        ("master_to_shim", false),
+        ("shim_to_slave", true),
+        ("slave_to_shim", true),
+        ("shim_to_master", false),
+    ] {
+        let hop = hop(&v, name);
+        assert_eq!(hop["crosses_bridge"], crosses, "{name}");
+        let a = &hop["account"];
+        assert!(a["sent"].as_u64().unwrap() > 0, "{name}: {a}");
+        assert_eq!(a["sent"], a["delivered"], "{name}: {a}");
+    }
+    // deterministic.toml: 0.1 s each way in the shim, then the bridge.
+    let m = result(&ra, "master");
+    let p50 = m["round_trip"]["percentiles_us"]["p50"].as_f64().unwrap();
+    assert!(
+        (200_000.0..260_000.0).contains(&p50),
+        "round trip p50 {p50} µs, expected 0.2 s of link delay plus the crossings"
+    );
+    eprintln!("two hosts, shim on A: round trip p50 {p50:.0} µs");
+    for host in [&h.a, &h.b] {
+        assert_eq!(
+            host.leftovers(),
+            Vec::<std::path::PathBuf>::new(),
+            "host {}",
+            host.label
+        );
+    }
+}
+
+fn argv(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
