@@ -74,8 +74,8 @@ pub fn run(args: BridgeArgs) -> Result<ExitCode> {
         poll_us: exp.bridge.poll_us,
         status_interval_s: exp.bridge.status_interval_s,
         required,
-        core: exp.bridge.core.or(exp.realtime.writer_core),
-        priority: (exp.bridge.priority > 0).then_some(exp.bridge.priority),
+        core: exp.bridge.core,
+        nice: exp.bridge.nice,
     };
     bridge::run(&spec)?;
     Ok(ExitCode::SUCCESS)

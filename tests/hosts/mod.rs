@@ -229,13 +229,24 @@ pub struct Lines {
 
 impl Lines {
     pub fn of(child: &mut Child) -> Lines {
+        Self::tee(child, None)
+    }
+
+    /// As [`Lines::of`], also appending every line to `copy` (kept with a
+    /// failed test's scratch folder).
+    pub fn tee(child: &mut Child, copy: Option<PathBuf>) -> Lines {
+        use std::io::Write;
         let out = child.stdout.take().expect("stdout piped");
         let (tx, rx) = channel();
         std::thread::spawn(move || {
+            let mut file = copy.and_then(|p| std::fs::File::create(p).ok());
             for line in BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
+                if let Some(f) = file.as_mut() {
+                    let _ = writeln!(f, "{line}");
                 }
+                // Keep draining when nobody listens any more: a closed pipe
+                // would fail the process's next line.
+                let _ = tx.send(line);
             }
         });
         Lines {
@@ -389,7 +400,7 @@ pub fn result(dir: &Path, role: &str) -> serde_json::Value {
 /// A bridge started on `host`, after it printed its start line.
 pub fn start_bridge(host: &Host, args: &[&str], log: &Path) -> (Child, Lines) {
     let mut child = host.spawn(args, log);
-    let mut lines = Lines::of(&mut child);
+    let mut lines = Lines::tee(&mut child, Some(log.with_extension("out")));
     lines.wait_for("the bridge's start line", Duration::from_secs(30), |l| {
         l.starts_with("bridge: namespace")
     });

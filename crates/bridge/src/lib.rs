@@ -23,6 +23,17 @@
 //! the namespace's iceoryx2 `global.prefix` (it sees no other namespace) and
 //! its link admits only names starting with `{namespace}/`.
 
+/// A line on stdout that never panics: a reader that went away (a closed
+/// pipe) must not take the bridge down with it.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, $($arg)*);
+        let _ = out.flush();
+    }};
+}
+
 pub mod endpoint;
 pub mod log;
 pub mod run;

@@ -85,10 +85,10 @@ pub struct BridgeSpec {
     /// reports `Ready` on `status` only once it carries all of them and a
     /// peer is connected (the start handshake waits for that).
     pub required: Vec<String>,
-    /// Where the bridge (and the Zenoh threads it starts) runs: a CPU and a
-    /// SCHED_FIFO priority below the loops' (None: as started).
+    /// Where the bridge (and the Zenoh threads it starts) runs: a CPU
+    /// (None: any) and a nice value (SCHED_OTHER).
     pub core: Option<usize>,
-    pub priority: Option<u8>,
+    pub nice: i32,
 }
 
 /// The services a deployment needs carried: the hops that cross between the
@@ -222,15 +222,24 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
         eprintln!("bridge: warning: could not install a {sig} handler");
     }
     let ns = spec.namespace.as_str();
-    // Before Zenoh starts its threads: they inherit CPU and priority.
+    // Before Zenoh starts its threads: they inherit CPU and nice value.
     let got = rt::apply(&rt::RtRequest {
         core: spec.core,
-        priority: spec.priority,
+        priority: None,
         mlockall: false,
         prefault_stack_kib: 0,
     });
     for what in &got.not_applied {
         eprintln!("bridge: warning: not applied: {what}");
+    }
+    // SAFETY: setpriority takes plain integers; on Linux it sets the calling
+    // thread's nice value, which threads created later inherit.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, spec.nice) } != 0 {
+        eprintln!(
+            "bridge: warning: not applied: nice {}: {}",
+            spec.nice,
+            std::io::Error::last_os_error()
+        );
     }
     let zconfig = crate::zconfig::build(
         spec.zenoh_config.as_deref(),
@@ -283,7 +292,7 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
                 .join(", ")
         }
     };
-    println!(
+    say!(
         "bridge: namespace {ns} (iceoryx2 prefix {}): listening on {}; connecting to {}{}",
         protocol::namespace_prefix(ns)?,
         list(&spec.listen),
@@ -295,17 +304,17 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
         }
     );
     match &spec.tls {
-        Some(t) => println!(
+        Some(t) => say!(
             "bridge: mutual TLS: peers must present a certificate signed by {}",
             t.root_ca.display()
         ),
-        None if spec.zenoh_config.is_some() => println!(
+        None if spec.zenoh_config.is_some() => say!(
             "bridge: no [bridge] TLS files: the link is authenticated only if {} configures it",
             spec.zenoh_config
                 .as_deref()
                 .map_or(String::new(), |p| p.display().to_string())
         ),
-        None => println!(
+        None => say!(
             "bridge: WARNING: the link is unauthenticated and unencrypted: anyone who reaches \
              these endpoints can read and inject samples; configure [bridge] tls_root_ca, \
              tls_cert and tls_key for mutual TLS"
@@ -386,10 +395,10 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             }
             listing = l;
             for p in now_peers.difference(&peers) {
-                println!("bridge: peer {p} connected ({} peer(s))", now_peers.len());
+                say!("bridge: peer {p} connected ({} peer(s))", now_peers.len());
             }
             for p in peers.difference(&now_peers) {
-                println!("bridge: peer {p} gone ({} peer(s))", now_peers.len());
+                say!("bridge: peer {p} gone ({} peer(s))", now_peers.len());
                 next_status = now + status_every;
             }
             peers = now_peers;
@@ -435,10 +444,10 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             // Until a discovery changes nothing, run the next at the next check.
             again = now_carried != carried || discovered.is_err();
             for s in now_carried.difference(&carried) {
-                println!("bridge: carrying {s}");
+                say!("bridge: carrying {s}");
             }
             for s in carried.difference(&now_carried) {
-                println!("bridge: no longer carrying {s}");
+                say!("bridge: no longer carrying {s}");
             }
             carried = now_carried;
         }
@@ -459,9 +468,9 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             if all != ready {
                 ready = all;
                 if ready {
-                    println!("bridge: ready: carrying every service this deployment needs");
+                    say!("bridge: ready: carrying every service this deployment needs");
                 } else {
-                    println!("bridge: not ready: a peer or a service is missing");
+                    say!("bridge: not ready: a peer or a service is missing");
                 }
             }
             let state = if ready {
@@ -488,13 +497,13 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             } else {
                 format!("retrying {}", list(&spec.connect))
             };
-            println!(
+            say!(
                 "bridge: no peer connected ({waiting}; {:.0} s so far)",
                 began.elapsed().as_secs_f64()
             );
         }
     }
-    println!("bridge: stopping on signal {}", signals::last_signal());
+    say!("bridge: stopping on signal {}", signals::last_signal());
     beat(&beats, ProcState::Done, carried.len() as u64);
     drop(beats);
     drop(beat_node);
@@ -533,7 +542,7 @@ mod tests {
             status_interval_s: 2.0,
             required: Vec::new(),
             core: None,
-            priority: None,
+            nice: 0,
         }
     }
 

@@ -536,7 +536,7 @@ pub(crate) struct BridgeSection {
     pub status_interval_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub core: Option<usize>,
-    pub priority: u8,
+    pub nice: i32,
 }
 
 impl Default for BridgeSection {
@@ -548,7 +548,7 @@ impl Default for BridgeSection {
             poll_us: 500,
             status_interval_s: 2.0,
             core: None,
-            priority: 10,
+            nice: -10,
         }
     }
 }
@@ -562,12 +562,13 @@ pub struct Bridge {
     pub poll_us: u64,
     /// How often the bridge prints its status line while it has no peer.
     pub status_interval_s: f64,
-    /// CPU of the bridge and its Zenoh threads (None: `realtime.writer_core`).
+    /// CPU of the bridge and its Zenoh threads (None: not pinned).
     pub core: Option<usize>,
-    /// SCHED_FIFO priority of the bridge and its Zenoh threads, below every
-    /// loop: best-effort load must not starve the path to the other host
-    /// (0: SCHED_OTHER).
-    pub priority: u8,
+    /// Nice value of the bridge and its Zenoh threads (SCHED_OTHER): above
+    /// best-effort load, so a busy box does not starve the path to the other
+    /// host, yet never above a loop. Not SCHED_FIFO: Zenoh's threads would
+    /// inherit it, and FIFO threads of one priority do not share a CPU.
+    pub nice: i32,
 }
 
 /// The files of mutual TLS, resolved against the config's folder and

@@ -277,7 +277,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ),
             ("status_interval_s", Leaf(Float)),
             ("core", Optional(CORE)),
-            ("priority", Leaf(Int { min: 0, max: 98 })),
+            ("nice", Leaf(Int { min: -20, max: 19 })),
         ]),
     ),
 ];

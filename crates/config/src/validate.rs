@@ -250,20 +250,6 @@ pub(crate) fn experiment(
         }
     }
     let bridge = bridge(&f.bridge, ctx, base_dir)?;
-    let loops = [
-        realtime.master_priority,
-        realtime.slave_priority,
-        realtime.shim_priority,
-    ];
-    if bridge.priority > 0 && loops.iter().any(|&p| bridge.priority >= p) {
-        return Err(ctx.invalid_at(
-            &["bridge.priority", "realtime.master_priority"],
-            format!(
-                "must stay below every loop's priority (master {}, slave {}, shim {}; got {})",
-                loops[0], loops[1], loops[2], bridge.priority
-            ),
-        ));
-    }
 
     Ok(Experiment {
         origin: ctx.origin.to_string(),
@@ -470,6 +456,6 @@ fn bridge(b: &BridgeSection, ctx: &Ctx<'_>, base_dir: &Path) -> Result<Bridge> {
         poll_us: b.poll_us,
         status_interval_s,
         core: b.core,
-        priority: b.priority,
+        nice: b.nice,
     })
 }

@@ -135,8 +135,8 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
         Role::Master => (r.master_core, Some(r.master_priority)),
         Role::Slave => (r.slave_core, Some(r.slave_priority)),
         Role::Shim => (r.shim_core, Some(r.shim_priority)),
-        // Not real-time: the writer's core, away from the loops.
-        Role::Bridge => (r.writer_core, None),
+        // Not real-time: its own core setting, else the writer's, away from the loops.
+        Role::Bridge => (exp.bridge.core.or(r.writer_core), None),
     };
     let mut t = String::new();
     let _ = writeln!(t, "# Written by `telepass deploy systemd` from {config}.");
@@ -203,6 +203,9 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
     let _ = writeln!(t, "ExecStart={exec}");
     if let Some(c) = core {
         let _ = writeln!(t, "CPUAffinity={c}");
+    }
+    if role == Role::Bridge {
+        let _ = writeln!(t, "Nice={}", exp.bridge.nice);
     }
     if let Some(p) = priority {
         let _ = writeln!(t, "CPUSchedulingPolicy=fifo");
