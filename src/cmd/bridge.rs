@@ -47,14 +47,7 @@ pub fn run(args: BridgeArgs) -> Result<ExitCode> {
             .map(|t| Endpoint::parse(flag, t))
             .collect::<Result<Vec<_>, _>>()?)
     };
-    let ns = &args.namespace;
-    let ns_ok = (1..=32).contains(&ns.len())
-        && ns
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-    if !ns_ok {
-        bail!("--namespace {ns:?}: must be 1..=32 characters of [A-Za-z0-9_-]");
-    }
+    super::common::check_namespace(&args.namespace)?;
     if let Some(p) = &args.zenoh_config
         && !p.is_file()
     {

@@ -161,3 +161,15 @@ pub fn write_plots(
     report::plot_comparison(&plots, &series)?;
     Ok(())
 }
+
+/// A namespace a bridge or a foreign client can name: 1..=32 of [A-Za-z0-9_-].
+pub fn check_namespace(ns: &str) -> Result<()> {
+    let ok = (1..=32).contains(&ns.len())
+        && ns
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if !ok {
+        bail!("--namespace {ns:?}: must be 1..=32 characters of [A-Za-z0-9_-]");
+    }
+    Ok(())
+}

@@ -14,6 +14,7 @@ pub struct NsInfoArgs {
 }
 
 pub fn run(args: NsInfoArgs) -> Result<ExitCode> {
+    super::common::check_namespace(&args.namespace)?;
     let c = protocol::catalog::catalog(&args.namespace)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&c)?);

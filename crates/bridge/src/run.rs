@@ -10,9 +10,10 @@
 //! cannot run beside propagation (both need the link), and while it runs
 //! inbound frames queue in the carrier's inbox, which holds 64 and drops the
 //! rest (64 ms of commands at 1 kHz). It takes milliseconds when nothing
-//! changed and far longer when it opens bridges, so it runs every 100 ms
-//! only while something changes (iceoryx2's service folder, the peers, the
-//! bridges: for 3 s after the last change) and every second otherwise.
+//! changed and far longer when it opens bridges, so it runs only when
+//! something changed (checked every 100 ms: iceoryx2's service folder, the
+//! peers, the peers' offers on Zenoh's liveliness key; after a change again
+//! until one changes nothing) and otherwise once every 10 s.
 //! Frames the inbox dropped are reported once a second; on a hop that
 //! crosses the bridge they are what `telepass account` counts as lost in
 //! transit.
