@@ -167,7 +167,10 @@ fn loop_round(
                     incarnation: 0,
                     dir: dir.clone(),
                     flush_interval_s: exp.output.flush_interval_s,
+                    stats_interval_s: exp.runtime.stats_interval_s,
                     live_interval_s: exp.runtime.hlog_interval_s,
+                    // No IPC in this case: the system case has the real one.
+                    stats: None,
                     rt: RtRequest {
                         core: exp.realtime.writer_core,
                         ..RtRequest::default()

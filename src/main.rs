@@ -35,6 +35,8 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Soak the real-time runtime: hours at full rate, every sample accounted for at every hop.
     Soak(cmd::soak::SoakArgs),
+    /// Live dashboard of a running deployment (from its iceoryx2 status and statistics).
+    Monitor(cmd::monitor::MonitorArgs),
     /// The 1 kHz master process (wheel, operator, master passivity controller).
     Master(cmd::process::ProcessArgs),
     /// The 5 Hz slave process (vehicle steering, load cell, slave passivity controller).
@@ -51,6 +53,7 @@ fn main() -> ExitCode {
         Command::RtCheck(a) => cmd::rt_check::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Soak(a) => cmd::soak::run(a),
+        Command::Monitor(a) => cmd::monitor::run(a),
         Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
         Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
         Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),

@@ -1,6 +1,7 @@
 //! One module per subcommand, plus the pieces they share.
 
 pub mod common;
+pub mod monitor;
 pub mod process;
 pub mod rt_check;
 pub mod run;

@@ -103,6 +103,35 @@ pub fn spawn(args: &[&str]) -> Child {
         .expect("spawn telepass")
 }
 
+/// A child process that is stopped (and reaped) if the test ends early, so
+/// a failed test leaves no deployment running: SIGTERM first, so a
+/// supervisor stops its processes and cleans the namespace, SIGKILL if it
+/// has not exited 15 s later.
+#[derive(Debug)]
+pub struct KillOnDrop(pub Option<Child>);
+
+impl KillOnDrop {
+    /// Waits for the child to exit on its own and returns its output.
+    pub fn wait(mut self) -> Output {
+        wait_output(self.0.take().unwrap())
+    }
+}
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            // SAFETY: kill takes a pid and a signal number only.
+            unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+            let began = Instant::now();
+            while matches!(c.try_wait(), Ok(None)) && began.elapsed() < Duration::from_secs(15) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 pub fn wait_output(child: Child) -> Output {
     child.wait_with_output().expect("wait for telepass")
 }

@@ -411,7 +411,10 @@ pub struct Runtime {
     pub restart: RestartPolicy,
     pub max_restarts: u32,
     pub heartbeat_hz: f64,
+    /// Interval histograms go to `.hlog`, and the snapshot is rewritten, this often.
     pub hlog_interval_s: f64,
+    /// Interval statistics for monitors (`{namespace}/stats`), this often.
+    pub stats_interval_s: f64,
     pub startup_timeout_s: f64,
 }
 
@@ -426,6 +429,7 @@ impl Default for Runtime {
             max_restarts: 3,
             heartbeat_hz: 10.0,
             hlog_interval_s: 1.0,
+            stats_interval_s: 0.25,
             startup_timeout_s: 10.0,
         }
     }

@@ -239,6 +239,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("max_restarts", Leaf(Int { min: 0, max: 1000 })),
             ("heartbeat_hz", Leaf(Float)),
             ("hlog_interval_s", Leaf(Float)),
+            ("stats_interval_s", Leaf(Float)),
             ("startup_timeout_s", Leaf(Float)),
         ]),
     ),

@@ -223,6 +223,16 @@ pub(crate) fn experiment(
     ctx.positive("runtime.command_timeout_s", rt.command_timeout_s)?;
     ctx.positive("runtime.heartbeat_hz", rt.heartbeat_hz)?;
     ctx.positive("runtime.hlog_interval_s", rt.hlog_interval_s)?;
+    ctx.positive("runtime.stats_interval_s", rt.stats_interval_s)?;
+    if rt.stats_interval_s > rt.hlog_interval_s {
+        return Err(ctx.invalid(
+            "runtime.stats_interval_s",
+            format!(
+                "must not exceed runtime.hlog_interval_s ({} s; got {})",
+                rt.hlog_interval_s, rt.stats_interval_s
+            ),
+        ));
+    }
     ctx.positive("runtime.startup_timeout_s", rt.startup_timeout_s)?;
     let runtime = rt.clone();
 

@@ -112,6 +112,16 @@ impl ServiceQos {
         max_subscribers: 8,
         max_nodes: 16,
     };
+    /// Interval statistics of every process (a few per second each, read by
+    /// monitors); history 1 so a monitor that attaches sees every process's
+    /// latest at once.
+    pub const STATS: Self = Self {
+        history_size: 1,
+        buffer_size: 64,
+        max_publishers: 8,
+        max_subscribers: 8,
+        max_nodes: 24,
+    };
     /// Supervisor commands; history 1 so a process that subscribes after the
     /// start command still receives it.
     pub const CONTROL: Self = Self {

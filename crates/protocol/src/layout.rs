@@ -39,7 +39,7 @@ macro_rules! wire_struct {
     ) => {
         $(#[doc = $sdoc])*
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize)]
         #[type_name($tn)]
         pub struct $name {
             $( $(#[doc = $doc])+ pub $field: $ty, )+
@@ -98,10 +98,38 @@ pub fn write_table<T: WireLayout>(out: &mut String, rust_name: &str) {
     out.push('\n');
 }
 
+/// A JSON Schema (draft 2020-12) of `T` as serialised by serde_json: one
+/// property per field, integers for the integer fields, numbers for the
+/// floats; the field docs and units as descriptions. For recordings (MCAP)
+/// that tools such as Foxglove open and plot without plugins.
+pub fn json_schema<T: WireLayout>() -> serde_json::Value {
+    let props: serde_json::Map<String, serde_json::Value> = T::FIELDS
+        .iter()
+        .map(|f| {
+            let ty = if f.ty.starts_with('f') {
+                "number"
+            } else {
+                "integer"
+            };
+            let desc = format!("{} [{}]", f.doc.trim(), f.unit);
+            (
+                f.name.to_string(),
+                serde_json::json!({"type": ty, "description": desc}),
+            )
+        })
+        .collect();
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": T::TYPE_NAME,
+        "type": "object",
+        "properties": props,
+    })
+}
+
 /// The whole `LAYOUT.md` document: service names, then one table per sample.
 pub fn layout_markdown() -> String {
-    use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatusSample};
-    use crate::services::{Hop, SERVICE_CONTROL, SERVICE_STATUS};
+    use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatsSample, StatusSample};
+    use crate::services::{Hop, SERVICE_CONTROL, SERVICE_STATS, SERVICE_STATUS};
 
     let mut out = String::new();
     out.push_str(
@@ -132,13 +160,18 @@ pub fn layout_markdown() -> String {
     );
     let _ = writeln!(
         out,
-        "| `{SERVICE_CONTROL}` | supervisor → every process | `ControlSample` |\n"
+        "| `{SERVICE_CONTROL}` | supervisor → every process | `ControlSample` |"
+    );
+    let _ = writeln!(
+        out,
+        "| `{SERVICE_STATS}` | every process's writer thread → monitors | `StatsSample` |\n"
     );
     out.push_str("## Payloads\n\n");
     write_table::<CommandSample>(&mut out, "CommandSample");
     write_table::<FeedbackSample>(&mut out, "FeedbackSample");
     write_table::<StatusSample>(&mut out, "StatusSample");
     write_table::<ControlSample>(&mut out, "ControlSample");
+    write_table::<StatsSample>(&mut out, "StatsSample");
     out
 }
 

@@ -27,14 +27,14 @@ pub use ipc::{
     CleanupReport, DATA_BUFFER, ProtocolError, ServiceQos, cleanup_dead_nodes, ipc_config,
     make_node, namespace_prefix, open_publisher, open_subscriber, publish,
 };
-pub use layout::{FieldDoc, WireLayout, layout_markdown};
+pub use layout::{FieldDoc, WireLayout, json_schema, layout_markdown};
 pub use samples::{
-    CommandSample, ControlCommand, ControlSample, FeedbackSample, ProcState, Role, StatusSample,
-    WirePcMode, sample_flags, status_flags,
+    CommandSample, ControlCommand, ControlSample, FeedbackSample, ProcState, Role, StatsSample,
+    StatusSample, WirePcMode, pack_name, sample_flags, stats_flags, status_flags, unpack_name,
 };
 pub use services::{
     Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE,
-    SERVICE_SLAVE_TO_SHIM, SERVICE_STATUS, service_name,
+    SERVICE_SLAVE_TO_SHIM, SERVICE_STATS, SERVICE_STATUS, service_name,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
 pub use wire::Wire;

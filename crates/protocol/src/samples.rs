@@ -111,6 +111,165 @@ wire_struct! {
     }
 }
 
+wire_struct! {
+    /// Interval statistics every process's writer thread publishes on `stats`
+    /// (default every 0.25 s): what a monitor shows, without touching the
+    /// loop or its files. Counters are cumulative; percentiles cover the
+    /// interval only. Hops are `Hop` ids (1 master_to_shim, 2 shim_to_slave,
+    /// 3 slave_to_shim, 4 shim_to_master; 0 none); probe names are up to 8
+    /// ASCII bytes packed little-endian (`protocol::unpack_name`).
+    type_name = "telepass::StatsSample::v1";
+    pub struct StatsSample {
+        /// CLOCK_MONOTONIC when written.
+        t_ns: u64 ["ns"],
+        /// Run time at the end of the interval.
+        run_t_s: f64 ["s"],
+        /// Length of the interval.
+        interval_s: f64 ["s"],
+        /// OS process id of the publisher.
+        pid: u32 ["-"],
+        /// 1 master, 2 slave, 3 shim.
+        role: u32 ["enum"],
+        /// 0 for the first start, +1 per restart.
+        incarnation: u32 ["count"],
+        /// Bit 0: the process's last interval (its loop ended).
+        flags: u32 ["bits"],
+        /// Loop cycles so far.
+        cycles: u64 ["count"],
+        /// Deadlines missed so far.
+        missed_deadlines: u64 ["count"],
+        /// Samples rejected by validation so far, all inputs.
+        rejected: u64 ["count"],
+        /// Cycles in the interval over its length.
+        rate_hz: f64 ["Hz"],
+        /// Wake-up latency over the interval, median.
+        wake_p50_us: f64 ["µs"],
+        /// Wake-up latency over the interval, 99th percentile.
+        wake_p99_us: f64 ["µs"],
+        /// Wake-up latency over the interval, largest.
+        wake_max_us: f64 ["µs"],
+        /// Execution time over the interval, 99th percentile.
+        exec_p99_us: f64 ["µs"],
+        /// First receiving hop (0: none).
+        rx0_hop: u32 ["enum"],
+        /// Second receiving hop (the shim's; 0: none).
+        rx1_hop: u32 ["enum"],
+        /// Samples received on the first hop so far.
+        rx0_received: u64 ["count"],
+        /// Of them rejected by validation.
+        rx0_rejected: u64 ["count"],
+        /// IPC latency on the first hop over the interval, median.
+        rx0_latency_p50_us: f64 ["µs"],
+        /// IPC latency on the first hop over the interval, 99th percentile.
+        rx0_latency_p99_us: f64 ["µs"],
+        /// Samples received on the second hop so far.
+        rx1_received: u64 ["count"],
+        /// Of them rejected by validation.
+        rx1_rejected: u64 ["count"],
+        /// IPC latency on the second hop over the interval, median.
+        rx1_latency_p50_us: f64 ["µs"],
+        /// IPC latency on the second hop over the interval, 99th percentile.
+        rx1_latency_p99_us: f64 ["µs"],
+        /// First sending hop (0: none).
+        tx0_hop: u32 ["enum"],
+        /// Second sending hop (0: none).
+        tx1_hop: u32 ["enum"],
+        /// Samples sent on the first hop so far.
+        tx0_sent: u64 ["count"],
+        /// Samples sent on the second hop so far.
+        tx1_sent: u64 ["count"],
+        /// Shim, forward: samples offered to the link model so far.
+        fwd_offered: u64 ["count"],
+        /// Shim, forward: lost by the link model so far.
+        fwd_lost: u64 ["count"],
+        /// Shim, forward: held by the delay line now.
+        fwd_in_flight: u64 ["count"],
+        /// Shim, forward: applied − requested delay over the interval, 99th percentile.
+        fwd_delay_error_p99_us: f64 ["µs"],
+        /// Shim, backward: samples offered to the link model so far.
+        bwd_offered: u64 ["count"],
+        /// Shim, backward: lost by the link model so far.
+        bwd_lost: u64 ["count"],
+        /// Shim, backward: held by the delay line now.
+        bwd_in_flight: u64 ["count"],
+        /// Shim, backward: applied − requested delay over the interval, 99th percentile.
+        bwd_delay_error_p99_us: f64 ["µs"],
+        /// Round trip from the feedback's echo over the interval, median (master).
+        round_trip_p50_us: f64 ["µs"],
+        /// End-to-end delay of the input (peer's send → this side's use,
+        /// link delay included) over the interval, median (master, slave).
+        e2e_p50_us: f64 ["µs"],
+        /// The same, 99th percentile.
+        e2e_p99_us: f64 ["µs"],
+        /// Telemetry rows written to the CSV so far.
+        rows_written: u64 ["count"],
+        /// Rows the loop could not hand over (ring full) so far.
+        rows_dropped: u64 ["count"],
+        /// Resident set of the process.
+        rss_kib: u64 ["KiB"],
+        /// Name of probe 0 (a telemetry column), packed ASCII.
+        probe0_name: u64 ["ascii8"],
+        /// Probe 0: its last value in the interval.
+        probe0_last: f64 ["row"],
+        /// Probe 0: smallest value in the interval.
+        probe0_min: f64 ["row"],
+        /// Probe 0: largest value in the interval.
+        probe0_max: f64 ["row"],
+        /// Name of probe 1.
+        probe1_name: u64 ["ascii8"],
+        /// Probe 1: last value.
+        probe1_last: f64 ["row"],
+        /// Probe 1: smallest value.
+        probe1_min: f64 ["row"],
+        /// Probe 1: largest value.
+        probe1_max: f64 ["row"],
+        /// Name of probe 2.
+        probe2_name: u64 ["ascii8"],
+        /// Probe 2: last value.
+        probe2_last: f64 ["row"],
+        /// Probe 2: smallest value.
+        probe2_min: f64 ["row"],
+        /// Probe 2: largest value.
+        probe2_max: f64 ["row"],
+        /// Name of probe 3.
+        probe3_name: u64 ["ascii8"],
+        /// Probe 3: last value.
+        probe3_last: f64 ["row"],
+        /// Probe 3: smallest value.
+        probe3_min: f64 ["row"],
+        /// Probe 3: largest value.
+        probe3_max: f64 ["row"],
+    }
+}
+
+/// `StatsSample::flags` bits.
+pub mod stats_flags {
+    /// The process's loop has ended: this is its last interval.
+    pub const FINAL: u32 = 1 << 0;
+}
+
+/// Packs up to 8 ASCII bytes of `name` into a u64 (little-endian), for the
+/// stats sample's probe names.
+pub const fn pack_name(name: &str) -> u64 {
+    let b = name.as_bytes();
+    let mut v = 0u64;
+    let mut i = 0;
+    while i < b.len() && i < 8 {
+        v |= (b[i] as u64) << (8 * i);
+        i += 1;
+    }
+    v
+}
+
+/// The name [`pack_name`] packed (trailing zero bytes dropped).
+pub fn unpack_name(v: u64) -> String {
+    v.to_le_bytes()
+        .iter()
+        .take_while(|b| **b != 0)
+        .map(|b| char::from(*b))
+        .collect()
+}
+
 /// `CommandSample::flags` / `FeedbackSample::flags` bits.
 pub mod sample_flags {
     /// The sender's watchdog on its peer's stream has fired.
@@ -289,6 +448,14 @@ mod tests {
             ]
         );
         assert_eq!(names[0], CommandSample::TYPE_NAME);
+    }
+
+    #[test]
+    fn probe_names_pack_and_unpack() {
+        assert_eq!(unpack_name(pack_name("po_m")), "po_m");
+        assert_eq!(unpack_name(pack_name("v_pc")), "v_pc");
+        assert_eq!(unpack_name(pack_name("longer_than_8")), "longer_t");
+        assert_eq!(unpack_name(0), "");
     }
 
     #[test]

@@ -7,6 +7,7 @@ pub const SERVICE_SLAVE_TO_SHIM: &str = "feedback/slave_to_shim";
 pub const SERVICE_SHIM_TO_MASTER: &str = "feedback/shim_to_master";
 pub const SERVICE_STATUS: &str = "status";
 pub const SERVICE_CONTROL: &str = "control";
+pub const SERVICE_STATS: &str = "stats";
 
 /// The full iceoryx2 service name of `hop` (one of the `SERVICE_*` names) in `namespace`.
 pub fn service_name(namespace: &str, hop: &str) -> String {
@@ -68,6 +69,20 @@ impl Hop {
 
     pub fn from_name(name: &str) -> Option<Hop> {
         Hop::ALL.into_iter().find(|h| h.name() == name)
+    }
+
+    /// The hop's id in `StatsSample` (1..=4; 0 means none).
+    pub const fn to_wire(self) -> u32 {
+        match self {
+            Hop::MasterToShim => 1,
+            Hop::ShimToSlave => 2,
+            Hop::SlaveToShim => 3,
+            Hop::ShimToMaster => 4,
+        }
+    }
+
+    pub fn from_wire(v: u32) -> Option<Hop> {
+        Hop::ALL.into_iter().find(|h| h.to_wire() == v)
     }
 }
 

@@ -17,8 +17,22 @@ extern "C" fn on_signal(sig: libc::c_int) {
 /// Installs the handler for SIGINT and SIGTERM (idempotent). Returns the
 /// signals it could not install (should be empty).
 pub fn install() -> Vec<&'static str> {
+    install_for(&[(libc::SIGINT, "SIGINT"), (libc::SIGTERM, "SIGTERM")])
+}
+
+/// Also stops on SIGHUP, for interactive tools (the monitor) whose
+/// terminal may go away: they still restore it and release their ports.
+pub fn install_with_hangup() -> Vec<&'static str> {
+    install_for(&[
+        (libc::SIGINT, "SIGINT"),
+        (libc::SIGTERM, "SIGTERM"),
+        (libc::SIGHUP, "SIGHUP"),
+    ])
+}
+
+fn install_for(signals: &[(libc::c_int, &'static str)]) -> Vec<&'static str> {
     let mut failed = Vec::new();
-    for (sig, name) in [(libc::SIGINT, "SIGINT"), (libc::SIGTERM, "SIGTERM")] {
+    for &(sig, name) in signals {
         // SAFETY: a zeroed sigaction is valid; we set a plain handler that
         // only touches atomics, with an empty mask and SA_RESTART so
         // interrupted blocking calls (e.g. waitpid) resume.

@@ -122,7 +122,7 @@ where
     D: Device,
     D::In: FromWire,
     D::Out: ToWire,
-    D::Row: Serialize + Send + 'static,
+    D::Row: Serialize + Send + teleop::Probes + 'static,
 {
     let (rx_hop, tx_hop, own_hz, peer_hz, e2e) = match role {
         Role::Master => (
@@ -349,7 +349,12 @@ impl Shell {
                 incarnation: opts.incarnation,
                 dir: opts.result_dir.clone(),
                 flush_interval_s: exp.output.flush_interval_s,
-                live_interval_s: opts.live_interval_s.unwrap_or(exp.runtime.hlog_interval_s),
+                stats_interval_s: exp.runtime.stats_interval_s,
+                live_interval_s: opts
+                    .live_interval_s
+                    .unwrap_or(exp.runtime.hlog_interval_s)
+                    .max(exp.runtime.stats_interval_s),
+                stats: Some(stats_publisher(&opts.namespace, role)),
                 rt: RtRequest {
                     core: r.writer_core,
                     priority: (r.writer_priority > 0).then_some(r.writer_priority),
@@ -450,6 +455,40 @@ impl Ran {
             ring_capacity: self.writer.ring_capacity,
             flush_interval_s: exp.output.flush_interval_s,
         }
+    }
+}
+
+/// Opens, inside the writer thread, a node of its own and the `stats`
+/// publisher (an iceoryx2 node belongs to the thread that made it).
+fn stats_publisher(namespace: &str, role: Role) -> record::writer::StatsFactory {
+    let ns = namespace.to_string();
+    Box::new(move || {
+        let name = format!("{}_{}_stats", role.name(), std::process::id());
+        let node = protocol::make_node(&ns, &name).map_err(|e| e.to_string())?;
+        let publisher = protocol::open_publisher::<protocol::StatsSample>(
+            &node,
+            &ns,
+            protocol::SERVICE_STATS,
+            &protocol::ServiceQos::STATS,
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(Box::new(StatsPublisher {
+            publisher,
+            _node: node,
+        }) as Box<dyn record::writer::StatsSink>)
+    })
+}
+
+/// The writer thread's `stats` publisher and the node it lives on.
+struct StatsPublisher {
+    publisher: crate::iox::Pub<protocol::StatsSample>,
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+}
+
+impl record::writer::StatsSink for StatsPublisher {
+    fn publish(&mut self, s: &protocol::StatsSample) {
+        // A lost interval is only a gap in a monitor's view.
+        let _ = crate::iox::publish(&self.publisher, *s);
     }
 }
 

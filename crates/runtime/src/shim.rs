@@ -276,7 +276,7 @@ where
             v.push(format!("{}_sent", d.name()));
         }
         for h in [self.forward.rx.stats.hop, self.backward.rx.stats.hop] {
-            for what in ["received", "duplicates", "reordered"] {
+            for what in ["received", "duplicates", "reordered", "rejected"] {
                 v.push(format!("{}_{what}", h.name()));
             }
         }
@@ -294,11 +294,15 @@ where
         c.set(first, f.tx.stats.sent);
         c.set(first + 1, b.tx.stats.sent);
         let mut i = first + 2;
-        for rx in [&f.rx.stats, &b.rx.stats] {
+        for (rx, rejected) in [
+            (&f.rx.stats, f.rx.rejected()),
+            (&b.rx.stats, b.rx.rejected()),
+        ] {
             c.set(i, rx.received);
             c.set(i + 1, rx.seen.duplicates());
             c.set(i + 2, rx.seen.reordered());
-            i += 3;
+            c.set(i + 3, rejected);
+            i += 4;
         }
         f.store_counters(c, i);
         b.store_counters(c, i + 4);

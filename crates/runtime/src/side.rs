@@ -193,6 +193,7 @@ where
             format!("{rx}_received"),
             format!("{rx}_duplicates"),
             format!("{rx}_reordered"),
+            format!("{rx}_rejected"),
         ]
     }
 
@@ -202,6 +203,7 @@ where
         c.set(first + 1, self.rx.stats.received);
         c.set(first + 2, self.rx.stats.seen.duplicates());
         c.set(first + 3, self.rx.stats.seen.reordered());
+        c.set(first + 4, self.rx.rejected());
     }
 
     fn hists_mut(&mut self) -> Vec<&mut Hist> {

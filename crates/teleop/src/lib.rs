@@ -16,5 +16,5 @@ pub use device::Device;
 pub use master::{CommandOut, FeedbackIn, MasterSide};
 pub use metrics::{Metrics, MetricsAccumulator};
 pub use slave::{CommandIn, FeedbackOut, SlaveSide};
-pub use telemetry::{MasterRow, SlaveRow};
+pub use telemetry::{MasterRow, Probes, SlaveRow};
 pub use units::UnitMap;

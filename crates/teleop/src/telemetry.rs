@@ -60,3 +60,26 @@ pub struct SlaveRow {
     /// Age of the newest command sample at this step (s); -1 before the first.
     pub command_age_s: f64,
 }
+
+/// The four columns of a row type a live monitor shows (the passivity
+/// observer and controller first), by name and value.
+pub trait Probes {
+    const PROBES: [&'static str; 4];
+    fn probe_values(&self) -> [f64; 4];
+}
+
+impl Probes for MasterRow {
+    const PROBES: [&'static str; 4] = ["po_m", "f_pc", "f_fb", "x_m_rad"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po_m, self.f_pc, self.f_fb, self.x_m_rad]
+    }
+}
+
+impl Probes for SlaveRow {
+    const PROBES: [&'static str; 4] = ["po_s", "v_pc", "x_sc_rad", "x_a_rad"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po_s, self.v_pc, self.x_sc_rad, self.x_a_rad]
+    }
+}

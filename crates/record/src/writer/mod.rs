@@ -2,16 +2,21 @@
 //! loop runs,
 //! - drains the telemetry ring into the process's CSV every flush interval
 //!   (so a `kill -9` loses at most the rows of one flush interval plus what
-//!   the ring held), and
-//! - every live interval takes the interval histograms, appends them to the
-//!   `.hlog`, folds them into its cumulative copies and rewrites
-//!   `<role>-snapshot.json` (counters, resident set, the loop thread's minor
-//!   faults, cumulative percentiles).
+//!   the ring held), and hands the same rows and the tapped samples to a
+//!   recording, if any;
+//! - every stats interval takes the interval histograms and publishes the
+//!   interval statistics (`protocol::StatsSample`) for monitors;
+//! - every live interval (a whole number of stats intervals) appends the
+//!   merged intervals to the `.hlog`, folds them into its cumulative copies
+//!   and rewrites `<role>-snapshot.json` (counters, resident set, the loop
+//!   thread's minor faults, cumulative percentiles).
 //!
 //! It runs below the loop's priority (SCHED_OTHER unless the config names a
 //! lower SCHED_FIFO priority) on the core the config names, so its IO never
-//! competes with the loop. Its own allocations are its own: the loop's
-//! steady-state counts are per thread.
+//! competes with the loop. Its allocations bypass the loop's pool.
+
+pub mod rows;
+pub mod stats;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -21,85 +26,45 @@ use std::time::{Duration, SystemTime};
 
 use protocol::Role;
 use rt::{LatencyHistogram, RtRequest};
-use serde::Serialize as SerializeRow;
 use serde::{Deserialize, Serialize};
 
 use crate::RecordError;
-use crate::csv::CsvSink;
 use crate::files::{result_path, snapshot_path, write_json_atomic};
 use crate::hist::new_hist;
 use crate::live::LiveReader;
 use crate::result::WriterRt;
-use crate::ring::Consumer;
-
-/// Where rows go: something the writer drains periodically.
-pub trait RowDrain: Send {
-    /// Moves every row waiting in the ring to the file; returns how many.
-    fn drain(&mut self) -> Result<u64, RecordError>;
-    /// Rows written, rows the loop dropped (ring full).
-    fn counts(&self) -> (u64, u64);
-    fn capacity(&self) -> u64;
-}
-
-/// A telemetry ring drained into a CSV file.
-#[derive(Debug)]
-pub struct CsvRows<R: Copy + SerializeRow + Default + Send> {
-    ring: Consumer<R>,
-    sink: CsvSink<R>,
-}
-
-impl<R: Copy + SerializeRow + Default + Send> CsvRows<R> {
-    /// Creates the CSV (header written now).
-    pub fn open(ring: Consumer<R>, path: PathBuf) -> Result<Self, RecordError> {
-        Ok(Self {
-            ring,
-            sink: CsvSink::open(path)?,
-        })
-    }
-}
-
-impl<R: Copy + SerializeRow + Default + Send> RowDrain for CsvRows<R> {
-    fn drain(&mut self) -> Result<u64, RecordError> {
-        let mut err = None;
-        let sink = &mut self.sink;
-        let n = self.ring.drain(|r| {
-            if err.is_none()
-                && let Err(e) = sink.push(r)
-            {
-                err = Some(e);
-            }
-        });
-        match err {
-            Some(e) => Err(e),
-            None => {
-                sink.flush()?;
-                Ok(n as u64)
-            }
-        }
-    }
-
-    fn counts(&self) -> (u64, u64) {
-        (self.sink.rows(), self.ring.dropped())
-    }
-
-    fn capacity(&self) -> u64 {
-        self.ring.capacity() as u64
-    }
-}
+pub use rows::{CsvRows, ProbeStat, RowDrain};
+pub use stats::{StatsFactory, StatsSink};
 
 /// How the writer runs.
-#[derive(Debug, Clone)]
 pub struct WriterSpec {
     pub role: Role,
     pub incarnation: u32,
     pub dir: PathBuf,
     /// Rows are moved from the ring to the file this often.
     pub flush_interval_s: f64,
-    /// Interval histograms and the snapshot, this often.
+    /// Interval statistics for monitors, this often (the interval
+    /// histograms are taken at this period).
+    pub stats_interval_s: f64,
+    /// `.hlog` intervals and the snapshot, this often (rounded to a whole
+    /// number of stats intervals).
     pub live_interval_s: f64,
+    /// Where the interval statistics go (None: not published).
+    pub stats: Option<StatsFactory>,
     /// The writer thread's scheduling: core, and a SCHED_FIFO priority
     /// below the loop's (None: SCHED_OTHER).
     pub rt: RtRequest,
+}
+
+impl std::fmt::Debug for WriterSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WriterSpec")
+            .field("role", &self.role)
+            .field("incarnation", &self.incarnation)
+            .field("dir", &self.dir)
+            .field("stats", &self.stats.is_some())
+            .finish_non_exhaustive()
+    }
 }
 
 /// What the writer measured over the run (memory), kept in the `.seq.json`.
@@ -157,7 +122,7 @@ impl Writer {
         let name = format!("{}-writer", spec.role.name());
         let handle = std::thread::Builder::new()
             .name(name)
-            .spawn(move || writer_main(&spec, live, rows, &s2))
+            .spawn(move || writer_main(spec, live, rows, &s2))
             .map_err(|e| RecordError::Thread(e.to_string()))?;
         Ok(Self {
             shared,
@@ -222,18 +187,27 @@ struct Run<'a> {
     spec: &'a WriterSpec,
     live: LiveReader,
     rows: Option<Box<dyn RowDrain>>,
+    /// Names of the live histograms, in attach order.
+    names: Vec<String>,
+    /// Whole-run copies (for the snapshot's percentiles).
     cums: Vec<LatencyHistogram>,
+    /// The stats intervals since the last `.hlog` interval, merged.
+    acc: Vec<LatencyHistogram>,
     hlog: Option<rt::HlogWriter>,
+    stats: Option<Box<dyn StatsSink>>,
     tid: u64,
     t0: u64,
-    last_t_s: f64,
+    /// Start of the pending `.hlog` interval and of the last stats interval.
+    hlog_from_t_s: f64,
+    stats_from_t_s: f64,
+    cycles_at_last_stats: u64,
     end: WriterEnd,
     rt_faults0: Option<u64>,
     snapshots: u64,
 }
 
 fn writer_main(
-    spec: &WriterSpec,
+    mut spec: WriterSpec,
     live: LiveReader,
     rows: Option<Box<dyn RowDrain>>,
     shared: &Shared,
@@ -249,20 +223,28 @@ fn writer_main(
         priority: applied.priority,
         core: applied.core,
     };
-    let cums = live
-        .hist_names()
-        .iter()
-        .filter_map(|(n, max)| new_hist(n, *max).ok())
-        .collect();
+    let hists = live.hist_names();
+    let make = || {
+        hists
+            .iter()
+            .filter_map(|(n, max)| new_hist(n, *max).ok())
+            .collect()
+    };
+    let factory = spec.stats.take();
     let mut run = Run {
-        spec,
+        spec: &spec,
         live,
         rows,
-        cums,
+        names: hists.iter().map(|(n, _)| n.clone()).collect(),
+        cums: make(),
+        acc: make(),
         hlog: None,
+        stats: None,
         tid: 0,
         t0: 0,
-        last_t_s: 0.0,
+        hlog_from_t_s: 0.0,
+        stats_from_t_s: 0.0,
+        cycles_at_last_stats: 0,
         end: WriterEnd {
             live: LiveEnd {
                 interval_s: spec.live_interval_s,
@@ -277,6 +259,12 @@ fn writer_main(
     for n in applied.not_applied {
         run.error(format!("writer thread: not applied: {n}"));
     }
+    if let Some(f) = factory {
+        match f() {
+            Ok(sink) => run.stats = Some(sink),
+            Err(e) => run.error(format!("interval statistics not published: {e}")),
+        }
+    }
     // Wait for the start (or the end, if the run never started).
     while shared.start_at_ns.load(Ordering::Acquire) == 0 && !shared.done.load(Ordering::Acquire) {
         std::thread::park_timeout(Duration::from_millis(10));
@@ -290,10 +278,15 @@ fn writer_main(
             Err(e) => run.error(format!("{}: {e}", path.display())),
         }
         let flush_ns = secs_ns(spec.flush_interval_s);
-        let live_ns = secs_ns(spec.live_interval_s);
-        let (mut next_flush, mut next_live) = (run.t0, run.t0.saturating_add(live_ns));
+        let stats_ns = secs_ns(spec.stats_interval_s);
+        // The `.hlog` interval: a whole number of stats intervals.
+        let per_live = (spec.live_interval_s / spec.stats_interval_s.max(1e-6))
+            .round()
+            .max(1.0) as u64;
+        let (mut next_flush, mut next_stats) = (run.t0, run.t0.saturating_add(stats_ns));
+        let mut k = 0u64;
         loop {
-            park_until(next_flush.min(next_live), shared);
+            park_until(next_flush.min(next_stats), shared);
             if shared.done.load(Ordering::Acquire) {
                 break;
             }
@@ -302,17 +295,24 @@ fn writer_main(
                 run.drain_rows();
                 next_flush = now.saturating_add(flush_ns);
             }
-            if now >= next_live {
+            if now >= next_stats {
                 let t_s = now.saturating_sub(run.t0) as f64 * 1e-9;
-                run.interval(t_s);
-                run.snapshot(t_s, false);
-                next_live = next_live.saturating_add(live_ns).max(now);
+                if run.interval() {
+                    k += 1;
+                    if k.is_multiple_of(per_live) {
+                        run.write_hlog(t_s);
+                        run.snapshot(t_s, false);
+                    }
+                }
+                next_stats = next_stats.saturating_add(stats_ns).max(now);
             }
         }
         // The loop has closed its live side and pushes no more rows.
         run.drain_rows();
-        let t_s = rt::now_ns().saturating_sub(run.t0) as f64 * 1e-9;
-        run.last_interval(t_s);
+        let now = rt::now_ns();
+        let t_s = now.saturating_sub(run.t0) as f64 * 1e-9;
+        run.last_interval();
+        run.write_hlog(t_s);
         run.snapshot(t_s, true);
         if let Some(w) = run.hlog.as_mut()
             && let Err(e) = w.flush()
@@ -354,42 +354,93 @@ impl Run<'_> {
         }
     }
 
-    fn write_hist(&mut self, id: usize, h: &LatencyHistogram, t_s: f64) {
-        if let Some(w) = self.hlog.as_mut() {
-            let dur = (t_s - self.last_t_s).max(0.0);
-            if let Err(e) = w.write_interval(h, self.last_t_s.max(0.0), dur, Some(h.name())) {
-                let msg = e.to_string();
-                self.error(msg);
-            }
-        }
-        if let Some(c) = self.cums.get_mut(id) {
-            c.merge(h);
-        }
-    }
-
-    fn interval(&mut self, t_s: f64) {
-        let mut parts: Vec<(usize, LatencyHistogram)> = Vec::new();
-        // Copy out under the flip (the reader resets the half after).
+    /// One stats interval: the halves the loop left, summarised for the
+    /// stats sample and merged into the pending `.hlog` interval.
+    fn interval(&mut self) -> bool {
+        let mut sums: Vec<(String, stats::Summary)> = Vec::with_capacity(self.acc.len());
+        let (names, acc) = (&self.names, &mut self.acc);
+        // Summarise and merge under the flip (the reader resets the half after).
         let took = self.live.take_interval(500_000_000, &mut |id, h| {
-            parts.push((id, h.clone()));
+            if let (Some(n), Some(a)) = (names.get(id), acc.get_mut(id)) {
+                sums.push((n.clone(), stats::Summary::of(h)));
+                a.merge(h);
+            }
         });
         if took {
-            for (id, h) in &parts {
-                self.write_hist(*id, h, t_s);
-            }
-            self.last_t_s = t_s;
-            self.end.live.intervals += 1;
+            self.publish_stats(&sums, false);
         }
+        took
     }
 
-    fn last_interval(&mut self, t_s: f64) {
-        let mut parts: Vec<(usize, LatencyHistogram)> = Vec::new();
-        self.live
-            .take_last(&mut |id, h| parts.push((id, h.clone())));
-        for (id, h) in &parts {
-            self.write_hist(*id, h, t_s);
+    fn last_interval(&mut self) {
+        let mut sums: Vec<(String, stats::Summary)> = Vec::with_capacity(self.acc.len());
+        let (names, acc) = (&self.names, &mut self.acc);
+        self.live.take_last(&mut |id, h| {
+            if let (Some(n), Some(a)) = (names.get(id), acc.get_mut(id)) {
+                sums.push((n.clone(), stats::Summary::of(h)));
+                a.merge(h);
+            }
+        });
+        self.publish_stats(&sums, true);
+    }
+
+    fn publish_stats(&mut self, sums: &[(String, stats::Summary)], last: bool) {
+        let probes = match self.rows.as_mut() {
+            Some(r) => r.take_probes(),
+            None => [ProbeStat::empty(""); 4],
+        };
+        // The clock is read next to the cycle counter, not where the flip
+        // began: this thread is not real-time and may have been preempted
+        // in between, which would skew the interval's rate.
+        let now_ns = rt::now_ns();
+        let t_s = now_ns.saturating_sub(self.t0) as f64 * 1e-9;
+        let cycles = self.live.counters.get("cycles").unwrap_or(0);
+        let Some(sink) = self.stats.as_mut() else {
+            self.cycles_at_last_stats = cycles;
+            self.stats_from_t_s = t_s;
+            return;
+        };
+        let input = stats::StatsInput {
+            role: self.spec.role,
+            incarnation: self.spec.incarnation,
+            t_ns: now_ns,
+            run_t_s: t_s,
+            interval_s: (t_s - self.stats_from_t_s).max(0.0),
+            cycles_in_interval: cycles.saturating_sub(self.cycles_at_last_stats),
+            counters: &self.live.counters,
+            hists: stats::IntervalHists::of(self.spec.role, sums),
+            probes,
+            rows: self.rows.as_ref().map_or((0, 0), |r| r.counts()),
+            rss_kib: rt::proc_stats::rss_kib(),
+            last,
+        };
+        sink.publish(&stats::build(&input));
+        self.cycles_at_last_stats = cycles;
+        self.stats_from_t_s = t_s;
+    }
+
+    /// Appends the pending interval to the `.hlog` and folds it into the
+    /// whole-run copies.
+    fn write_hlog(&mut self, t_s: f64) {
+        let from = self.hlog_from_t_s.max(0.0);
+        let dur = (t_s - from).max(0.0);
+        let mut errs = Vec::new();
+        for (a, c) in self.acc.iter_mut().zip(self.cums.iter_mut()) {
+            if let Some(w) = self.hlog.as_mut()
+                && let Err(e) = w.write_interval(a, from, dur, Some(a.name()))
+            {
+                errs.push(e.to_string());
+            }
+            c.merge(a);
+            a.reset();
         }
-        self.last_t_s = t_s;
+        for e in errs {
+            self.error(e);
+        }
+        if let Some(w) = self.hlog.as_mut() {
+            let _ = w.flush();
+        }
+        self.hlog_from_t_s = t_s;
         self.end.live.intervals += 1;
     }
 
@@ -483,12 +534,32 @@ mod tests {
         t_s: f64,
     }
 
+    impl teleop::Probes for Row {
+        const PROBES: [&'static str; 4] = ["t_s", "", "", ""];
+        fn probe_values(&self) -> [f64; 4] {
+            [self.t_s, 0.0, 0.0, 0.0]
+        }
+    }
+
+    /// Keeps what it is given.
+    struct Collect(std::sync::Arc<std::sync::Mutex<Vec<protocol::StatsSample>>>);
+
+    impl StatsSink for Collect {
+        fn publish(&mut self, s: &protocol::StatsSample) {
+            if let Ok(mut v) = self.0.lock() {
+                v.push(*s);
+            }
+        }
+    }
+
     #[test]
     fn streams_rows_and_intervals_while_the_loop_runs() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().to_path_buf();
-        let mut h = Hist::new("t_wake", MAX_LATENCY_NS).unwrap();
+        let mut h = Hist::new("master_wakeup_latency", MAX_LATENCY_NS).unwrap();
         let (side, reader) = live(&mut [&mut h], vec!["cycles".into()]).unwrap();
+        let published = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = Collect(published.clone());
         let (mut tx, rx) = ring::<Row>(64);
         let csv = result_path(&dir, Role::Master, 0, "csv");
         let rows = CsvRows::open(rx, csv.clone()).unwrap();
@@ -497,7 +568,9 @@ mod tests {
             incarnation: 0,
             dir: dir.clone(),
             flush_interval_s: 0.005,
+            stats_interval_s: 0.01,
             live_interval_s: 0.02,
+            stats: Some(Box::new(move || Ok(Box::new(sink) as Box<dyn StatsSink>))),
             rt: RtRequest::default(),
         };
         let w = Writer::start(spec, reader, Some(Box::new(rows))).unwrap();
@@ -513,9 +586,15 @@ mod tests {
             side.tick();
             std::thread::sleep(Duration::from_micros(500));
             if n == 150 {
-                // Rows reach the file while the loop runs, not at its end.
-                let got = crate::csv::read_rows::<Row, Row>(&csv).unwrap();
-                flushed_mid_run = got.rows.len() > 50;
+                // Rows reach the file while the loop runs, not at its end:
+                // the loop is still open while we wait for them (up to 10 s,
+                // the writer is an ordinary thread on a loaded machine).
+                let waited = std::time::Instant::now();
+                while !flushed_mid_run && waited.elapsed() < Duration::from_secs(10) {
+                    let got = crate::csv::read_rows::<Row, Row>(&csv).unwrap();
+                    flushed_mid_run = got.rows.len() >= 100;
+                    std::thread::sleep(Duration::from_millis(1));
+                }
             }
         }
         side.close();
@@ -530,13 +609,30 @@ mod tests {
             crate::files::read_json(&snapshot_path(&dir, Role::Master)).unwrap();
         assert_eq!(snap["final"], true);
         assert_eq!(snap["counters"]["cycles"], n);
-        assert_eq!(snap["hists_us"]["t_wake"]["count"], n);
+        assert_eq!(snap["hists_us"]["master_wakeup_latency"]["count"], n);
         let hlog = std::fs::read_to_string(result_path(&dir, Role::Master, 0, "hlog")).unwrap();
         let intervals = hlog
             .lines()
-            .filter(|l| l.starts_with("Tag=t_wake,"))
+            .filter(|l| l.starts_with("Tag=master_wakeup_latency,"))
             .count();
         assert_eq!(intervals as u64, end.live.intervals);
+        // Interval statistics: at least one per `.hlog` interval, the last
+        // marked final with every cycle counted.
+        let stats = published.lock().unwrap().clone();
+        assert!(stats.len() as u64 >= end.live.intervals, "{}", stats.len());
+        let last = stats.last().unwrap();
+        assert_eq!(
+            last.flags & protocol::stats_flags::FINAL,
+            protocol::stats_flags::FINAL
+        );
+        assert_eq!(last.cycles, n);
+        assert_eq!(protocol::unpack_name(last.probe0_name), "t_s");
+        let mid = &stats[stats.len() / 2];
+        assert!(
+            mid.rate_hz > 100.0 && mid.wake_p50_us > 0.9 && mid.wake_p50_us < 1.1,
+            "{mid:?}"
+        );
+        assert!(mid.probe0_min <= mid.probe0_last && mid.probe0_last <= mid.probe0_max);
     }
 
     #[test]
