@@ -177,6 +177,12 @@ impl Experiment {
         serde_json::to_value(&self.provenance.file).unwrap_or(serde_json::Value::Null)
     }
 
+    /// The resolved config as TOML (what a recording attaches): parsed
+    /// back it gives the same experiment.
+    pub fn resolved_toml(&self) -> String {
+        toml::to_string(&self.provenance.file).unwrap_or_default()
+    }
+
     /// A copy with dotted-key overrides applied (`"link.forward.delay_s"`,
     /// `"0.2"`), after any this experiment already carries. Each value is read
     /// as a TOML value, or as a string if it is not one (`delay=constant`);

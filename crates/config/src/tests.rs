@@ -600,3 +600,17 @@ fn resolved_json_round_trips() {
         assert_eq!(back.resolved_json(), json);
     }
 }
+
+#[test]
+fn resolved_toml_parses_back_to_the_same_experiment() {
+    for name in crate::PRESET_NAMES {
+        let e = Experiment::embedded(name).unwrap();
+        let text = e.resolved_toml();
+        assert!(!text.is_empty(), "{name}");
+        let origin = e.origin.clone();
+        let back = Experiment::parse(&text, &origin, std::path::Path::new(""))
+            .unwrap_or_else(|err| panic!("{name}: {err}\n{text}"));
+        assert_eq!(back, e, "{name}");
+        assert_eq!(back.resolved_json(), e.resolved_json(), "{name}");
+    }
+}

@@ -39,7 +39,7 @@ macro_rules! wire_struct {
     ) => {
         $(#[doc = $sdoc])*
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
         #[type_name($tn)]
         pub struct $name {
             $( $(#[doc = $doc])+ pub $field: $ty, )+

@@ -37,4 +37,4 @@ pub use services::{
     SERVICE_SLAVE_TO_SHIM, SERVICE_STATS, SERVICE_STATUS, service_name,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
-pub use wire::Wire;
+pub use wire::{AnySample, Wire};

@@ -13,6 +13,8 @@ use crate::validate::{Limits, Reject, Validator};
 /// A data sample of the command or feedback hops.
 pub trait Wire: Copy + Default + Debug + ZeroCopySend + 'static {
     fn seq(&self) -> u64;
+    /// A copy of the sample as either kind (for recordings).
+    fn any(&self) -> AnySample;
     fn t_send_ns(&self) -> u64;
     fn shim_tx_ns(&self) -> u64;
     /// The stamp of the sample's last transmission: the shim's, or the
@@ -45,9 +47,36 @@ pub trait Wire: Copy + Default + Debug + ZeroCopySend + 'static {
     }
 }
 
+/// A data sample of either kind, by value: what a recording keeps of each
+/// sample a lane sent or received.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnySample {
+    Command(CommandSample),
+    Feedback(FeedbackSample),
+}
+
+impl Default for AnySample {
+    fn default() -> Self {
+        AnySample::Command(CommandSample::default())
+    }
+}
+
+impl AnySample {
+    pub fn seq(&self) -> u64 {
+        match self {
+            AnySample::Command(c) => c.seq,
+            AnySample::Feedback(f) => f.seq,
+        }
+    }
+}
+
 macro_rules! impl_wire {
-    ($t:ty, $check:ident, { $($extra:item)* }) => {
+    ($t:ty, $variant:ident, $check:ident, { $($extra:item)* }) => {
         impl Wire for $t {
+            #[inline]
+            fn any(&self) -> AnySample {
+                AnySample::$variant(*self)
+            }
             #[inline]
             fn seq(&self) -> u64 {
                 self.seq
@@ -84,8 +113,8 @@ macro_rules! impl_wire {
     };
 }
 
-impl_wire!(CommandSample, check_command, {});
-impl_wire!(FeedbackSample, check_feedback, {
+impl_wire!(CommandSample, Command, check_command, {});
+impl_wire!(FeedbackSample, Feedback, check_feedback, {
     #[inline]
     fn stamp_echo(&mut self, seq: u64, t_send_ns: u64, hold_ns: u64) {
         self.cmd_seq = seq;
