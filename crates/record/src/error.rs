@@ -20,6 +20,8 @@ pub enum RecordError {
     },
     #[error("{path}: {source}")]
     Csv { path: PathBuf, source: csv::Error },
+    #[error("{path}: {reason}")]
+    Recording { path: PathBuf, reason: String },
     #[error("writer thread: {0}")]
     Thread(String),
 }

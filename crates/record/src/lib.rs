@@ -17,10 +17,12 @@ pub mod hist;
 pub mod hops;
 pub mod live;
 pub mod loop_timing;
+pub mod recording;
 pub mod result;
 pub mod ring;
 pub mod seqfile;
 pub mod seqmap;
+pub mod tap;
 pub mod writer;
 
 pub use error::RecordError;

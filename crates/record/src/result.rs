@@ -179,4 +179,7 @@ pub struct ProcessResult {
     pub watchdog_trips: u64,
     /// Wall-clock time of the run's start (s since the Unix epoch), for the `.hlog`.
     pub wall_start_unix_s: f64,
+    /// The process's recording (`--record`), if it made one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<crate::writer::RecordingEnd>,
 }

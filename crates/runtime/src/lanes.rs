@@ -6,6 +6,7 @@ use protocol::{Hop, Limits, Validator, Wire};
 use record::hist::Hist;
 use record::hops::{HopRx, HopTx, RxStats};
 use record::seqmap::SeqMap;
+use record::tap::{SampleEvent, TapEnd, TapRx, TapTx, tap};
 
 use crate::RuntimeError;
 use crate::port::{Inbox, Outbox};
@@ -18,6 +19,8 @@ pub struct RxLane<T, P> {
     pub validator: Validator,
     pub limits: Limits,
     pub stats: RxStats,
+    /// Every sample received, for a recording (None: not recording).
+    taps: Option<TapTx>,
     _t: core::marker::PhantomData<fn() -> T>,
 }
 
@@ -29,8 +32,17 @@ impl<T: Wire, P: Inbox<T>> RxLane<T, P> {
             validator: Validator::new(),
             limits: Limits::default(),
             stats: RxStats::new(hop, seq_capacity)?,
+            taps: None,
             _t: core::marker::PhantomData,
         })
+    }
+
+    /// Records every sample this lane receives from now on, accepted or
+    /// not, with its receive time; the writer drains the returned end.
+    pub fn tap(&mut self, capacity: usize) -> TapRx {
+        let (tx, rx) = tap(self.stats.hop, TapEnd::Received, capacity);
+        self.taps = Some(tx);
+        rx
     }
 
     /// Receives every queued sample: each is counted and its sequence
@@ -52,7 +64,15 @@ impl<T: Wire, P: Inbox<T>> RxLane<T, P> {
             match self.port.receive() {
                 Ok(Some(v)) => {
                     self.stats.on_receive(v.seq());
-                    if v.validate(&mut self.validator, &self.limits).is_ok() {
+                    let accepted = v.validate(&mut self.validator, &self.limits).is_ok();
+                    if let Some(taps) = self.taps.as_mut() {
+                        taps.push(SampleEvent {
+                            t_ns: *rx_ns.get_or_insert_with(&mut now),
+                            accepted,
+                            sample: v.any(),
+                        });
+                    }
+                    if accepted {
                         let t = *rx_ns.get_or_insert_with(&mut now);
                         self.stats.record_latency(t, v.tx_stamp_ns());
                         accept(v);
@@ -67,12 +87,21 @@ impl<T: Wire, P: Inbox<T>> RxLane<T, P> {
         }
     }
 
-    /// As [`drain`](Self::drain) for the samples found at the start: they
-    /// waited for this process, not for IPC, so no latency is recorded.
-    pub fn drain_backlog(&mut self, mut accept: impl FnMut(T)) {
+    /// As [`drain`](Self::drain) for the samples found at the start
+    /// (`now_ns`): they waited for this process, not for IPC, so no latency
+    /// is recorded.
+    pub fn drain_backlog(&mut self, now_ns: u64, mut accept: impl FnMut(T)) {
         while let Ok(Some(v)) = self.port.receive() {
             self.stats.on_receive(v.seq());
-            if v.validate(&mut self.validator, &self.limits).is_ok() {
+            let accepted = v.validate(&mut self.validator, &self.limits).is_ok();
+            if let Some(taps) = self.taps.as_mut() {
+                taps.push(SampleEvent {
+                    t_ns: now_ns,
+                    accepted,
+                    sample: v.any(),
+                });
+            }
+            if accepted {
                 accept(v);
             }
         }
@@ -103,6 +132,8 @@ pub struct TxLane<P> {
     pub stats: HopTx,
     /// Every sequence number published (soak accounting).
     pub sent: SeqMap,
+    /// Every sample published, for a recording (None: not recording).
+    taps: Option<TapTx>,
 }
 
 impl<P> TxLane<P> {
@@ -111,7 +142,15 @@ impl<P> TxLane<P> {
             port,
             stats: HopTx::new(hop),
             sent: SeqMap::new(seq_capacity),
+            taps: None,
         }
+    }
+
+    /// Records every sample this lane publishes from now on.
+    pub fn tap(&mut self, capacity: usize) -> TapRx {
+        let (tx, rx) = tap(self.stats.hop, TapEnd::Sent, capacity);
+        self.taps = Some(tx);
+        rx
     }
 
     /// Publishes `v`, booking iceoryx2's own allocation apart from ours.
@@ -124,6 +163,13 @@ impl<P> TxLane<P> {
         if steady.ipc(|| port.publish(v)) {
             self.stats.sent += 1;
             self.sent.mark(v.seq());
+            if let Some(taps) = self.taps.as_mut() {
+                taps.push(SampleEvent {
+                    t_ns: v.tx_stamp_ns(),
+                    accepted: true,
+                    sample: v.any(),
+                });
+            }
             true
         } else {
             self.stats.send_errors += 1;

@@ -32,6 +32,9 @@ pub struct ProcessOpts {
     /// Live statistics (interval `.hlog`, `<role>-snapshot.json`) every this
     /// many seconds; `None`: the config's `runtime.hlog_interval_s`.
     pub live_interval_s: Option<f64>,
+    /// Record every sample sent and received, every row and the interval
+    /// statistics into this MCAP file (implies the rows).
+    pub record: Option<PathBuf>,
 }
 
 impl ProcessOpts {
@@ -48,6 +51,7 @@ impl ProcessOpts {
             alloc: None,
             write_rows: true,
             live_interval_s: None,
+            record: None,
         }
     }
 }

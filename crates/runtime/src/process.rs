@@ -11,10 +11,12 @@ use record::files::{result_path, write_json_atomic};
 use record::hist::Hist;
 use record::live::live;
 use record::loop_timing::LoopRecorder;
+use record::recording::{Recorder, RecordingMeta};
 use record::result::{ProcessResult, RowsRecord, RtRecord};
 use record::ring::ring;
 use record::seqfile::{Direction, SeqFile};
 use record::seqmap::SeqMap;
+use record::tap::{StepRow, TapRx};
 use record::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use rt::{CpuDmaLatency, Monotonic, RtRequest};
 use serde::Serialize;
@@ -39,6 +41,31 @@ const WARMUP_S: f64 = 0.5;
 /// The telemetry ring holds this many seconds of rows: the writer may
 /// stall this long (a slow disk) before rows are dropped.
 const RING_S: f64 = 8.0;
+
+/// Ring slots for `hz` events a second over [`RING_S`].
+fn ring_len(hz: f64) -> usize {
+    (hz * RING_S).ceil().max(64.0) as usize
+}
+
+/// Opens the process's recording (before the loop: a file that cannot be
+/// created stops the start, nothing half-starts).
+fn recorder(
+    path: &std::path::Path,
+    role: Role,
+    exp: &Experiment,
+    opts: &ProcessOpts,
+) -> Result<Recorder, RuntimeError> {
+    Ok(Recorder::create(
+        path,
+        RecordingMeta {
+            role,
+            incarnation: opts.incarnation,
+            mode: opts.pc.name().to_string(),
+            namespace: opts.namespace.clone(),
+            config_toml: exp.resolved_toml(),
+        },
+    )?)
+}
 
 /// The loop period in whole ns, rounded as the simulator rounds it.
 pub fn period_ns(hz: f64) -> Result<u64, RuntimeError> {
@@ -151,23 +178,34 @@ where
         tx_hop,
         tx_seq_capacity: SeqMap::capacity_for(opts.duration_s, own_hz),
     };
-    let (producer, drain): (_, Option<Box<dyn RowDrain>>) = if opts.write_rows {
-        let (p, c) = ring::<D::Row>((own_hz * RING_S).ceil().max(64.0) as usize);
+    let with_rows = opts.write_rows || opts.record.is_some();
+    let (producer, drain): (_, Option<Box<dyn RowDrain>>) = if with_rows {
+        let (p, c) = ring::<StepRow<D::Row>>(ring_len(own_hz));
         let csv = result_path(&opts.result_dir, role, opts.incarnation, "csv");
         (Some(p), Some(Box::new(CsvRows::open(c, csv)?)))
     } else {
         (None, None)
     };
     let mut work = Side::new(dev, ports, wire_mode(opts.pc), e2e, producer)?;
+    let recording = match &opts.record {
+        Some(path) => {
+            let taps = vec![
+                work.rx.tap(ring_len(peer_hz)),
+                work.tx.tap(ring_len(own_hz)),
+            ];
+            Some((recorder(path, role, exp, opts)?, taps))
+        }
+        None => None,
+    };
     let spec = loop_spec(role, exp, opts)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, drain)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, drain, recording)?;
     let mut result = ran.result(&shell, opts, &spec);
     result.rx = vec![work.rx.dump()];
     result.tx = vec![work.tx.stats.clone()];
     result.e2e = Some(work.e2e_dump());
     result.round_trip = work.round_trip_dump();
     result.watchdog_trips = work.watchdog_trips;
-    result.rows = opts.write_rows.then(|| ran.rows_record(role, opts, exp));
+    result.rows = with_rows.then(|| ran.rows_record(role, opts, exp));
     let seqs = SeqFile {
         role,
         incarnation: opts.incarnation,
@@ -220,8 +258,21 @@ pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, R
             SeqMap::capacity_for(opts.duration_s, exp.slave_hz),
         )?,
     };
+    let recording = match &opts.record {
+        Some(path) => {
+            let (f, b) = (&mut work.forward, &mut work.backward);
+            let taps = vec![
+                f.rx.tap(ring_len(exp.master_hz)),
+                f.tx.tap(ring_len(exp.master_hz)),
+                b.rx.tap(ring_len(exp.slave_hz)),
+                b.tx.tap(ring_len(exp.slave_hz)),
+            ];
+            Some((recorder(path, role, exp, opts)?, taps))
+        }
+        None => None,
+    };
     let spec = loop_spec(role, exp, opts)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, None)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, None, recording)?;
     let mut result = ran.result(&shell, opts, &spec);
     let (link, shim) = work.finish();
     result.rx = vec![work.forward.rx.dump(), work.backward.rx.dump()];
@@ -333,6 +384,7 @@ impl Shell {
         spec: &LoopSpec,
         work: &mut W,
         rows: Option<Box<dyn RowDrain>>,
+        recording: Option<(Recorder, Vec<TapRx>)>,
     ) -> Result<Ran, RuntimeError> {
         let role = self.role;
         let mut timing = LoopRecorder::new(role.name())?;
@@ -355,6 +407,7 @@ impl Shell {
                     .unwrap_or(exp.runtime.hlog_interval_s)
                     .max(exp.runtime.stats_interval_s),
                 stats: Some(stats_publisher(&opts.namespace, role)),
+                recording,
                 rt: RtRequest {
                     core: r.writer_core,
                     priority: (r.writer_priority > 0).then_some(r.writer_priority),
@@ -440,6 +493,7 @@ impl Ran {
             rows: None,
             watchdog_trips: 0,
             wall_start_unix_s: self.wall_start_unix_s,
+            recording: self.writer.recording.clone(),
         }
     }
 

@@ -119,7 +119,7 @@ impl<T: Wire, I: Inbox<T>, O: Outbox<T>> LinkDirection<T, I, O> {
     /// The samples queued before the first wake, into the link.
     fn take_backlog(&mut self, now_ns: u64, t0: u64) {
         let link = &mut self.link;
-        self.rx.drain_backlog(|v| link.offer(v, now_ns, t0));
+        self.rx.drain_backlog(now_ns, |v| link.offer(v, now_ns, t0));
     }
 
     /// Every sample that arrived, into the link.

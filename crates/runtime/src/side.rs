@@ -6,6 +6,7 @@ use protocol::{Hop, ProcState, Wire};
 use record::hist::{Hist, HistDump, MAX_E2E_NS};
 use record::live::LiveCounters;
 use record::ring::Producer;
+use record::tap::StepRow;
 use rt::Clock;
 use teleop::Device;
 
@@ -36,7 +37,7 @@ where
     /// time − the echoed send stamp − the peer's hold time. Across hosts it
     /// needs no clock synchronisation.
     pub round_trip: Hist,
-    rows: Option<Producer<D::Row>>,
+    rows: Option<Producer<StepRow<D::Row>>>,
     newest: Option<RxOf<D>>,
     /// The newest sample received ever: (seq, its send stamp, our receive time),
     /// echoed back in our outputs.
@@ -83,7 +84,7 @@ where
         ports: SidePorts<I, O>,
         pc_mode: u32,
         e2e_name: &str,
-        rows: Option<Producer<D::Row>>,
+        rows: Option<Producer<StepRow<D::Row>>>,
     ) -> Result<Self, RuntimeError> {
         Ok(Self {
             dev,
@@ -129,7 +130,7 @@ where
 {
     fn on_start(&mut self, _start: &Start, now_ns: u64) {
         let (newest, last_in) = (&mut self.newest, &mut self.last_in);
-        self.rx.drain_backlog(|v| {
+        self.rx.drain_backlog(now_ns, |v| {
             *last_in = Some((v.seq(), v.t_send_ns(), now_ns));
             *newest = Some(v);
         });
@@ -157,7 +158,11 @@ where
         let (row, out) = self.dev.step(step.t_s, step.dt_s, input.as_ref());
         if let Some(r) = self.rows.as_mut() {
             // A full ring counts the row as dropped; the loop never waits.
-            r.push(row);
+            r.push(StepRow {
+                wake_ns: ctx.woke_ns,
+                index: step.index,
+                row,
+            });
         }
         if out.watchdog() && !self.tripped {
             self.watchdog_trips += 1;

@@ -12,6 +12,7 @@ use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, WirePcMode};
 use record::loop_timing::LoopRecorder;
 use record::ring::ring;
 use record::seqfile::Direction;
+use record::tap::StepRow;
 use rt::ManualClock;
 use runtime::ProcessOpts;
 use runtime::codec::wire_mode;
@@ -123,7 +124,7 @@ fn master() {
         })
     };
     let (tx, _rx) = channel::<CommandSample>(64);
-    let (rows, _drain) = ring::<MasterRow>(1024);
+    let (rows, _drain) = ring::<StepRow<MasterRow>>(1024);
     let work = Side::new(
         MasterSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
         SidePorts {
@@ -163,7 +164,7 @@ fn slave() {
         })
     };
     let (tx, _rx) = channel::<FeedbackSample>(64);
-    let (rows, _drain) = ring::<SlaveRow>(64);
+    let (rows, _drain) = ring::<StepRow<SlaveRow>>(64);
     let work = Side::new(
         SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
         SidePorts {

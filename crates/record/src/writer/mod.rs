@@ -32,7 +32,9 @@ use crate::RecordError;
 use crate::files::{result_path, snapshot_path, write_json_atomic};
 use crate::hist::new_hist;
 use crate::live::LiveReader;
+use crate::recording::Recorder;
 use crate::result::WriterRt;
+use crate::tap::TapRx;
 pub use rows::{CsvRows, ProbeStat, RowDrain};
 pub use stats::{StatsFactory, StatsSink};
 
@@ -51,6 +53,8 @@ pub struct WriterSpec {
     pub live_interval_s: f64,
     /// Where the interval statistics go (None: not published).
     pub stats: Option<StatsFactory>,
+    /// The process's recording and the lanes' taps (None: not recording).
+    pub recording: Option<(Recorder, Vec<TapRx>)>,
     /// The writer thread's scheduling: core, and a SCHED_FIFO priority
     /// below the loop's (None: SCHED_OTHER).
     pub rt: RtRequest,
@@ -63,6 +67,7 @@ impl std::fmt::Debug for WriterSpec {
             .field("incarnation", &self.incarnation)
             .field("dir", &self.dir)
             .field("stats", &self.stats.is_some())
+            .field("recording", &self.recording.as_ref().map(|r| r.0.path()))
             .finish_non_exhaustive()
     }
 }
@@ -93,6 +98,19 @@ pub struct WriterEnd {
     pub rt: WriterRt,
     /// IO errors met (first few), reported as warnings by the process.
     pub errors: Vec<String>,
+    /// What the recording holds, if the process recorded.
+    pub recording: Option<RecordingEnd>,
+}
+
+/// A finished recording.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecordingEnd {
+    pub path: PathBuf,
+    pub messages: u64,
+    /// Samples the taps refused (ring full): the recording is incomplete.
+    pub samples_dropped: u64,
+    /// Whether every sample and row made it in.
+    pub complete: bool,
 }
 
 #[derive(Debug, Default)]
@@ -195,6 +213,8 @@ struct Run<'a> {
     acc: Vec<LatencyHistogram>,
     hlog: Option<rt::HlogWriter>,
     stats: Option<Box<dyn StatsSink>>,
+    rec: Option<Recorder>,
+    taps: Vec<TapRx>,
     tid: u64,
     t0: u64,
     /// Start of the pending `.hlog` interval and of the last stats interval.
@@ -231,6 +251,10 @@ fn writer_main(
             .collect()
     };
     let factory = spec.stats.take();
+    let (rec, taps) = match spec.recording.take() {
+        Some((r, t)) => (Some(r), t),
+        None => (None, Vec::new()),
+    };
     let mut run = Run {
         spec: &spec,
         live,
@@ -240,6 +264,8 @@ fn writer_main(
         acc: make(),
         hlog: None,
         stats: None,
+        rec,
+        taps,
         tid: 0,
         t0: 0,
         hlog_from_t_s: 0.0,
@@ -327,6 +353,7 @@ fn writer_main(
         run.end.rows_dropped = d;
         run.end.ring_capacity = r.capacity();
     }
+    run.finish_recording();
     run.end
 }
 
@@ -345,12 +372,47 @@ impl Run<'_> {
         }
     }
 
+    /// Ends the recording with what it holds and whether anything was lost.
+    fn finish_recording(&mut self) {
+        let Some(rec) = self.rec.take() else {
+            return;
+        };
+        let samples_dropped: u64 = self.taps.iter().map(|t| t.events.dropped()).sum();
+        let rows_dropped = self.end.rows_dropped;
+        let complete = samples_dropped == 0 && rows_dropped == 0;
+        let path = rec.path().to_path_buf();
+        let fields = [
+            ("samples_dropped", samples_dropped.to_string()),
+            ("rows_dropped", rows_dropped.to_string()),
+            ("complete", complete.to_string()),
+        ];
+        match rec.finish(&fields) {
+            Ok(messages) => {
+                self.end.recording = Some(RecordingEnd {
+                    path,
+                    messages,
+                    samples_dropped,
+                    complete,
+                })
+            }
+            Err(e) => self.error(format!("recording stopped: {e}")),
+        }
+    }
+
     fn drain_rows(&mut self) {
         if let Some(r) = self.rows.as_mut()
-            && let Err(e) = r.drain()
+            && let Err(e) = r.drain(self.rec.as_mut())
         {
             let msg = e.to_string();
             self.error(msg);
+        }
+        // The taps after the rows: every sample a drained row's step used
+        // was pushed before that row, so it is written in the same chunk or
+        // an earlier one, and a recording cut by a crash never holds a row
+        // without its inputs.
+        if let Some(rec) = self.rec.as_mut() {
+            rec.drain_taps(&mut self.taps);
+            rec.maybe_close_chunk(rt::now_ns());
         }
     }
 
@@ -395,11 +457,11 @@ impl Run<'_> {
         let now_ns = rt::now_ns();
         let t_s = now_ns.saturating_sub(self.t0) as f64 * 1e-9;
         let cycles = self.live.counters.get("cycles").unwrap_or(0);
-        let Some(sink) = self.stats.as_mut() else {
+        if self.stats.is_none() && self.rec.is_none() {
             self.cycles_at_last_stats = cycles;
             self.stats_from_t_s = t_s;
             return;
-        };
+        }
         let input = stats::StatsInput {
             role: self.spec.role,
             incarnation: self.spec.incarnation,
@@ -414,7 +476,13 @@ impl Run<'_> {
             rss_kib: rt::proc_stats::rss_kib(),
             last,
         };
-        sink.publish(&stats::build(&input));
+        let sample = stats::build(&input);
+        if let Some(sink) = self.stats.as_mut() {
+            sink.publish(&sample);
+        }
+        if let Some(rec) = self.rec.as_mut() {
+            rec.stats(&sample);
+        }
         self.cycles_at_last_stats = cycles;
         self.stats_from_t_s = t_s;
     }
@@ -560,9 +628,24 @@ mod tests {
         let (side, reader) = live(&mut [&mut h], vec!["cycles".into()]).unwrap();
         let published = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = Collect(published.clone());
-        let (mut tx, rx) = ring::<Row>(64);
+        let (mut tx, rx) = ring::<crate::tap::StepRow<Row>>(64);
         let csv = result_path(&dir, Role::Master, 0, "csv");
         let rows = CsvRows::open(rx, csv.clone()).unwrap();
+        // A recording of the rows, the stats and one tapped hop.
+        let mcap = dir.join("master-0.mcap");
+        let recorder = crate::recording::Recorder::create(
+            &mcap,
+            crate::recording::RecordingMeta {
+                role: Role::Master,
+                incarnation: 0,
+                mode: "ptdpc".into(),
+                namespace: "test".into(),
+                config_toml: "name = \"test\"\n".into(),
+            },
+        )
+        .unwrap();
+        let (mut sent, tap) =
+            crate::tap::tap(protocol::Hop::MasterToShim, crate::tap::TapEnd::Sent, 1024);
         let spec = WriterSpec {
             role: Role::Master,
             incarnation: 0,
@@ -571,6 +654,7 @@ mod tests {
             stats_interval_s: 0.01,
             live_interval_s: 0.02,
             stats: Some(Box::new(move || Ok(Box::new(sink) as Box<dyn StatsSink>))),
+            recording: Some((recorder, vec![tap])),
             rt: RtRequest::default(),
         };
         let w = Writer::start(spec, reader, Some(Box::new(rows))).unwrap();
@@ -580,19 +664,31 @@ mod tests {
         let mut flushed_mid_run = false;
         while rt::now_ns() < until {
             n += 1;
-            tx.push(Row { t_s: n as f64 });
+            tx.push(crate::tap::StepRow {
+                wake_ns: 1_000 + n,
+                index: n - 1,
+                row: Row { t_s: n as f64 },
+            });
+            sent.push(crate::tap::SampleEvent {
+                t_ns: 1_000 + n,
+                accepted: true,
+                sample: protocol::AnySample::Command(protocol::CommandSample {
+                    seq: n,
+                    ..Default::default()
+                }),
+            });
             h.record(1000);
             side.counters.set(0, n);
             side.tick();
             std::thread::sleep(Duration::from_micros(500));
-            if n == 150 {
+            if n == 60 {
                 // Rows reach the file while the loop runs, not at its end:
                 // the loop is still open while we wait for them (up to 10 s,
                 // the writer is an ordinary thread on a loaded machine).
                 let waited = std::time::Instant::now();
                 while !flushed_mid_run && waited.elapsed() < Duration::from_secs(10) {
                     let got = crate::csv::read_rows::<Row, Row>(&csv).unwrap();
-                    flushed_mid_run = got.rows.len() >= 100;
+                    flushed_mid_run = got.rows.len() >= 40;
                     std::thread::sleep(Duration::from_millis(1));
                 }
             }
@@ -627,6 +723,31 @@ mod tests {
         );
         assert_eq!(last.cycles, n);
         assert_eq!(protocol::unpack_name(last.probe0_name), "t_s");
+        // The recording holds every row (with its step and wake time),
+        // every sample, every published interval and the config.
+        let r = end.recording.clone().unwrap();
+        assert!(r.complete && r.samples_dropped == 0, "{r:?}");
+        let got = crate::recording::read(&mcap).unwrap();
+        assert_eq!(got.damage, None);
+        let rows: Vec<serde_json::Value> = got
+            .on_topic("/ptdpc/master/rows")
+            .map(|(_, m)| serde_json::from_slice(&m.data).unwrap())
+            .collect();
+        assert_eq!(rows.len() as u64, end.rows_written);
+        assert_eq!(rows[4]["t_s"], 5.0);
+        assert_eq!(
+            (rows[4]["step"].as_u64(), rows[4]["wake_ns"].as_u64()),
+            (Some(4), Some(1_005))
+        );
+        assert_eq!(got.on_topic("/ptdpc/master_to_shim/sent").count() as u64, n);
+        assert_eq!(got.on_topic("/ptdpc/master/stats").count(), stats.len());
+        assert_eq!(
+            got.attachment("config.toml").map(|a| a.data.clone()),
+            Some(b"name = \"test\"\n".to_vec())
+        );
+        let end_meta = got.metadata_named("telepass.end").next().unwrap();
+        assert_eq!(end_meta["complete"], "true");
+        assert_eq!(r.messages, got.messages.len() as u64);
         let mid = &stats[stats.len() / 2];
         assert!(
             mid.rate_hz > 100.0 && mid.wake_p50_us > 0.9 && mid.wake_p50_us < 1.1,

@@ -1,5 +1,6 @@
-//! Where rows go: a telemetry ring drained into a CSV, and the interval
-//! statistics of the rows' probe columns (for the live monitor).
+//! Where rows go: a telemetry ring drained into a CSV (and a recording, if
+//! any), and the interval statistics of the rows' probe columns (for the
+//! live monitor).
 
 use std::path::PathBuf;
 
@@ -8,7 +9,9 @@ use teleop::Probes;
 
 use crate::RecordError;
 use crate::csv::CsvSink;
+use crate::recording::Recorder;
 use crate::ring::Consumer;
+use crate::tap::StepRow;
 
 /// One probe column over an interval: its name and last, smallest and
 /// largest value (NaN when no row came).
@@ -48,61 +51,48 @@ impl ProbeStat {
 
 /// Something the writer drains periodically.
 pub trait RowDrain: Send {
-    /// Moves every row waiting in the ring to the file; returns how many.
-    fn drain(&mut self) -> Result<u64, RecordError>;
+    /// Moves every row waiting in the ring to the file (and to `rec`, the
+    /// recording, if any); returns how many.
+    fn drain(&mut self, rec: Option<&mut Recorder>) -> Result<u64, RecordError>;
     /// Rows written, rows the loop dropped (ring full).
     fn counts(&self) -> (u64, u64);
     fn capacity(&self) -> u64;
     /// The probe columns since the last call (then reset).
     fn take_probes(&mut self) -> [ProbeStat; 4];
-    /// Every row drained since the last call, as JSON (for a recording);
-    /// `None` when not recording.
-    fn take_json(&mut self, out: &mut Vec<(f64, serde_json::Value)>) {
-        let _ = out;
-    }
 }
 
 /// A telemetry ring drained into a CSV file.
 #[derive(Debug)]
 pub struct CsvRows<R: Copy + Serialize + Default + Send + Probes> {
-    ring: Consumer<R>,
+    ring: Consumer<StepRow<R>>,
     sink: CsvSink<R>,
     probes: [ProbeStat; 4],
-    /// Rows kept for a recording between two `take_json` calls.
-    keep: Option<Vec<R>>,
 }
 
 impl<R: Copy + Serialize + Default + Send + Probes> CsvRows<R> {
     /// Creates the CSV (header written now).
-    pub fn open(ring: Consumer<R>, path: PathBuf) -> Result<Self, RecordError> {
+    pub fn open(ring: Consumer<StepRow<R>>, path: PathBuf) -> Result<Self, RecordError> {
         Ok(Self {
             ring,
             sink: CsvSink::open(path)?,
             probes: R::PROBES.map(ProbeStat::empty),
-            keep: None,
         })
-    }
-
-    /// Also hands every row to a recording (`take_json`).
-    pub fn recording(mut self) -> Self {
-        self.keep = Some(Vec::with_capacity(1024));
-        self
     }
 }
 
 impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
-    fn drain(&mut self) -> Result<u64, RecordError> {
+    fn drain(&mut self, mut rec: Option<&mut Recorder>) -> Result<u64, RecordError> {
         let mut err = None;
-        let (sink, probes, keep) = (&mut self.sink, &mut self.probes, &mut self.keep);
-        let n = self.ring.drain(|r| {
-            for (p, v) in probes.iter_mut().zip(r.probe_values()) {
+        let (sink, probes) = (&mut self.sink, &mut self.probes);
+        let n = self.ring.drain(|s| {
+            for (p, v) in probes.iter_mut().zip(s.row.probe_values()) {
                 p.add(v);
             }
-            if let Some(k) = keep.as_mut() {
-                k.push(*r);
+            if let Some(r) = rec.as_deref_mut() {
+                r.row(s.wake_ns, s.index, &s.row);
             }
             if err.is_none()
-                && let Err(e) = sink.push(r)
+                && let Err(e) = sink.push(&s.row)
             {
                 err = Some(e);
             }
@@ -126,18 +116,5 @@ impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
 
     fn take_probes(&mut self) -> [ProbeStat; 4] {
         std::mem::replace(&mut self.probes, R::PROBES.map(ProbeStat::empty))
-    }
-
-    fn take_json(&mut self, out: &mut Vec<(f64, serde_json::Value)>) {
-        if let Some(k) = self.keep.as_mut() {
-            for r in k.drain(..) {
-                let v = serde_json::to_value(r).unwrap_or_default();
-                let t = v
-                    .get("t_s")
-                    .and_then(serde_json::Value::as_f64)
-                    .unwrap_or(0.0);
-                out.push((t, v));
-            }
-        }
     }
 }

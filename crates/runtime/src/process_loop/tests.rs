@@ -14,6 +14,7 @@ use record::loop_timing::LoopRecorder;
 use record::result::StopReason;
 use record::ring::{Consumer, ring};
 use record::seqfile::Direction;
+use record::tap::StepRow;
 use rt::{Clock, ManualClock};
 use teleop::{MasterRow, MasterSide, SlaveRow, SlaveSide};
 
@@ -89,10 +90,14 @@ type MasterWork<F> = Side<MasterSide, FnInbox<F>, MemOutbox<CommandSample>>;
 
 fn master_work<F: FnMut() -> Option<FeedbackSample>>(
     feed: F,
-) -> (MasterWork<F>, MemInbox<CommandSample>, Consumer<MasterRow>) {
+) -> (
+    MasterWork<F>,
+    MemInbox<CommandSample>,
+    Consumer<StepRow<MasterRow>>,
+) {
     let e = exp();
     let (tx, sent) = channel(8192);
-    let (rows_tx, rows) = ring::<MasterRow>(8192);
+    let (rows_tx, rows) = ring::<StepRow<MasterRow>>(8192);
     let work = Side::new(
         MasterSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
         SidePorts {
@@ -111,7 +116,11 @@ fn master_work<F: FnMut() -> Option<FeedbackSample>>(
     (work, sent, rows)
 }
 
-fn drain_rows<R: Copy>(c: &mut Consumer<R>) -> Vec<R> {
+fn drain_rows<R: Copy>(c: &mut Consumer<StepRow<R>>) -> Vec<R> {
+    drain_steps(c).into_iter().map(|s| s.row).collect()
+}
+
+fn drain_steps<R: Copy>(c: &mut Consumer<StepRow<R>>) -> Vec<StepRow<R>> {
     let mut v = Vec::new();
     c.drain(|r| v.push(*r));
     v
@@ -413,7 +422,7 @@ fn the_slave_steps_every_thousand_polls_on_the_newest_command() {
     };
     let e = exp();
     let (tx, sent) = channel(64);
-    let (rows_tx, mut rows) = ring::<SlaveRow>(64);
+    let (rows_tx, mut rows) = ring::<StepRow<SlaveRow>>(64);
     let work = Side::new(
         SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
         SidePorts {
@@ -446,7 +455,15 @@ fn the_slave_steps_every_thousand_polls_on_the_newest_command() {
         t.wakeup_latency.percentiles_us
     );
     assert!((t.rate_hz - 5.0).abs() < 1e-6);
-    let rows = drain_rows(&mut rows);
+    let steps = drain_steps(&mut rows);
+    // Each row carries its step's place on the timeline (what a replay needs).
+    assert!(steps.iter().enumerate().all(|(i, s)| s.index == i as u64));
+    assert!(
+        steps
+            .windows(2)
+            .all(|w| w[1].wake_ns - w[0].wake_ns == 200 * MS)
+    );
+    let rows: Vec<SlaveRow> = steps.iter().map(|s| s.row).collect();
     assert_eq!(rows.len(), 10);
     // Each step used the newest command: the one sent at its own deadline
     // (received at the step's wake: polls every 200 µs, published at whole ms).
