@@ -9,13 +9,12 @@
 //! [`run`] is the interactive loop, [`snapshot`] one view for `--once`.
 
 pub mod error;
+pub mod keys;
 pub mod model;
 pub mod source;
 pub mod ui;
 
 use std::time::{Duration, Instant};
-
-use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 
 pub use error::MonitorError;
 pub use model::Deployment;
@@ -54,33 +53,23 @@ pub fn run(namespace: &str, interval: Duration) -> Result<(), MonitorError> {
                 if rt::signals::stop_requested() {
                     return Ok(());
                 }
-                if !event::poll(left.min(Duration::from_millis(100)))? {
-                    continue;
-                }
-                let Event::Key(k) = event::read()? else {
-                    continue;
-                };
-                if k.kind != KeyEventKind::Press {
-                    continue;
-                }
-                match k.code {
-                    KeyCode::Char('q') | KeyCode::Esc => return Ok(()),
-                    KeyCode::Char('c') if k.modifiers.contains(KeyModifiers::CONTROL) => {
-                        return Ok(());
-                    }
-                    KeyCode::Char('p') | KeyCode::Char(' ') => {
+                match keys::wait_key(left.min(Duration::from_millis(100))) {
+                    Err(keys::Gone) => return Ok(()),
+                    Ok(Some(keys::Key::Quit)) => return Ok(()),
+                    Ok(Some(keys::Key::Pause)) => {
                         frozen = match frozen {
                             Some(_) => None,
                             None => Some((live.clone(), rt::now_ns())),
                         };
                         break;
                     }
-                    _ => {}
+                    Ok(_) => {}
                 }
             }
         }
     })();
-    ratatui::try_restore()?;
+    // A terminal that is gone cannot be restored; that is no failure.
+    let _ = ratatui::try_restore();
     result
 }
 
