@@ -30,6 +30,8 @@ pub enum SuperviseError {
     Duration { text: String, reason: &'static str },
     #[error("config: {0}")]
     Config(String),
+    #[error("no process recorded anything for {out}")]
+    NothingRecorded { out: PathBuf },
 }
 
 impl SuperviseError {

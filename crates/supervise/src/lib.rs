@@ -7,12 +7,14 @@
 //! - [`safe_state`]: the safe-state stretches in the rows, per fault;
 //! - [`soak`] and [`accounting`]: `telepass soak` and its per-sequence
 //!   verdict at every hop;
+//! - [`recordings`]: the processes' MCAP recordings merged into the run's;
 //! - [`duration`]: `--duration` values.
 
 pub mod accounting;
 pub mod collect;
 pub mod duration;
 mod error;
+pub mod recordings;
 pub mod safe_state;
 pub mod soak;
 pub mod supervisor;

@@ -50,6 +50,8 @@ pub struct SoakOpts {
     pub out: PathBuf,
     pub pc: PcMode,
     pub rss_tolerance_kib: u64,
+    /// Record the soak into this MCAP file.
+    pub record: Option<PathBuf>,
 }
 
 /// The final summary and its verdict.
@@ -76,6 +78,9 @@ pub fn run(
     for role in ROLES {
         let _ = std::fs::remove_file(snapshot_path(&dir, role));
     }
+    for stale in crate::recordings::process_recordings(std::slice::from_ref(&dir)) {
+        let _ = std::fs::remove_file(stale);
+    }
     let exp = exp
         .with_overrides(&[
             ("runtime.restart".into(), "never".into()),
@@ -91,6 +96,7 @@ pub fn run(
         namespace: opts.namespace.clone(),
         duration_s: opts.duration_s,
         live_interval_s: Some(opts.interval_s),
+        record: opts.record.is_some(),
     };
     let began = Instant::now();
     let done = AtomicBool::new(false);
@@ -105,8 +111,16 @@ pub fn run(
     let Some(run) = runs.into_iter().next() else {
         return Err(SuperviseError::Interrupted);
     };
-    let (summary, held, interrupted) =
+    let (mut summary, held, interrupted) =
         final_summary(&exp, opts, &run, &dir, began.elapsed().as_secs_f64())?;
+    if let Some(out) = &opts.record {
+        let rep = crate::recordings::merge_run_recordings(std::slice::from_ref(&dir), out)?;
+        summary["recording"] = serde_json::json!({
+            "path": out,
+            "messages": rep.messages,
+            "damaged_inputs": rep.inputs.iter().filter(|i| i.damage.is_some()).count(),
+        });
+    }
     write_json_atomic(&soak_json, &summary)?;
     Ok(SoakOutcome {
         summary,
@@ -637,6 +651,7 @@ mod tests {
             out: "out".into(),
             pc: PcMode::Ptdpc,
             rss_tolerance_kib: RSS_TOLERANCE_KIB,
+            record: None,
         }
     }
 

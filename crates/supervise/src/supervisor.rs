@@ -37,6 +37,9 @@ pub struct SupervisorOpts {
     /// Passed to every child as `--live-interval` (None: the config's
     /// `runtime.hlog_interval_s`).
     pub live_interval_s: Option<f64>,
+    /// Every child records into `<result dir>/<role>-<incarnation>.mcap`
+    /// ([`crate::recordings`] merges them).
+    pub record: bool,
 }
 
 /// Lead time of the common start after the last readiness heartbeat.
@@ -149,6 +152,10 @@ fn run_mode(
         }
         if let Some(s) = opts.live_interval_s {
             cmd.args(["--live-interval", &format!("{s}s")]);
+        }
+        if opts.record {
+            cmd.arg("--record")
+                .arg(record::result_path(dir, role, incarnation, "mcap"));
         }
         cmd.spawn().map_err(|source| SuperviseError::Spawn {
             role: role.name(),
