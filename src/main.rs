@@ -37,6 +37,10 @@ enum Command {
     Soak(cmd::soak::SoakArgs),
     /// Live dashboard of a running deployment (from its iceoryx2 status and statistics).
     Monitor(cmd::monitor::MonitorArgs),
+    /// Re-run a recording through the simulator and compare every row with it.
+    Replay(cmd::replay::ReplayArgs),
+    /// The paper's figures (Fig. 8-12) from a recording.
+    Plot(cmd::replay::PlotArgs),
     /// The 1 kHz master process (wheel, operator, master passivity controller).
     Master(cmd::process::ProcessArgs),
     /// The 5 Hz slave process (vehicle steering, load cell, slave passivity controller).
@@ -54,6 +58,8 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd::run::run(a),
         Command::Soak(a) => cmd::soak::run(a),
         Command::Monitor(a) => cmd::monitor::run(a),
+        Command::Replay(a) => cmd::replay::replay(a),
+        Command::Plot(a) => cmd::replay::plot(a),
         Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
         Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
         Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),

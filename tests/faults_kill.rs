@@ -52,7 +52,16 @@ fn run_and_kill(
     let out = dir.join("out");
     let namespace = ns(name);
     let watcher = Watcher::new(&namespace);
-    let run = spawn_run(&config, &out, &namespace, "ptdpc");
+    // Recorded too: the killed incarnation's recording ends at its last
+    // complete chunk, and the run's merged recording still replays exactly.
+    let recording = dir.join("run.mcap");
+    let run = spawn_run_with(
+        &config,
+        &out,
+        &namespace,
+        "ptdpc",
+        &["--record", recording.to_str().unwrap()],
+    );
     let start_at = start_at_ns(watcher.node(), &namespace);
     let victim = watcher.running(role, 1);
     sleep_until_mono(start_at + (kill_at_s * 1e9) as u64);
@@ -66,22 +75,36 @@ fn run_and_kill(
             )
     });
     assert_ne!(back.pid, victim.pid);
+    // Causal bounds, not wall-clock ones: the supervisor can only notice
+    // the death after the signal and before the new incarnation reports.
+    let seen_back_s = rt::now_ns().saturating_sub(start_at) as f64 * 1e-9;
     drop(watcher); // our node must not keep the namespace alive
     let o = wait_output(run);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}");
+    let role_name = role.name();
+    assert!(
+        stdout.contains(&format!("{role_name}-0.mcap kept")),
+        "the killed process's recording is not reported as cut short:\n{stdout}"
+    );
+    let replay = telepass(&["replay", recording.to_str().unwrap()]);
+    let verdict = String::from_utf8_lossy(&replay.stdout);
+    assert!(
+        replay.status.success() && verdict.starts_with("replay matches: "),
+        "{verdict}{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
 
     let report = report(&out);
     let faults = report["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 1, "{faults:?}");
     let fault = faults[0].clone();
-    let role_name = role.name();
     assert_eq!(fault["process"], role_name);
     assert_eq!(fault["exit"], "signal 9 (SIGKILL)");
     let at_s = fault["at_s"].as_f64().unwrap();
     assert!(
-        (kill_at_s..kill_at_s + SLACK_S).contains(&at_s),
-        "at_s {at_s}"
+        (kill_at_s..seen_back_s).contains(&at_s),
+        "at_s {at_s}, killed at {kill_at_s}, new incarnation seen at {seen_back_s}"
     );
     let restarted = fault["restarted_at_s"].as_f64().unwrap();
     assert!(

@@ -225,3 +225,31 @@ fn once_without_a_deployment_says_so() {
     );
     assert_eq!(leftovers(&namespace), Vec::<std::path::PathBuf>::new());
 }
+
+#[test]
+fn a_monitor_whose_terminal_goes_away_exits() {
+    let namespace = ns("monitor_hangup");
+    let tmux = Tmux::start(
+        &format!("telepass-{namespace}"),
+        &format!("exec {BIN} monitor --namespace {namespace}"),
+    );
+    tmux.wait_screen("the wait for the namespace", Duration::from_secs(10), |s| {
+        s.contains("waiting for namespace")
+    });
+    let o = tmux
+        .cmd()
+        .args(["list-panes", "-t", "mon", "-F", "#{pane_pid}"])
+        .output()
+        .unwrap();
+    let pid: u32 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    drop(tmux); // the server and its terminals go away
+    let began = Instant::now();
+    while Path::new(&format!("/proc/{pid}")).exists() {
+        assert!(
+            began.elapsed() < Duration::from_secs(10),
+            "the monitor (pid {pid}) outlived its terminal"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(leftovers(&namespace), Vec::<std::path::PathBuf>::new());
+}

@@ -3,6 +3,7 @@
 pub mod common;
 pub mod monitor;
 pub mod process;
+pub mod replay;
 pub mod rt_check;
 pub mod run;
 pub mod sim;

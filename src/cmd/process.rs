@@ -61,6 +61,10 @@ pub struct ProcessArgs {
     /// (default: the preset's runtime.hlog_interval_s).
     #[arg(long, value_name = "D")]
     live_interval: Option<String>,
+    /// Record every sample this process sends and receives, its rows and
+    /// interval statistics into FILE.mcap (opens in Foxglove; `telepass replay`).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 /// Allocator pool for the loop's remaining small allocations (iceoryx2's
@@ -109,6 +113,7 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         duration_s,
         alloc: Some(&crate::ALLOC),
         write_rows: exp.output.telemetry,
+        record: args.record,
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {

@@ -27,6 +27,11 @@ pub struct RunArgs {
     /// iceoryx2 namespace, so parallel deployments never meet (default: the preset's runtime.namespace).
     #[arg(long, value_name = "NS")]
     namespace: Option<String>,
+    /// Record every sample at every hop (as sent and as received), every
+    /// process's rows and interval statistics, and the resolved config
+    /// into FILE.mcap (Foxglove, PlotJuggler; `telepass replay`, `plot`).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 /// The report's run summary of one real-time mode (same keys as `sim`, plus `timing`).
@@ -89,6 +94,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         namespace,
         duration_s: exp.duration_s,
         live_interval_s: None,
+        record: args.record.is_some(),
     };
     let runs = supervise::supervisor::run(&exp, &opts, &modes, &|m| {
         out.path(m.name()).join("processes")
@@ -134,6 +140,23 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
                 .map_or_else(|| "never".to_string(), |t| format!("{t:.3} s")),
             f.safe_state_s
         );
+    }
+    if let Some(file) = &args.record {
+        let dirs: Vec<PathBuf> = runs
+            .iter()
+            .map(|r| out.path(r.mode.name()).join("processes"))
+            .collect();
+        let rep = supervise::recordings::merge_run_recordings(&dirs, file)
+            .with_context(|| format!("writing the recording {}", file.display()))?;
+        for i in rep.inputs.iter().filter(|i| i.damage.is_some()) {
+            println!(
+                "recording: {} kept {} messages; {}",
+                i.path.display(),
+                i.messages,
+                i.damage.as_deref().unwrap_or_default()
+            );
+        }
+        println!("recorded {} ({} messages)", file.display(), rep.messages);
     }
     let interrupted = runs.iter().any(|r| r.interrupted) || rt::signals::stop_requested();
     let final_dir = out.finish()?;

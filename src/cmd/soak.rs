@@ -34,6 +34,10 @@ pub struct SoakArgs {
     /// Allowed growth of each process's resident set over the steady state.
     #[arg(long, value_name = "KIB", default_value_t = RSS_TOLERANCE_KIB)]
     rss_tolerance_kib: u64,
+    /// Record every sample at every hop, the rows and the interval
+    /// statistics into FILE.mcap (merged from the processes' recordings).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 pub fn run(args: SoakArgs) -> Result<ExitCode> {
@@ -70,6 +74,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         out: out.clone(),
         pc,
         rss_tolerance_kib: args.rss_tolerance_kib,
+        record: args.record.clone(),
     };
     println!(
         "soak: {} for {duration_s} s, pc = {}, namespace {}, results in {}",
@@ -84,6 +89,9 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
     .context("running the soak")?;
     print_summary(&outcome.summary);
     println!("wrote {}", out.join("soak.json").display());
+    if let Some(r) = &args.record {
+        println!("recorded {}", r.display());
+    }
     Ok(if outcome.interrupted {
         ExitCode::from(130)
     } else if outcome.invariants_held {

@@ -301,7 +301,18 @@ pub fn signal(pid: u32, sig: libc::c_int) {
 
 /// `telepass run` of one mode in `namespace`, writing into `out`.
 pub fn spawn_run(config: &Path, out: &Path, namespace: &str, pc: &str) -> Child {
-    spawn(&[
+    spawn_run_with(config, out, namespace, pc, &[])
+}
+
+/// As [`spawn_run`], with more arguments (e.g. `--record FILE`).
+pub fn spawn_run_with(
+    config: &Path,
+    out: &Path,
+    namespace: &str,
+    pc: &str,
+    extra: &[&str],
+) -> Child {
+    let mut args = vec![
         "run",
         "--config",
         config.to_str().unwrap(),
@@ -311,7 +322,9 @@ pub fn spawn_run(config: &Path, out: &Path, namespace: &str, pc: &str) -> Child 
         out.to_str().unwrap(),
         "--namespace",
         namespace,
-    ])
+    ];
+    args.extend_from_slice(extra);
+    spawn(&args)
 }
 
 /// Safe-state stretches `(from_s, to_s)` of a CSV's `watchdog` column
