@@ -171,6 +171,7 @@ fn loop_round(
                     live_interval_s: exp.runtime.hlog_interval_s,
                     // No IPC in this case: the system case has the real one.
                     stats: None,
+                    recording: None,
                     rt: RtRequest {
                         core: exp.realtime.writer_core,
                         ..RtRequest::default()
