@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub(crate) struct File {
     pub experiment: ExperimentSection,
+    pub scenario: ScenarioSection,
     pub rates: Rates,
     pub operator: Operator,
     pub reference: Reference,
@@ -24,6 +25,8 @@ pub(crate) struct File {
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
+    pub two_mass_pd: TwoMassPd,
+    pub wall_contact: WallContact,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -460,6 +463,144 @@ impl Default for Output {
             telemetry: true,
             flush_interval_s: 0.05,
             plots: true,
+        }
+    }
+}
+
+/// `[scenario]`: which pair of devices the experiment runs.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct ScenarioSection {
+    pub kind: crate::ScenarioKind,
+}
+
+/// `[two_mass_pd]`: two equal masses coupled by PD on the delayed
+/// position/velocity difference (translational; SI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct TwoMassPd {
+    pub mass_kg: f64,
+    pub damping_n_s_m: f64,
+    pub kp_n_m: f64,
+    pub kd_n_s_m: f64,
+    pub x0_master_m: f64,
+    pub x0_slave_m: f64,
+    pub v0_master_m_s: f64,
+    pub v0_slave_m_s: f64,
+    pub force_limit_n: f64,
+}
+
+impl Default for TwoMassPd {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.0,
+            damping_n_s_m: 0.5,
+            kp_n_m: 20.0,
+            kd_n_s_m: 2.0,
+            x0_master_m: 0.0,
+            x0_slave_m: 0.0,
+            v0_master_m_s: 0.1,
+            v0_slave_m_s: 0.0,
+            force_limit_n: 1000.0,
+        }
+    }
+}
+
+/// `[wall_contact]`: a human model pushes the master; the slave tracks the
+/// delayed master position and meets a stiff wall (position-force).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct WallContact {
+    /// Each side's actuator force limit (N).
+    pub force_limit_n: f64,
+    pub human: WallHuman,
+    pub master: WallBody,
+    pub slave: WallSlave,
+    pub wall: Wall,
+}
+
+impl Default for WallContact {
+    fn default() -> Self {
+        Self {
+            force_limit_n: 500.0,
+            human: WallHuman::default(),
+            master: WallBody::default(),
+            slave: WallSlave::default(),
+            wall: Wall::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct WallHuman {
+    pub stiffness_n_m: f64,
+    pub damping_n_s_m: f64,
+    pub target_m: f64,
+    pub approach_speed_m_s: f64,
+}
+
+impl Default for WallHuman {
+    fn default() -> Self {
+        Self {
+            stiffness_n_m: 200.0,
+            damping_n_s_m: 10.0,
+            target_m: 0.1,
+            approach_speed_m_s: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct WallBody {
+    pub mass_kg: f64,
+    pub damping_n_s_m: f64,
+}
+
+impl Default for WallBody {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.5,
+            damping_n_s_m: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct WallSlave {
+    pub mass_kg: f64,
+    pub damping_n_s_m: f64,
+    pub kp_n_m: f64,
+    pub kd_n_s_m: f64,
+}
+
+impl Default for WallSlave {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.5,
+            damping_n_s_m: 1.0,
+            kp_n_m: 2000.0,
+            kd_n_s_m: 40.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub(crate) struct Wall {
+    pub position_m: f64,
+    pub stiffness_n_m: f64,
+    pub damping_n_s_m: f64,
+}
+
+impl Default for Wall {
+    fn default() -> Self {
+        Self {
+            position_m: 0.05,
+            stiffness_n_m: 10_000.0,
+            damping_n_s_m: 5.0,
         }
     }
 }

@@ -17,6 +17,7 @@
 mod ctx;
 mod error;
 mod file;
+mod scenario;
 mod schema;
 mod trace;
 mod units;
@@ -26,18 +27,30 @@ use std::path::{Path, PathBuf};
 
 pub use error::{ConfigError, Location};
 pub use file::{Output, OverrunPolicy, Realtime, RestartPolicy, Runtime};
+pub use scenario::{ScenarioKind, TwoMassPdParams, WallContactParams};
 pub use units::{MasterForceUnit, ObserverUnits, SlaveForceUnit, SlaveVelocityUnit};
 
 use ctx::Ctx;
 use error::{io_reason, one_line};
 
 /// Names accepted by [`embedded_preset`] and [`Experiment::embedded`].
-pub const PRESET_NAMES: [&str; 4] = ["paper", "paper-si", "deterministic", "soak"];
+pub const PRESET_NAMES: [&str; 7] = [
+    "paper",
+    "paper-si",
+    "deterministic",
+    "soak",
+    "two_mass_pd",
+    "two_mass_pd_stiff",
+    "wall_contact",
+];
 
 const PAPER: &str = include_str!("../../../rt-config/paper.toml");
 const PAPER_SI: &str = include_str!("../../../rt-config/paper-si.toml");
 const DETERMINISTIC: &str = include_str!("../../../rt-config/deterministic.toml");
 const SOAK: &str = include_str!("../../../rt-config/soak.toml");
+const TWO_MASS_PD: &str = include_str!("../../../rt-config/two_mass_pd.toml");
+const TWO_MASS_PD_STIFF: &str = include_str!("../../../rt-config/two_mass_pd_stiff.toml");
+const WALL_CONTACT: &str = include_str!("../../../rt-config/wall_contact.toml");
 
 /// The text of a preset compiled into the binary. Embedded presets use no
 /// trace files (there is no config directory to resolve them against).
@@ -47,6 +60,9 @@ pub fn embedded_preset(name: &str) -> Option<&'static str> {
         "paper-si" => Some(PAPER_SI),
         "deterministic" => Some(DETERMINISTIC),
         "soak" => Some(SOAK),
+        "two_mass_pd" => Some(TWO_MASS_PD),
+        "two_mass_pd_stiff" => Some(TWO_MASS_PD_STIFF),
+        "wall_contact" => Some(WALL_CONTACT),
         _ => None,
     }
 }
@@ -99,6 +115,8 @@ pub struct Experiment {
     /// The path as given to [`Experiment::load`], or `embedded:<name>.toml`.
     pub origin: String,
     pub name: String,
+    /// Which pair of devices runs (`[scenario] kind`).
+    pub scenario: ScenarioKind,
     pub duration_s: f64,
     pub seed: u64,
     /// Modes run by default, in the order listed; never empty, no repeats.
@@ -121,6 +139,10 @@ pub struct Experiment {
     pub link_forward: link::LinkParams,
     /// Slave -> master.
     pub link_backward: link::LinkParams,
+    /// `[two_mass_pd]` (validated whatever the kind; used by `two_mass_pd`).
+    pub two_mass_pd: TwoMassPdParams,
+    /// `[wall_contact]` (validated whatever the kind; used by `wall_contact`).
+    pub wall_contact: WallContactParams,
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
@@ -173,8 +195,32 @@ impl Experiment {
     /// The full resolved config: every key with its default filled in,
     /// overrides applied, same names as the TOML. Keys that are absent by
     /// design (`relay_period_s`, `trace_file`, cores) are omitted when unset.
+    ///
+    ///
+    /// `[scenario]`, `[two_mass_pd]` and `[wall_contact]` are left out while
+    /// they hold their defaults (the vehicle, unset parameters) and the
+    /// scenario does not use them, so the vehicle's resolved config reads
+    /// exactly as it did before the scenario library; any other value is
+    /// listed, so the JSON always parses back to the same experiment.
     pub fn resolved_json(&self) -> serde_json::Value {
-        serde_json::to_value(&self.provenance.file).unwrap_or(serde_json::Value::Null)
+        let f = &self.provenance.file;
+        let mut v = serde_json::to_value(f).unwrap_or(serde_json::Value::Null);
+        if let serde_json::Value::Object(map) = &mut v {
+            if f.scenario == file::ScenarioSection::default() {
+                map.remove("scenario");
+            }
+            if self.scenario != ScenarioKind::TwoMassPd
+                && f.two_mass_pd == file::TwoMassPd::default()
+            {
+                map.remove("two_mass_pd");
+            }
+            if self.scenario != ScenarioKind::WallContact
+                && f.wall_contact == file::WallContact::default()
+            {
+                map.remove("wall_contact");
+            }
+        }
+        v
     }
 
     /// A copy with dotted-key overrides applied (`"link.forward.delay_s"`,

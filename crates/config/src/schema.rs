@@ -44,6 +44,7 @@ const SLAVE_FORCE_UNITS: &[&str] = &["lbf", "newton"];
 const SLAVE_VELOCITY_UNITS: &[&str] = &["deg_s", "rad_s"];
 const OVERRUN_POLICIES: &[&str] = &["skip", "catch_up"];
 const RESTART_POLICIES: &[&str] = &["never", "on_failure"];
+const SCENARIOS: &[&str] = &["vehicle", "two_mass_pd", "wall_contact"];
 
 const PRIORITY: Kind = Int { min: 1, max: 99 };
 const CORE: Kind = Int { min: 0, max: 4095 };
@@ -91,6 +92,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("pc", Leaf(EnumList(PC_MODES))),
         ]),
     ),
+    ("scenario", Node::Table(&[("kind", Leaf(Enum(SCENARIOS)))])),
     (
         "rates",
         Node::Table(&[("master_hz", Leaf(Float)), ("slave_hz", Leaf(Float))]),
@@ -249,6 +251,56 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("telemetry", Leaf(Bool)),
             ("flush_interval_s", Leaf(Float)),
             ("plots", Leaf(Bool)),
+        ]),
+    ),
+    (
+        "two_mass_pd",
+        Node::Table(&[
+            ("mass_kg", Leaf(Float)),
+            ("damping_n_s_m", Leaf(Float)),
+            ("kp_n_m", Leaf(Float)),
+            ("kd_n_s_m", Leaf(Float)),
+            ("x0_master_m", Leaf(Float)),
+            ("x0_slave_m", Leaf(Float)),
+            ("v0_master_m_s", Leaf(Float)),
+            ("v0_slave_m_s", Leaf(Float)),
+            ("force_limit_n", Leaf(Float)),
+        ]),
+    ),
+    (
+        "wall_contact",
+        Node::Table(&[
+            ("force_limit_n", Leaf(Float)),
+            (
+                "human",
+                Node::Table(&[
+                    ("stiffness_n_m", Leaf(Float)),
+                    ("damping_n_s_m", Leaf(Float)),
+                    ("target_m", Leaf(Float)),
+                    ("approach_speed_m_s", Leaf(Float)),
+                ]),
+            ),
+            (
+                "master",
+                Node::Table(&[("mass_kg", Leaf(Float)), ("damping_n_s_m", Leaf(Float))]),
+            ),
+            (
+                "slave",
+                Node::Table(&[
+                    ("mass_kg", Leaf(Float)),
+                    ("damping_n_s_m", Leaf(Float)),
+                    ("kp_n_m", Leaf(Float)),
+                    ("kd_n_s_m", Leaf(Float)),
+                ]),
+            ),
+            (
+                "wall",
+                Node::Table(&[
+                    ("position_m", Leaf(Float)),
+                    ("stiffness_n_m", Leaf(Float)),
+                    ("damping_n_s_m", Leaf(Float)),
+                ]),
+            ),
         ]),
     ),
 ];
@@ -506,6 +558,7 @@ mod tests {
         all::<crate::SlaveVelocityUnit>(SLAVE_VELOCITY_UNITS);
         all::<crate::OverrunPolicy>(OVERRUN_POLICIES);
         all::<crate::RestartPolicy>(RESTART_POLICIES);
+        all::<crate::ScenarioKind>(SCENARIOS);
         for m in PC_MODES {
             assert!(ptdpc::PcMode::from_name(m).is_some());
         }

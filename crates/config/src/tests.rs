@@ -7,6 +7,7 @@ use plant::Waveform;
 use ptdpc::PcMode;
 
 use super::*;
+use crate::ScenarioKind;
 
 fn rt_config_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../rt-config")
@@ -282,7 +283,7 @@ fn unknown_keys_list_the_expected_ones() {
     let e = err("[ratez]\nmaster_hz = 1\n");
     assert!(
         e.starts_with(
-            "x.toml:1:2: unknown key `ratez` in the top level; expected one of experiment, rates,"
+            "x.toml:1:2: unknown key `ratez` in the top level; expected one of experiment, scenario, rates,"
         ),
         "{e}"
     );
@@ -599,4 +600,97 @@ fn resolved_json_round_trips() {
         assert_eq!(back, original);
         assert_eq!(back.resolved_json(), json);
     }
+}
+
+#[test]
+fn scenario_presets_and_their_keys() {
+    let paper = Experiment::embedded_default().unwrap();
+    assert_eq!(paper.scenario, ScenarioKind::Vehicle);
+    // The vehicle's resolved config has no scenario sections at all.
+    let json = paper.resolved_json();
+    for key in ["scenario", "two_mass_pd", "wall_contact"] {
+        assert!(json.get(key).is_none(), "{key} in the vehicle's config");
+    }
+
+    let tm = Experiment::embedded("two_mass_pd").unwrap();
+    assert_eq!(tm.scenario, ScenarioKind::TwoMassPd);
+    assert_eq!((tm.master_hz, tm.slave_hz), (1000.0, 1000.0));
+    let p = tm.two_mass_pd;
+    assert_eq!(
+        (p.mass_kg, p.damping_n_s_m, p.kp_n_m, p.kd_n_s_m),
+        (1.0, 0.5, 20.0, 2.0)
+    );
+    assert_eq!((p.x0_master_m, p.v0_master_m_s), (0.0, 0.1));
+    for l in [&tm.link_forward, &tm.link_backward] {
+        assert_eq!(l.delay, DelayModel::Constant { delay_s: 0.1 });
+        assert_eq!(l.loss, LossModel::None);
+        assert_eq!(l.relay_period_s, None);
+    }
+    assert_eq!(tm.resolved_json()["scenario"]["kind"], "two_mass_pd");
+    let stiff = Experiment::embedded("two_mass_pd_stiff").unwrap();
+    assert_eq!(
+        (stiff.two_mass_pd.mass_kg, stiff.two_mass_pd.kp_n_m),
+        (0.5, 50.0)
+    );
+
+    let wall = Experiment::embedded("wall_contact").unwrap();
+    assert_eq!(wall.scenario, ScenarioKind::WallContact);
+    let w = wall.wall_contact;
+    assert_eq!(
+        (w.wall_position_m, w.wall_stiffness_n_m, w.human_target_m),
+        (0.05, 10_000.0, 0.1)
+    );
+    assert_eq!(
+        wall.resolved_json()["wall_contact"]["wall"]["stiffness_n_m"],
+        10_000.0
+    );
+
+    // Overrides reach the new keys like any other.
+    let softer = wall
+        .with_overrides(&ov(&[("wall_contact.wall.stiffness_n_m", "2000")]))
+        .unwrap();
+    assert_eq!(softer.wall_contact.wall_stiffness_n_m, 2000.0);
+    // A vehicle config that sets a scenario key lists it (nothing is lost).
+    let set = parse("[two_mass_pd]\nkp_n_m = 7\n").unwrap();
+    assert_eq!(set.scenario, ScenarioKind::Vehicle);
+    assert_eq!(set.resolved_json()["two_mass_pd"]["kp_n_m"], 7.0);
+}
+
+#[test]
+fn scenario_errors_name_the_key() {
+    assert_eq!(
+        err("[scenario]\nkind = \"three_body\"\n"),
+        "x.toml:2:8: scenario.kind: expected one of vehicle, two_mass_pd, wall_contact (got \"three_body\")"
+    );
+    // The PD coupling needs both sides on one period.
+    assert_eq!(
+        err("[scenario]\nkind = \"two_mass_pd\"\n[rates]\nslave_hz = 500\n"),
+        "x.toml:4:12: rates.slave_hz: must equal rates.master_hz for scenario.kind = \"two_mass_pd\" (got 500 != 1000)"
+    );
+    assert!(err("[scenario]\nkind = \"wall_contact\"\n").contains(
+        "rates.slave_hz: must equal rates.master_hz for scenario.kind = \"wall_contact\""
+    ));
+    assert_eq!(
+        err("[two_mass_pd]\nmass_kg = 0\n"),
+        "x.toml:2:11: two_mass_pd.mass_kg: must be > 0 (got 0)"
+    );
+    assert!(err("[two_mass_pd]\nkd_n_s_m = -1\n").contains("two_mass_pd.kd_n_s_m: must be >= 0"));
+    assert_eq!(
+        err("[wall_contact.wall]\nstiffness_n_m = -5\n"),
+        "x.toml:2:17: wall_contact.wall.stiffness_n_m: must be >= 0 (got -5)"
+    );
+    assert!(
+        err("[wall_contact.human]\napproach_speed_m_s = 0\n")
+            .contains("wall_contact.human.approach_speed_m_s: must be > 0")
+    );
+    assert!(
+        err("[wall_contact.slave]\nkp = 1\n").contains(
+            "unknown key `kp` in [wall_contact.slave]; expected one of mass_kg, damping_n_s_m, kp_n_m, kd_n_s_m"
+        )
+    );
+    let e = err("[two_mass_pd]\nx0_master_m = nan\n");
+    assert!(
+        e.contains("two_mass_pd.x0_master_m: must be a finite number"),
+        "{e}"
+    );
 }

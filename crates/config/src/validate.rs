@@ -13,7 +13,9 @@ use crate::ctx::Ctx;
 use crate::error::{ConfigError, io_reason};
 use crate::file::{DelayName, File, LinkDir, LossName, ReorderName, WaveformName};
 use crate::units::ObserverUnits;
-use crate::{Experiment, MasterForceUnit, Provenance};
+use crate::{
+    Experiment, MasterForceUnit, Provenance, ScenarioKind, TwoMassPdParams, WallContactParams,
+};
 
 type Result<T> = std::result::Result<T, ConfigError>;
 
@@ -94,6 +96,21 @@ pub(crate) fn experiment(
             format!("must be <= rates.master_hz (got {slave_hz} > {master_hz})"),
         ));
     }
+
+    let scenario = f.scenario.kind;
+    // The PD coupling (two_mass_pd) and the contact loop (wall_contact)
+    // act on both sides every period against the other side's state of
+    // the same instant minus the delay: one period for both.
+    if scenario != ScenarioKind::Vehicle && slave_hz != master_hz {
+        return Err(ctx.invalid_at(
+            &["rates.slave_hz", "rates.master_hz", "scenario.kind"],
+            format!(
+                "must equal rates.master_hz for scenario.kind = \"{scenario}\" (got {slave_hz} != {master_hz})"
+            ),
+        ));
+    }
+    let two_mass_pd = two_mass_pd(f, ctx)?;
+    let wall_contact = wall_contact(f, ctx)?;
 
     let o = &f.operator;
     let operator = OperatorParams {
@@ -235,6 +252,7 @@ pub(crate) fn experiment(
     Ok(Experiment {
         origin: ctx.origin.to_string(),
         name: e.name.clone(),
+        scenario,
         duration_s,
         seed: e.seed,
         pc_modes,
@@ -252,10 +270,51 @@ pub(crate) fn experiment(
         units,
         link_forward,
         link_backward,
+        two_mass_pd,
+        wall_contact,
         realtime,
         runtime,
         output,
         provenance: Provenance { file, ..provenance },
+    })
+}
+
+fn two_mass_pd(f: &File, ctx: &Ctx<'_>) -> Result<TwoMassPdParams> {
+    let t = &f.two_mass_pd;
+    let k = |name: &str| format!("two_mass_pd.{name}");
+    Ok(TwoMassPdParams {
+        mass_kg: ctx.positive(&k("mass_kg"), t.mass_kg)?,
+        damping_n_s_m: ctx.non_negative(&k("damping_n_s_m"), t.damping_n_s_m)?,
+        kp_n_m: ctx.non_negative(&k("kp_n_m"), t.kp_n_m)?,
+        kd_n_s_m: ctx.non_negative(&k("kd_n_s_m"), t.kd_n_s_m)?,
+        x0_master_m: ctx.finite(&k("x0_master_m"), t.x0_master_m)?,
+        x0_slave_m: ctx.finite(&k("x0_slave_m"), t.x0_slave_m)?,
+        v0_master_m_s: ctx.finite(&k("v0_master_m_s"), t.v0_master_m_s)?,
+        v0_slave_m_s: ctx.finite(&k("v0_slave_m_s"), t.v0_slave_m_s)?,
+        force_limit_n: ctx.positive(&k("force_limit_n"), t.force_limit_n)?,
+    })
+}
+
+fn wall_contact(f: &File, ctx: &Ctx<'_>) -> Result<WallContactParams> {
+    let w = &f.wall_contact;
+    let k = |name: &str| format!("wall_contact.{name}");
+    Ok(WallContactParams {
+        human_stiffness_n_m: ctx.non_negative(&k("human.stiffness_n_m"), w.human.stiffness_n_m)?,
+        human_damping_n_s_m: ctx.non_negative(&k("human.damping_n_s_m"), w.human.damping_n_s_m)?,
+        human_target_m: ctx.finite(&k("human.target_m"), w.human.target_m)?,
+        human_approach_speed_m_s: ctx
+            .positive(&k("human.approach_speed_m_s"), w.human.approach_speed_m_s)?,
+        master_mass_kg: ctx.positive(&k("master.mass_kg"), w.master.mass_kg)?,
+        master_damping_n_s_m: ctx
+            .non_negative(&k("master.damping_n_s_m"), w.master.damping_n_s_m)?,
+        slave_mass_kg: ctx.positive(&k("slave.mass_kg"), w.slave.mass_kg)?,
+        slave_damping_n_s_m: ctx.non_negative(&k("slave.damping_n_s_m"), w.slave.damping_n_s_m)?,
+        slave_kp_n_m: ctx.non_negative(&k("slave.kp_n_m"), w.slave.kp_n_m)?,
+        slave_kd_n_s_m: ctx.non_negative(&k("slave.kd_n_s_m"), w.slave.kd_n_s_m)?,
+        wall_position_m: ctx.finite(&k("wall.position_m"), w.wall.position_m)?,
+        wall_stiffness_n_m: ctx.non_negative(&k("wall.stiffness_n_m"), w.wall.stiffness_n_m)?,
+        wall_damping_n_s_m: ctx.non_negative(&k("wall.damping_n_s_m"), w.wall.damping_n_s_m)?,
+        force_limit_n: ctx.positive(&k("force_limit_n"), w.force_limit_n)?,
     })
 }
 
