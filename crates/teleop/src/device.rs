@@ -45,3 +45,43 @@ impl Device for SlaveSide {
         SlaveSide::step(self, t_s, dt_s, input)
     }
 }
+
+/// The scenario devices forward to their inherent `step`, like the vehicle's.
+macro_rules! device {
+    ($ty:ty, $in:ty, $out:ty, $row:ty) => {
+        impl Device for $ty {
+            type In = $in;
+            type Out = $out;
+            type Row = $row;
+            #[inline]
+            fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&$in>) -> ($row, $out) {
+                <$ty>::step(self, t_s, dt_s, input)
+            }
+        }
+    };
+}
+
+device!(
+    crate::two_mass::TwoMassMaster,
+    FeedbackIn,
+    CommandOut,
+    crate::two_mass::TwoMassMasterRow
+);
+device!(
+    crate::two_mass::TwoMassSlave,
+    CommandIn,
+    FeedbackOut,
+    crate::two_mass::TwoMassSlaveRow
+);
+device!(
+    crate::wall::WallMaster,
+    FeedbackIn,
+    CommandOut,
+    crate::wall::WallMasterRow
+);
+device!(
+    crate::wall::WallSlave,
+    CommandIn,
+    FeedbackOut,
+    crate::wall::WallSlaveRow
+);

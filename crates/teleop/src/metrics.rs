@@ -116,5 +116,18 @@ impl MetricsAccumulator {
 }
 
 fn ratio(n: u64, d: u64) -> f64 {
-    if d == 0 { 0.0 } else { n as f64 / d as f64 }
+    crate::row::fraction(n, d)
+}
+
+impl crate::row::Accumulate<MasterRow, SlaveRow> for MetricsAccumulator {
+    type Metrics = Metrics;
+    fn on_master(&mut self, r: &MasterRow, dt_s: f64) {
+        MetricsAccumulator::on_master(self, r, dt_s);
+    }
+    fn on_slave(&mut self, r: &SlaveRow, dt_s: f64) {
+        MetricsAccumulator::on_slave(self, r, dt_s);
+    }
+    fn finish(&self) -> Metrics {
+        MetricsAccumulator::finish(self)
+    }
 }
