@@ -1,10 +1,29 @@
 //! Argument pieces shared by the commands.
 
 use anyhow::{Context, Result, bail};
-use config::Experiment;
+use config::{Experiment, ScenarioKind};
 use ptdpc::PcMode;
+use report::ScenarioPlots;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use teleop::Scenario;
+
+/// A command's work for whichever scenario the config names. The CLI's
+/// dispatch (`teleop::dispatch` for the crates that need only
+/// `teleop::Scenario`): the commands also draw the scenario's figures.
+pub trait PerScenario {
+    type Output;
+    fn call<S: ScenarioPlots>(self) -> Self::Output;
+}
+
+/// Calls `f` with the scenario type of `kind`.
+pub fn per_scenario<F: PerScenario>(kind: ScenarioKind, f: F) -> F::Output {
+    match kind {
+        ScenarioKind::Vehicle => f.call::<teleop::Vehicle>(),
+        ScenarioKind::TwoMassPd => f.call::<teleop::TwoMassPd>(),
+        ScenarioKind::WallContact => f.call::<teleop::WallContact>(),
+    }
+}
 
 /// Loads `--config FILE`, or the embedded default preset (paper.toml).
 pub fn load_experiment(path: Option<&Path>) -> Result<Experiment> {
@@ -72,34 +91,43 @@ impl LazyProgress {
 }
 
 /// One run's summary for report.json, the same for `sim` and `run`: the
-/// paper's metrics from the shared accumulator, plus whatever the driver
+/// scenario's metrics from the shared accumulator (the vehicle's also as
+/// the paper's named figures at the top level), plus whatever the driver
 /// adds (`timing` for real time, `link` accounting, ...).
-pub fn run_summary(
+pub fn run_summary<S: Scenario>(
     mode: PcMode,
-    m: &teleop::Metrics,
+    m: &S::Metrics,
     simulated_s: f64,
     wall_s: f64,
     timing: Option<serde_json::Value>,
     mut extra: serde_json::Map<String, serde_json::Value>,
 ) -> report::RunSummary {
-    let e = &m.channel_energy_j;
     extra.insert(
         "metrics".into(),
         serde_json::to_value(m).unwrap_or_default(),
     );
+    // Only the vehicle's metrics are the paper's figures.
+    let vehicle = (m as &dyn std::any::Any)
+        .downcast_ref::<teleop::Metrics>()
+        .map(|m| {
+            let e = &m.channel_energy_j;
+            report::VehicleSummary {
+                human_effort_nms: m.human_effort_nms,
+                iae_command_rad_s: m.iae_command_rad_s,
+                iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
+                iae_actual_rad_s: m.iae_actual_rad_s,
+                channel_energy_j: report::ChannelEnergy {
+                    master_port_in_j: e.master_port_in_j,
+                    slave_port_out_j: e.slave_port_out_j,
+                    master_pc_dissipated_j: e.master_pc_dissipated_j,
+                    slave_pc_dissipated_j: e.slave_pc_dissipated_j,
+                    net_channel_j: e.net_channel_j,
+                },
+            }
+        });
     report::RunSummary {
         pc: mode.name().to_string(),
-        human_effort_nms: m.human_effort_nms,
-        iae_command_rad_s: m.iae_command_rad_s,
-        iae_command_without_pc_rad_s: m.iae_command_without_pc_rad_s,
-        iae_actual_rad_s: m.iae_actual_rad_s,
-        channel_energy_j: report::ChannelEnergy {
-            master_port_in_j: e.master_port_in_j,
-            slave_port_out_j: e.slave_port_out_j,
-            master_pc_dissipated_j: e.master_pc_dissipated_j,
-            slave_pc_dissipated_j: e.slave_pc_dissipated_j,
-            net_channel_j: e.net_channel_j,
-        },
+        vehicle,
         simulated_s,
         wall_s,
         timing,
@@ -107,30 +135,54 @@ pub fn run_summary(
     }
 }
 
+/// The metrics table printed after `sim` and `run`: the vehicle's beside
+/// the paper's figures, any other scenario's own headline metrics.
+pub fn metrics_table<S: Scenario>(
+    summaries: &[report::RunSummary],
+    metrics: &[S::Metrics],
+) -> String {
+    if S::KIND == ScenarioKind::Vehicle {
+        return report::render_metrics_table(summaries);
+    }
+    let runs: Vec<(&str, Vec<(&str, f64)>)> = summaries
+        .iter()
+        .zip(metrics)
+        .map(|(r, m)| (r.pc.as_str(), S::headline(m)))
+        .collect();
+    report::render_named_table(&runs)
+}
+
 /// The telemetry of one run, `<out>/<pc>/{master,slave}.csv`, when the
 /// config asks for it.
-pub fn write_telemetry(
+pub fn write_telemetry<S: Scenario>(
     out: &report::OutputDir,
     exp: &Experiment,
     mode: PcMode,
-    master: &[teleop::MasterRow],
-    slave: &[teleop::SlaveRow],
+    master: &[S::MasterRow],
+    slave: &[S::SlaveRow],
 ) -> Result<()> {
     let dir = out.path(mode.name());
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     if exp.output.telemetry {
-        report::write_master_csv(dir.join("master.csv"), master)?;
-        report::write_slave_csv(dir.join("slave.csv"), slave)?;
+        record::csv::write_rows(&dir.join("master.csv"), master)?;
+        record::csv::write_rows(&dir.join("slave.csv"), slave)?;
     }
     Ok(())
 }
 
-/// The paper's figures per run and the error comparison, `<out>/plots/`,
-/// when the config asks for them.
-pub fn write_plots(
+/// One run's mode and rows.
+pub type ModeRows<'a, S> = (
+    PcMode,
+    &'a [<S as Scenario>::MasterRow],
+    &'a [<S as Scenario>::SlaveRow],
+);
+
+/// Each run's figures and the comparison of all runs, `<out>/plots/`, when
+/// the config asks for them (the vehicle's: the paper's figures).
+pub fn write_plots<S: ScenarioPlots>(
     out: &report::OutputDir,
     exp: &Experiment,
-    runs: &[(PcMode, &[teleop::MasterRow], &[teleop::SlaveRow])],
+    runs: &[ModeRows<'_, S>],
 ) -> Result<()> {
     if !exp.output.plots || runs.is_empty() {
         return Ok(());
@@ -138,10 +190,10 @@ pub fn write_plots(
     let plots = out.path("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
     for (mode, master, slave) in runs {
-        report::plot_run(&plots, mode.name(), master, slave)?;
+        S::plot_run(&plots, mode.name(), master, slave)?;
     }
-    let series: Vec<(&str, &[teleop::SlaveRow])> =
-        runs.iter().map(|(m, _, s)| (m.name(), *s)).collect();
-    report::plot_comparison(&plots, &series)?;
+    let series: Vec<report::RunRows<'_, S::MasterRow, S::SlaveRow>> =
+        runs.iter().map(|(m, a, b)| (m.name(), *a, *b)).collect();
+    S::plot_comparison(&plots, &series)?;
     Ok(())
 }

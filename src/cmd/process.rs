@@ -112,9 +112,15 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {
-        Which::Master => runtime::run_master(&exp, &opts),
-        Which::Slave => runtime::run_slave(&exp, &opts),
         Which::Shim => runtime::run_shim(&exp, &opts),
+        side => teleop::dispatch(
+            exp.scenario,
+            SideProcess {
+                exp: &exp,
+                opts: &opts,
+                role: side.role(),
+            },
+        ),
     };
     match outcome {
         Ok(r) => {
@@ -126,6 +132,27 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(130))
         }
         Err(e) => Err(e).with_context(|| format!("{} process", which.name())),
+    }
+}
+
+/// A master or slave process with the devices of the config's scenario:
+/// the runtime is generic over the device, the choice is made here.
+struct SideProcess<'a> {
+    exp: &'a config::Experiment,
+    opts: &'a ProcessOpts,
+    role: protocol::Role,
+}
+
+impl teleop::ScenarioFn for SideProcess<'_> {
+    type Output = Result<ProcessResult, RuntimeError>;
+    fn call<S: teleop::Scenario>(self) -> Self::Output {
+        let (exp, opts) = (self.exp, self.opts);
+        match self.role {
+            protocol::Role::Master => {
+                runtime::run_side(exp, opts, self.role, S::master(exp, opts.pc)?)
+            }
+            _ => runtime::run_side(exp, opts, self.role, S::slave(exp, opts.pc)?),
+        }
     }
 }
 

@@ -3,12 +3,18 @@
 //! timing of every loop and hop, what real-time settings were applied, and
 //! any process faults.
 
-use super::common::{load_experiment, pc_modes, run_summary, write_plots, write_telemetry};
+use super::common::{
+    PerScenario, load_experiment, metrics_table, pc_modes, per_scenario, run_summary, write_plots,
+    write_telemetry,
+};
 use anyhow::{Context, Result};
-use report::{OutputDir, Report, RunSummary};
+use config::Experiment;
+use ptdpc::PcMode;
+use report::{OutputDir, Report, RunSummary, ScenarioPlots};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use supervise::{ModeRun, SupervisorOpts};
+use teleop::Scenario;
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -30,13 +36,13 @@ pub struct RunArgs {
 }
 
 /// The report's run summary of one real-time mode (same keys as `sim`, plus `timing`).
-fn summary(run: &ModeRun) -> RunSummary {
+fn summary<S: Scenario>(run: &ModeRun<S>) -> RunSummary {
     let mut extra = serde_json::Map::new();
     extra.insert("link".into(), run.link.clone());
     if run.interrupted {
         extra.insert("interrupted".into(), serde_json::Value::Bool(true));
     }
-    run_summary(
+    run_summary::<S>(
         run.mode,
         &run.metrics,
         run.simulated_s,
@@ -49,7 +55,7 @@ fn summary(run: &ModeRun) -> RunSummary {
 /// `realtime`: per process, what was asked for, what the kernel gave, and
 /// what was not applied (first incarnation of the first mode; the others
 /// run with the same settings).
-fn realtime_json(runs: &[ModeRun]) -> serde_json::Value {
+fn realtime_json<S: Scenario>(runs: &[ModeRun<S>]) -> serde_json::Value {
     let mut out = serde_json::Map::new();
     if let Some(run) = runs.first() {
         for p in run.processes.iter().filter(|p| p.incarnation == 0) {
@@ -90,7 +96,48 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         duration_s: exp.duration_s,
         live_interval_s: None,
     };
-    let runs = supervise::supervisor::run(&exp, &opts, &modes, &|m| {
+    let interrupted = per_scenario(
+        exp.scenario,
+        RealTime {
+            exp: &exp,
+            opts: &opts,
+            modes: &modes,
+            out: &out,
+        },
+    )?;
+    let interrupted = interrupted || rt::signals::stop_requested();
+    let final_dir = out.finish()?;
+    println!("wrote {}", final_dir.display());
+    Ok(if interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The supervised runs of whichever scenario the config names; whether one
+/// was interrupted.
+struct RealTime<'a> {
+    exp: &'a Experiment,
+    opts: &'a SupervisorOpts,
+    modes: &'a [PcMode],
+    out: &'a OutputDir,
+}
+
+impl PerScenario for RealTime<'_> {
+    type Output = Result<bool>;
+    fn call<S: ScenarioPlots>(self) -> Result<bool> {
+        run_all::<S>(self.exp, self.opts, self.modes, self.out)
+    }
+}
+
+fn run_all<S: ScenarioPlots>(
+    exp: &Experiment,
+    opts: &SupervisorOpts,
+    modes: &[PcMode],
+    out: &OutputDir,
+) -> Result<bool> {
+    let runs = supervise::supervisor::run::<S>(exp, opts, modes, &|m| {
         out.path(m.name()).join("processes")
     })
     .context("running the real-time processes")?;
@@ -98,7 +145,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let mut summaries = Vec::new();
     let mut faults = Vec::new();
     for run in &runs {
-        write_telemetry(&out, &exp, run.mode, &run.master, &run.slave)?;
+        write_telemetry::<S>(out, exp, run.mode, &run.master, &run.slave)?;
         summaries.push(summary(run));
         faults.extend(run.faults.iter().cloned());
     }
@@ -106,7 +153,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         .iter()
         .map(|r| (r.mode, r.master.as_slice(), r.slave.as_slice()))
         .collect();
-    write_plots(&out, &exp, &series)?;
+    write_plots::<S>(out, exp, &series)?;
     let mut extra = serde_json::Map::new();
     extra.insert("realtime".into(), realtime_json(&runs));
     extra.insert("faults".into(), serde_json::to_value(&faults)?);
@@ -116,7 +163,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         extra,
     };
     report::write_report_json(out.path("report.json"), &report)?;
-    println!("{}", report::render_metrics_table(&report.runs));
+    let metrics: Vec<S::Metrics> = runs.iter().map(|r| r.metrics).collect();
+    println!("{}", metrics_table::<S>(&report.runs, &metrics));
     for run in &runs {
         println!("timing, pc = {}:", run.mode.name());
         let rows: Vec<(&str, &rt::Percentiles)> =
@@ -135,12 +183,5 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             f.safe_state_s
         );
     }
-    let interrupted = runs.iter().any(|r| r.interrupted) || rt::signals::stop_requested();
-    let final_dir = out.finish()?;
-    println!("wrote {}", final_dir.display());
-    Ok(if interrupted {
-        ExitCode::from(130)
-    } else {
-        ExitCode::SUCCESS
-    })
+    Ok(runs.iter().any(|r| r.interrupted))
 }

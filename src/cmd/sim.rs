@@ -1,10 +1,13 @@
 //! `telepass sim`: the experiment in the lockstep simulator.
 
 use super::common::{
-    LazyProgress, load_experiment, pc_modes, run_summary, write_plots, write_telemetry,
+    LazyProgress, PerScenario, load_experiment, metrics_table, pc_modes, per_scenario, run_summary,
+    write_plots, write_telemetry,
 };
 use anyhow::{Context, Result};
-use report::{OutputDir, Report, RunSummary};
+use config::Experiment;
+use ptdpc::PcMode;
+use report::{OutputDir, Report, RunSummary, ScenarioPlots};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -25,7 +28,7 @@ pub struct SimArgs {
 }
 
 /// The report's run summary of one simulated run.
-pub fn summary(run: &sim::SimRun) -> RunSummary {
+pub fn summary<S: teleop::Scenario>(run: &sim::SimRun<S>) -> RunSummary {
     let mut extra = serde_json::Map::new();
     extra.insert(
         "link".into(),
@@ -34,7 +37,7 @@ pub fn summary(run: &sim::SimRun) -> RunSummary {
             "backward": link_stats_json(&run.backward, run.rejected_backward),
         }),
     );
-    run_summary(
+    run_summary::<S>(
         run.mode,
         &run.metrics,
         run.simulated_s,
@@ -66,15 +69,46 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
     let out_dir = args.out.unwrap_or_else(|| exp.output.dir.clone());
     let out = OutputDir::create(&out_dir)
         .with_context(|| format!("creating output folder {}", out_dir.display()))?;
+    per_scenario(
+        exp.scenario,
+        Simulate {
+            exp: &exp,
+            modes: &modes,
+            out: &out,
+        },
+    )?;
+    let final_dir = out.finish()?;
+    println!("wrote {}", final_dir.display());
+    Ok(ExitCode::SUCCESS)
+}
 
+/// The runs of whichever scenario the config names.
+struct Simulate<'a> {
+    exp: &'a Experiment,
+    modes: &'a [PcMode],
+    out: &'a OutputDir,
+}
+
+impl PerScenario for Simulate<'_> {
+    type Output = Result<()>;
+    fn call<S: ScenarioPlots>(self) -> Result<()> {
+        simulate_all::<S>(self.exp, self.modes, self.out)
+    }
+}
+
+fn simulate_all<S: ScenarioPlots>(
+    exp: &Experiment,
+    modes: &[PcMode],
+    out: &OutputDir,
+) -> Result<()> {
     let mut runs = Vec::new();
     let mut summaries = Vec::new();
-    for mode in modes {
+    for &mode in modes {
         let mut bar = LazyProgress::new(mode.name());
-        let run = sim::engine::simulate_with_progress(&exp, mode, true, &mut |f| bar.set(f))
+        let run = sim::engine::simulate_with_progress::<S>(exp, mode, true, &mut |f| bar.set(f))
             .with_context(|| format!("simulating with pc = {}", mode.name()))?;
         bar.finish();
-        write_telemetry(&out, &exp, mode, &run.master, &run.slave)?;
+        write_telemetry::<S>(out, exp, mode, &run.master, &run.slave)?;
         summaries.push(summary(&run));
         runs.push(run);
     }
@@ -82,15 +116,14 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
         .iter()
         .map(|r| (r.mode, r.master.as_slice(), r.slave.as_slice()))
         .collect();
-    write_plots(&out, &exp, &series)?;
+    write_plots::<S>(out, exp, &series)?;
+    let metrics: Vec<S::Metrics> = runs.iter().map(|r| r.metrics).collect();
     let report = Report {
         config: exp.resolved_json(),
         runs: summaries,
         extra: serde_json::Map::new(),
     };
     report::write_report_json(out.path("report.json"), &report)?;
-    println!("{}", report::render_metrics_table(&report.runs));
-    let final_dir = out.finish()?;
-    println!("wrote {}", final_dir.display());
-    Ok(ExitCode::SUCCESS)
+    println!("{}", metrics_table::<S>(&report.runs, &metrics));
+    Ok(())
 }

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use ptdpc::PcMode;
 use report::OutputDir;
 use sim::perturb::{PerturbSpec, run_perturb};
-use sim::sweep::{Axis, CellResult, parse_values, run_sweep};
+use sim::sweep::{Axis, CellResult, default_gain_axis, heat_legend, parse_values, run_sweep};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,9 +19,11 @@ pub struct SweepArgs {
     /// Mean one-way delay values (s), both directions: `start:stop:n` or `a,b,c`.
     #[arg(long, default_value = "0.05:0.5:10")]
     delays: String,
-    /// Force-reflection gain values (Nm per lbf): `start:stop:n` or `a,b,c`.
-    #[arg(long, default_value = "0.001:0.03:10")]
-    gains: String,
+    /// Values of the scenario's gain, `start:stop:n` or `a,b,c`: the vehicle's
+    /// force-reflection gain (Nm per lbf; default 0.001:0.03:10), two_mass_pd's
+    /// Kp (N/m; 5:100:10), wall_contact's wall stiffness (N/m; 1000:20000:10).
+    #[arg(long)]
+    gains: Option<String>,
     /// Extra axis over any config key, e.g. `--axis ptdpc.master.b=20,80,320`. Repeatable.
     #[arg(long = "axis", value_name = "KEY=VALUES")]
     axes: Vec<String>,
@@ -64,6 +66,12 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     let out = OutputDir::create(&out_dir)
         .with_context(|| format!("creating output folder {}", out_dir.display()))?;
     if args.perturb {
+        if exp.scenario != config::ScenarioKind::Vehicle {
+            bail!(
+                "--perturb draws the vehicle's plant parameters; scenario {} has a grid sweep only",
+                exp.scenario
+            );
+        }
         perturb(&args, &exp, &out)?;
     } else {
         grid(&args, &exp, &out)?;
@@ -83,14 +91,16 @@ fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<(
     } else {
         pc_modes(Some(&args.pc), exp)?
     };
+    let (gain_key, gain_default, gain_label) = default_gain_axis(exp.scenario);
     let mut axes = vec![
         Axis {
             key: "delay_s".into(),
             values: parse_values(&args.delays).map_err(|e| anyhow::anyhow!("--delays {e}"))?,
         },
         Axis {
-            key: "coupling.feedback_gain_nm_per_lbf".into(),
-            values: parse_values(&args.gains).map_err(|e| anyhow::anyhow!("--gains {e}"))?,
+            key: gain_key.into(),
+            values: parse_values(args.gains.as_deref().unwrap_or(gain_default))
+                .map_err(|e| anyhow::anyhow!("--gains {e}"))?,
         },
     ];
     for spec in &args.axes {
@@ -123,12 +133,18 @@ fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<(
     let wall = started.elapsed().as_secs_f64();
     write_grid_csv(&out.path("sweep.csv"), &axes, &results)?;
     for mode in &modes {
-        heatmaps(out, &axes, &results, mode.name())?;
+        heatmaps(out, exp, &axes, &results, mode.name(), gain_label)?;
     }
-    print_grid_summary(&axes, &modes, &results);
+    print_grid_summary(exp.scenario, &axes, &modes, &results);
     println!(
-        "{} cells × 2 runs of {:.0} s each in {:.2} s wall",
+        "{} cells × {} of {:.0} s each in {:.2} s wall",
         results.len(),
+        // The vehicle's cells run the preset and a step test; the others one run.
+        if exp.scenario == config::ScenarioKind::Vehicle {
+            "2 runs"
+        } else {
+            "1 run"
+        },
         exp.duration_s,
         wall
     );
@@ -140,27 +156,27 @@ fn write_grid_csv(path: &std::path::Path, axes: &[Axis], results: &[CellResult])
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
     );
     let keys: Vec<&str> = axes.iter().map(|a| a.key.as_str()).collect();
+    let columns: Vec<&str> = results
+        .first()
+        .map(|r| r.columns.iter().map(|(k, _)| *k).collect())
+        .unwrap_or_default();
     writeln!(
         f,
-        "pc,{},stable,residual_ratio,step_net_channel_j,tracking_error_ratio,human_effort_nms,iae_command_rad_s,iae_actual_rad_s,master_pc_active_fraction,slave_pc_active_fraction",
-        keys.join(",")
+        "pc,{},stable,residual_ratio,{}",
+        keys.join(","),
+        columns.join(",")
     )?;
     for r in results {
         let point: Vec<String> = r.point.iter().map(|(_, v)| format!("{v}")).collect();
+        let values: Vec<String> = r.columns.iter().map(|(_, v)| format!("{v}")).collect();
         writeln!(
             f,
-            "{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{}",
             r.pc,
             point.join(","),
             r.stable,
             r.residual_ratio,
-            r.step_net_channel_j,
-            r.tracking_error_ratio,
-            r.human_effort_nms,
-            r.iae_command_rad_s,
-            r.iae_actual_rad_s,
-            r.master_pc_active_fraction,
-            r.slave_pc_active_fraction
+            values.join(",")
         )?;
     }
     f.flush()?;
@@ -170,7 +186,14 @@ fn write_grid_csv(path: &std::path::Path, axes: &[Axis], results: &[CellResult])
 /// One heat map per mode over the first two axes (extra axes: one map per
 /// combination is too many; the CSV holds them all, the map uses the first
 /// value of every extra axis).
-fn heatmaps(out: &OutputDir, axes: &[Axis], results: &[CellResult], mode: &str) -> Result<()> {
+fn heatmaps(
+    out: &OutputDir,
+    exp: &config::Experiment,
+    axes: &[Axis],
+    results: &[CellResult],
+    mode: &str,
+    gain_label: &str,
+) -> Result<()> {
     let (xs, ys) = (&axes[0].values, &axes[1].values);
     let mut cells = vec![f64::NAN; xs.len() * ys.len()];
     let mut unstable = vec![false; xs.len() * ys.len()];
@@ -187,28 +210,47 @@ fn heatmaps(out: &OutputDir, axes: &[Axis], results: &[CellResult], mode: &str) 
         let ix = xs.iter().position(|x| *x == r.point[0].1);
         let iy = ys.iter().position(|y| *y == r.point[1].1);
         if let (Some(ix), Some(iy)) = (ix, iy) {
-            cells[iy * xs.len() + ix] = r.tracking_error_ratio;
+            cells[iy * xs.len() + ix] = r.heat;
             unstable[iy * xs.len() + ix] = !r.stable;
         }
     }
+    let title = match exp.scenario {
+        config::ScenarioKind::Vehicle => {
+            format!("{mode}: wheel tracking error ratio (X = unstable)")
+        }
+        other => format!("{other}, {mode}: {} (X = unstable)", heat_legend(other)),
+    };
     report::plot_heatmap_with_marks(
         out.path(format!("heatmap_{mode}.png")),
-        &format!("{mode}: wheel tracking error ratio (X = unstable)"),
+        &title,
         "mean one-way delay (s)",
         xs,
-        "force reflection gain (Nm/lbf)",
+        gain_label,
         ys,
         &cells,
-        "∫|x_m − x_hd| / ∫|x_hd|",
+        heat_legend(exp.scenario),
         &unstable,
     )?;
     Ok(())
 }
 
-fn print_grid_summary(axes: &[Axis], modes: &[PcMode], results: &[CellResult]) {
-    println!(
-        "highest stable force-reflection gain per delay (step test, residual ≤ 10 % of amplitude):"
-    );
+fn print_grid_summary(
+    kind: config::ScenarioKind,
+    axes: &[Axis],
+    modes: &[PcMode],
+    results: &[CellResult],
+) {
+    match kind {
+        config::ScenarioKind::Vehicle => println!(
+            "highest stable force-reflection gain per delay (step test, residual ≤ 10 % of amplitude):"
+        ),
+        config::ScenarioKind::TwoMassPd => println!(
+            "highest stable Kp per delay (mode velocity envelope not growing from the 3rd to the 4th quarter, no saturation):"
+        ),
+        config::ScenarioKind::WallContact => println!(
+            "highest stable wall stiffness per delay (contact kept through the last 40 %, force std ≤ 10 % of its mean):"
+        ),
+    }
     print!("{:>10}", "delay_s");
     for m in modes {
         print!("{:>12}", m.name());
@@ -233,14 +275,15 @@ fn print_grid_summary(axes: &[Axis], modes: &[PcMode], results: &[CellResult]) {
     for m in modes {
         let mine: Vec<&CellResult> = results.iter().filter(|r| r.pc == m.name()).collect();
         let stable = mine.iter().filter(|r| r.stable).count();
-        let mut tracking: Vec<f64> = mine.iter().map(|r| r.tracking_error_ratio).collect();
-        tracking.sort_by(f64::total_cmp);
-        let median = tracking
-            .get(tracking.len() / 2)
-            .copied()
-            .unwrap_or(f64::NAN);
+        let mut heat: Vec<f64> = mine.iter().map(|r| r.heat).collect();
+        heat.sort_by(f64::total_cmp);
+        let median = heat.get(heat.len() / 2).copied().unwrap_or(f64::NAN);
+        let what = match kind {
+            config::ScenarioKind::Vehicle => "tracking error ratio".to_string(),
+            other => heat_legend(other).to_string(),
+        };
         println!(
-            "{:>6}: {stable}/{} cells stable, median tracking error ratio {median:.3}",
+            "{:>6}: {stable}/{} cells stable, median {what} {median:.3}",
             m.name(),
             mine.len()
         );

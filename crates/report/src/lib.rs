@@ -18,11 +18,14 @@ pub use csv_out::{
 pub use error::ReportError;
 pub use output_dir::OutputDir;
 pub use plots::{
-    fonts_available, plot_comparison, plot_heatmap, plot_heatmap_with_marks, plot_run,
+    RunRows, ScenarioPlots, fonts_available, plot_comparison, plot_heatmap,
+    plot_heatmap_with_marks, plot_run,
 };
 
-pub use summary::{ChannelEnergy, Report, RunSummary, read_report_json, write_report_json};
-pub use table::render_metrics_table;
+pub use summary::{
+    ChannelEnergy, Report, RunSummary, VehicleSummary, read_report_json, write_report_json,
+};
+pub use table::{render_metrics_table, render_named_table};
 
 #[cfg(test)]
 pub(crate) mod test_util;

@@ -24,10 +24,29 @@ pub struct ChannelEnergy {
 }
 
 /// The metrics of one run (one passivity-control mode).
+///
+/// The vehicle's figures (the paper's) sit at the top level of the run's
+/// object, as they always have; the other scenarios have none of them and
+/// report theirs under `"metrics"` (in `extra`).
 #[derive(Serialize, Deserialize, Clone, Debug)]
 pub struct RunSummary {
     /// Passivity-control mode: "off", "ptdpc", "tdpa".
     pub pc: String,
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSummary>,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub simulated_s: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub wall_s: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Value>,
+    #[serde(flatten)]
+    pub extra: Map<String, Value>,
+}
+
+/// The vehicle scenario's headline metrics, named as in the paper.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct VehicleSummary {
     /// Integrated absolute human torque (N m s); paper: 3.45 off, 2.96 on.
     #[serde(deserialize_with = "f64_or_nan")]
     pub human_effort_nms: f64,
@@ -41,14 +60,6 @@ pub struct RunSummary {
     #[serde(deserialize_with = "f64_or_nan")]
     pub iae_actual_rad_s: f64,
     pub channel_energy_j: ChannelEnergy,
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub simulated_s: f64,
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub wall_s: f64,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub timing: Option<Value>,
-    #[serde(flatten)]
-    pub extra: Map<String, Value>,
 }
 
 /// The whole `report.json`.
@@ -92,17 +103,19 @@ pub fn read_report_json(path: impl AsRef<Path>) -> Result<Report, ReportError> {
 pub(crate) fn sample_run(pc: &str, effort: f64, iae: f64) -> RunSummary {
     RunSummary {
         pc: pc.to_owned(),
-        human_effort_nms: effort,
-        iae_command_rad_s: iae,
-        iae_command_without_pc_rad_s: iae * 1.1,
-        iae_actual_rad_s: iae * 2.0,
-        channel_energy_j: ChannelEnergy {
-            master_port_in_j: 1.5,
-            slave_port_out_j: 1.25,
-            master_pc_dissipated_j: 0.125,
-            slave_pc_dissipated_j: 0.0625,
-            net_channel_j: 0.0625,
-        },
+        vehicle: Some(VehicleSummary {
+            human_effort_nms: effort,
+            iae_command_rad_s: iae,
+            iae_command_without_pc_rad_s: iae * 1.1,
+            iae_actual_rad_s: iae * 2.0,
+            channel_energy_j: ChannelEnergy {
+                master_port_in_j: 1.5,
+                slave_port_out_j: 1.25,
+                master_pc_dissipated_j: 0.125,
+                slave_pc_dissipated_j: 0.0625,
+                net_channel_j: 0.0625,
+            },
+        }),
         simulated_s: 60.0,
         wall_s: 0.5,
         timing: None,
@@ -186,10 +199,16 @@ mod tests {
 
         let back = read_report_json(&path).unwrap();
         let r = &back.runs[0];
-        assert!(r.iae_command_rad_s.is_nan());
-        assert_eq!(r.human_effort_nms, 3.1);
+        let v = r.vehicle.unwrap();
+        assert!(v.iae_command_rad_s.is_nan());
+        assert_eq!(v.human_effort_nms, 3.1);
         assert_eq!(r.extra.get("faults"), Some(&Value::from(2)));
-        assert_eq!(r.channel_energy_j, report.runs[0].channel_energy_j);
+        assert_eq!(
+            v.channel_energy_j,
+            report.runs[0].vehicle.unwrap().channel_energy_j
+        );
+        // The vehicle's keys are its own, not swallowed by `extra`.
+        assert!(!r.extra.contains_key("human_effort_nms"));
         // `timing` is a named field, not swallowed by `extra`.
         assert!(r.timing.is_some() && !r.extra.contains_key("timing"));
     }

@@ -2,6 +2,26 @@
 //! figures the paper reports for its "turns at speed" test (Fig. 9, 12).
 
 use crate::RunSummary;
+use crate::summary::{ChannelEnergy, VehicleSummary};
+
+const NAN_VEHICLE: VehicleSummary = VehicleSummary {
+    human_effort_nms: f64::NAN,
+    iae_command_rad_s: f64::NAN,
+    iae_command_without_pc_rad_s: f64::NAN,
+    iae_actual_rad_s: f64::NAN,
+    channel_energy_j: ChannelEnergy {
+        master_port_in_j: f64::NAN,
+        slave_port_out_j: f64::NAN,
+        master_pc_dissipated_j: f64::NAN,
+        slave_pc_dissipated_j: f64::NAN,
+        net_channel_j: f64::NAN,
+    },
+};
+
+/// A run's vehicle figures, NaN for a run of another scenario.
+fn vehicle(r: &RunSummary) -> VehicleSummary {
+    r.vehicle.unwrap_or(NAN_VEHICLE)
+}
 
 /// The paper's value for a metric without ("off") and with ("on") PTDPC.
 #[derive(Clone, Copy)]
@@ -24,7 +44,7 @@ struct Metric {
 const METRICS: &[Metric] = &[
     Metric {
         name: "human effort (Nms)",
-        value: |r| r.human_effort_nms,
+        value: |r| vehicle(r).human_effort_nms,
         paper: Paper {
             off: Some(3.45),
             on: Some(2.96),
@@ -32,7 +52,7 @@ const METRICS: &[Metric] = &[
     },
     Metric {
         name: "IAE command |x_sc-x_d| (rad s)",
-        value: |r| r.iae_command_rad_s,
+        value: |r| vehicle(r).iae_command_rad_s,
         paper: Paper {
             off: Some(0.04975),
             on: Some(0.0417),
@@ -40,7 +60,7 @@ const METRICS: &[Metric] = &[
     },
     Metric {
         name: "IAE command without PC (rad s)",
-        value: |r| r.iae_command_without_pc_rad_s,
+        value: |r| vehicle(r).iae_command_without_pc_rad_s,
         // The paper gives this for the run with PC only.
         paper: Paper {
             off: None,
@@ -49,32 +69,32 @@ const METRICS: &[Metric] = &[
     },
     Metric {
         name: "IAE actual |x_a-x_d| (rad s)",
-        value: |r| r.iae_actual_rad_s,
+        value: |r| vehicle(r).iae_actual_rad_s,
         paper: NO_PAPER,
     },
     Metric {
         name: "energy master port in (J)",
-        value: |r| r.channel_energy_j.master_port_in_j,
+        value: |r| vehicle(r).channel_energy_j.master_port_in_j,
         paper: NO_PAPER,
     },
     Metric {
         name: "energy slave port out (J)",
-        value: |r| r.channel_energy_j.slave_port_out_j,
+        value: |r| vehicle(r).channel_energy_j.slave_port_out_j,
         paper: NO_PAPER,
     },
     Metric {
         name: "energy master PC dissipated (J)",
-        value: |r| r.channel_energy_j.master_pc_dissipated_j,
+        value: |r| vehicle(r).channel_energy_j.master_pc_dissipated_j,
         paper: NO_PAPER,
     },
     Metric {
         name: "energy slave PC dissipated (J)",
-        value: |r| r.channel_energy_j.slave_pc_dissipated_j,
+        value: |r| vehicle(r).channel_energy_j.slave_pc_dissipated_j,
         paper: NO_PAPER,
     },
     Metric {
         name: "energy net channel (J)",
-        value: |r| r.channel_energy_j.net_channel_j,
+        value: |r| vehicle(r).channel_energy_j.net_channel_j,
         paper: NO_PAPER,
     },
 ];
@@ -145,6 +165,45 @@ pub fn render_metrics_table(runs: &[RunSummary]) -> String {
             (Some(on), Some(off)) => fmt_ratio(on, off),
             _ => DASH.into(),
         });
+        rows.push(row);
+    }
+    layout(&rows)
+}
+
+/// A scenario's own metrics, one row per `(label, value)` of each run
+/// (every run lists the same labels in the same order), a column per run,
+/// then each run's ratio to the "off" run when there is one.
+pub fn render_named_table(runs: &[(&str, Vec<(&str, f64)>)]) -> String {
+    let off = runs.iter().find(|(pc, _)| *pc == "off");
+    let others: Vec<&(&str, Vec<(&str, f64)>)> =
+        runs.iter().filter(|(pc, _)| *pc != "off").collect();
+    let mut header = vec!["metric".to_owned()];
+    header.extend(runs.iter().map(|(pc, _)| (*pc).to_owned()));
+    if off.is_some() {
+        header.extend(others.iter().map(|(pc, _)| format!("{pc}/off")));
+    }
+    let mut rows = vec![header];
+    let labels: Vec<&str> = runs
+        .first()
+        .map(|(_, m)| m.iter().map(|(l, _)| *l).collect())
+        .unwrap_or_default();
+    for (i, label) in labels.iter().enumerate() {
+        let value = |m: &Vec<(&str, f64)>| m.get(i).map_or(f64::NAN, |(_, v)| *v);
+        let mut row = vec![(*label).to_owned()];
+        row.extend(runs.iter().map(|(_, m)| fmt_ours(value(m))));
+        if let Some((_, off)) = off {
+            let den = value(off);
+            // Ratios here span many decades (a diverged run against a
+            // settled one): four significant digits, not three decimals.
+            row.extend(others.iter().map(|(_, m)| {
+                let r = value(m) / den;
+                if den == 0.0 || !r.is_finite() {
+                    DASH.into()
+                } else {
+                    fmt_ours(r)
+                }
+            }));
+        }
         rows.push(row);
     }
     layout(&rows)
@@ -273,10 +332,28 @@ mod tests {
         let t = render_metrics_table(&[sample_run("ptdpc", 3.0, 0.04)]);
         assert!(!t.contains("/off  "), "{t}");
         let mut off = sample_run("off", 0.0, 0.05);
-        off.human_effort_nms = 0.0;
+        if let Some(v) = off.vehicle.as_mut() {
+            v.human_effort_nms = 0.0;
+        }
         let t = render_metrics_table(&[off, sample_run("tdpa", 1.0, 0.05)]);
         let effort = t.lines().find(|l| l.starts_with("human effort")).unwrap();
         assert_eq!(cells(effort)[3], DASH);
+    }
+
+    #[test]
+    fn named_table_lists_each_metric_with_ratios_to_off() {
+        let t = render_named_table(&[
+            ("off", vec![("growth", 2.0), ("energy (J)", 1.0)]),
+            ("tdpa", vec![("growth", 0.5), ("energy (J)", 0.0)]),
+        ]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(cells(lines[0]), ["metric", "off", "tdpa", "tdpa/off"]);
+        assert_eq!(cells(lines[2]), ["growth", "2.000", "0.5000", "0.2500"]);
+        assert_eq!(cells(lines[3]), ["energy (J)", "1.000", "0.000", "0.000"]);
+        // A run of another scenario shows NaN in the vehicle's table.
+        let mut other = sample_run("off", 1.0, 1.0);
+        other.vehicle = None;
+        assert!(render_metrics_table(&[other]).contains("NaN"));
     }
 
     #[test]

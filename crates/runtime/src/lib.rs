@@ -35,4 +35,4 @@ pub mod steady;
 
 pub use error::RuntimeError;
 pub use opts::ProcessOpts;
-pub use process::{period_ns, run_master, run_shim, run_side, run_slave};
+pub use process::{period_ns, run_shim, run_side};

@@ -18,7 +18,7 @@ use record::seqmap::SeqMap;
 use record::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use rt::{CpuDmaLatency, Monotonic, RtRequest};
 use serde::Serialize;
-use teleop::{Device, MasterSide, SlaveSide};
+use teleop::Device;
 
 use crate::codec::{FromWire, ToWire, wire_mode};
 use crate::control::{Beat, Control, Ctl, Start};
@@ -101,17 +101,9 @@ pub fn loop_spec(
     })
 }
 
-/// Runs the master process with the simulated wheel and operator.
-pub fn run_master(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
-    run_side(exp, opts, Role::Master, MasterSide::new(exp, opts.pc)?)
-}
-
-/// Runs the slave process with the simulated vehicle.
-pub fn run_slave(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
-    run_side(exp, opts, Role::Slave, SlaveSide::new(exp, opts.pc)?)
-}
-
-/// Runs a side process (`role` master or slave) over any device.
+/// Runs a side process (`role` master or slave) over any device. The
+/// runtime knows no scenario: the caller picks the device (the CLI does,
+/// from the config's `[scenario] kind`, through `teleop::dispatch`).
 pub fn run_side<D>(
     exp: &Experiment,
     opts: &ProcessOpts,

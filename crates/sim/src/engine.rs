@@ -5,15 +5,17 @@
 //! rejected as the real-time validator would); then the slave steps if due;
 //! then the master steps if due. Each side sees a mailbox only at its own
 //! step, which is the zero-order hold of a periodic loop.
+//!
+//! The engine is generic over the scenario (`teleop::Scenario`): the two
+//! devices, their rows and the metrics accumulator. It monomorphises to
+//! the same loop for each, so the vehicle runs as fast as before.
 
-use config::Experiment;
+use config::{Experiment, ScenarioKind};
 use link::{DelayLine, LinkError, LinkModel, LinkStats, Verdict};
 use plant::PlantError;
 use ptdpc::PcMode;
 use std::time::Instant;
-use teleop::{
-    CommandIn, FeedbackIn, MasterRow, MasterSide, Metrics, MetricsAccumulator, SlaveRow, SlaveSide,
-};
+use teleop::{Accumulate, CommandIn, Device, FeedbackIn, Scenario, Vehicle};
 
 pub use link::{BACKWARD_STREAM, FORWARD_STREAM};
 
@@ -27,15 +29,20 @@ pub enum SimError {
         "rates must give a period of at least 1 ns (master {master_hz} Hz, slave {slave_hz} Hz)"
     )]
     Rate { master_hz: f64, slave_hz: f64 },
+    #[error("the config describes scenario {got}, not {expected}")]
+    Scenario {
+        expected: ScenarioKind,
+        got: ScenarioKind,
+    },
 }
 
-/// One simulated run.
+/// One simulated run of scenario `S` (the vehicle by default).
 #[derive(Debug, Clone)]
-pub struct SimRun {
+pub struct SimRun<S: Scenario = Vehicle> {
     pub mode: PcMode,
-    pub master: Vec<MasterRow>,
-    pub slave: Vec<SlaveRow>,
-    pub metrics: Metrics,
+    pub master: Vec<S::MasterRow>,
+    pub slave: Vec<S::SlaveRow>,
+    pub metrics: S::Metrics,
     pub forward: LinkStats,
     pub backward: LinkStats,
     /// Samples a receiver refused because their sequence went backwards.
@@ -45,19 +52,63 @@ pub struct SimRun {
     pub wall_s: f64,
 }
 
-/// Runs the experiment once with the given passivity mode. With `record`
-/// false, no telemetry rows are kept (sweeps need only the metrics).
+/// Runs the vehicle experiment once with the given passivity mode. With
+/// `record` false, no telemetry rows are kept (sweeps need only the
+/// metrics). A config of another scenario is an error.
 pub fn simulate(exp: &Experiment, mode: PcMode, record: bool) -> Result<SimRun, SimError> {
-    simulate_with_progress(exp, mode, record, &mut |_| {})
+    simulate_as::<Vehicle>(exp, mode, record)
 }
 
-/// As [`simulate`], calling `progress(fraction)` about a hundred times.
-pub fn simulate_with_progress(
+/// Runs scenario `S` once; the config must describe `S`.
+pub fn simulate_as<S: Scenario>(
+    exp: &Experiment,
+    mode: PcMode,
+    record: bool,
+) -> Result<SimRun<S>, SimError> {
+    simulate_with_progress::<S>(exp, mode, record, &mut |_| {})
+}
+
+/// As [`simulate_as`], calling `progress(fraction)` about a hundred times.
+pub fn simulate_with_progress<S: Scenario>(
     exp: &Experiment,
     mode: PcMode,
     record: bool,
     progress: &mut dyn FnMut(f64),
-) -> Result<SimRun, SimError> {
+) -> Result<SimRun<S>, SimError> {
+    if exp.scenario != S::KIND {
+        return Err(SimError::Scenario {
+            expected: S::KIND,
+            got: exp.scenario,
+        });
+    }
+    let master = S::master(exp, mode)?;
+    let slave = S::slave(exp, mode)?;
+    run_pair::<S, _, _>(
+        exp,
+        mode,
+        master,
+        slave,
+        S::accumulator(exp),
+        record,
+        progress,
+    )
+}
+
+/// The loop itself, over any master and slave device and accumulator.
+fn run_pair<S, M, Sl>(
+    exp: &Experiment,
+    mode: PcMode,
+    mut master: M,
+    mut slave: Sl,
+    mut acc: S::Acc,
+    record: bool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimRun<S>, SimError>
+where
+    S: Scenario,
+    M: Device<In = FeedbackIn, Out = teleop::CommandOut, Row = S::MasterRow>,
+    Sl: Device<In = CommandIn, Out = teleop::FeedbackOut, Row = S::SlaveRow>,
+{
     let started = Instant::now();
     // Integer ns, so the two loops' instants coincide exactly.
     let (Some(master_ns), Some(slave_ns)) = (
@@ -73,13 +124,6 @@ pub fn simulate_with_progress(
     let master_dt = master_ns as f64 * 1e-9;
     let slave_dt = slave_ns as f64 * 1e-9;
 
-    let mut master = MasterSide::new(exp, mode)?;
-    let mut slave = SlaveSide::new(exp, mode)?;
-    let mut acc = MetricsAccumulator::new(
-        master.units(),
-        exp.feedback_gain_nm_per_lbf,
-        exp.steering_ratio,
-    );
     let mut fwd_model = LinkModel::new(&exp.link_forward, exp.seed, FORWARD_STREAM)?;
     let mut bwd_model = LinkModel::new(&exp.link_backward, exp.seed, BACKWARD_STREAM)?;
     let mut fwd_line: DelayLine<CommandIn> = DelayLine::new(&exp.link_forward);

@@ -1,7 +1,10 @@
 //! Stability and tracking over a grid of delay × force-reflection gain (and
 //! any other config keys), for every passivity mode, in parallel.
 //!
-//! How a cell is judged:
+//! The scenarios `two_mass_pd` and `wall_contact` are judged by their own
+//! criteria ([`crate::criteria`]) on one run of the preset at the cell's
+//! settings; their natural gain axis is the PD stiffness and the wall
+//! stiffness ([`default_gain_axis`]). How a vehicle cell is judged:
 //! - **stable** comes from a step test at the cell's settings: the reference
 //!   is a constant step of the preset's amplitude (the `step` waveform with a
 //!   period twice the run, so it never flips back), the operator PID pulls
@@ -21,13 +24,15 @@
 //!   shows when a controller buys stability by damping the operator into
 //!   immobility.
 
-use crate::engine::{SimError, simulate};
-use config::Experiment;
+use crate::criteria;
+use crate::engine::{SimError, simulate, simulate_as};
+use config::{Experiment, ScenarioKind};
 use link::DelayModel;
 use plant::Waveform;
 use ptdpc::PcMode;
 use rayon::prelude::*;
 use serde::Serialize;
+use teleop::{TwoMassPd, WallContact};
 
 /// Residual rms (fraction of the step amplitude) above which a cell is
 /// called unstable. 10 % is far above what noise and load leave in a settled
@@ -121,19 +126,18 @@ pub fn step_test_experiment(exp: &Experiment) -> Experiment {
     step
 }
 
+/// One cell of a sweep, whatever the scenario.
 #[derive(Debug, Clone, Serialize)]
 pub struct CellResult {
     pub pc: &'static str,
     pub point: Vec<(String, f64)>,
     pub stable: bool,
+    /// The figure the stability verdict was taken on (see [`crate::criteria`]).
     pub residual_ratio: f64,
-    pub step_net_channel_j: f64,
-    pub tracking_error_ratio: f64,
-    pub human_effort_nms: f64,
-    pub iae_command_rad_s: f64,
-    pub iae_actual_rad_s: f64,
-    pub master_pc_active_fraction: f64,
-    pub slave_pc_active_fraction: f64,
+    /// The value a heat map colours the cell with ([`heat_legend`]).
+    pub heat: f64,
+    /// The scenario's further CSV columns, in order.
+    pub columns: Vec<(&'static str, f64)>,
 }
 
 /// Oscillation left in the step test: the standard deviation of the wheel
@@ -153,14 +157,97 @@ fn residual_ratio(run: &crate::SimRun, amplitude: f64) -> f64 {
     var.sqrt() / amplitude
 }
 
+/// The grid's second axis when none is given: the config key and the values
+/// (`start:stop:n`) of each scenario's natural gain, and its label.
+pub fn default_gain_axis(kind: ScenarioKind) -> (&'static str, &'static str, &'static str) {
+    match kind {
+        ScenarioKind::Vehicle => (
+            "coupling.feedback_gain_nm_per_lbf",
+            "0.001:0.03:10",
+            "force reflection gain (Nm/lbf)",
+        ),
+        ScenarioKind::TwoMassPd => ("two_mass_pd.kp_n_m", "5:100:10", "PD stiffness Kp (N/m)"),
+        ScenarioKind::WallContact => (
+            "wall_contact.wall.stiffness_n_m",
+            "1000:20000:10",
+            "wall stiffness (N/m)",
+        ),
+    }
+}
+
+/// What a heat map of a scenario's sweep shows in its cells.
+pub fn heat_legend(kind: ScenarioKind) -> &'static str {
+    match kind {
+        ScenarioKind::Vehicle => "∫|x_m − x_hd| / ∫|x_hd|",
+        ScenarioKind::TwoMassPd => "log10 envelope growth q4/q3 (worse mode)",
+        ScenarioKind::WallContact => "contact force std / human push (tail)",
+    }
+}
+
 pub fn evaluate_cell(
     base: &Experiment,
     point: &[(String, f64)],
     mode: PcMode,
 ) -> Result<CellResult, SweepError> {
     let exp = cell_experiment(base, point)?;
-    let tracking = simulate(&exp, mode, false)?;
-    let step_exp = step_test_experiment(&exp);
+    let (stable, residual_ratio, heat, columns) = match exp.scenario {
+        ScenarioKind::Vehicle => vehicle_cell(&exp, mode)?,
+        ScenarioKind::TwoMassPd => {
+            let m = simulate_as::<TwoMassPd>(&exp, mode, false)?.metrics;
+            let growth = criteria::two_mass_growth(&m);
+            (
+                criteria::two_mass_stable(&m),
+                growth,
+                growth.max(1e-12).log10(),
+                vec![
+                    ("difference_growth", m.difference_growth),
+                    ("sum_growth", m.sum_growth),
+                    ("peak_difference_m", m.peak_difference_m),
+                    ("energy_final_j", m.energy_final_j),
+                    ("channel_absorbed_j", m.channel_absorbed_j),
+                    ("saturated_steps", m.saturated_steps as f64),
+                    ("master_pc_active_fraction", m.master_pc_active_fraction),
+                    ("slave_pc_active_fraction", m.slave_pc_active_fraction),
+                ],
+            )
+        }
+        ScenarioKind::WallContact => {
+            let m = simulate_as::<WallContact>(&exp, mode, false)?.metrics;
+            (
+                criteria::wall_stable(&m),
+                m.contact_force_oscillation,
+                m.contact_force_oscillation,
+                vec![
+                    ("contact_losses_tail", m.contact_losses_tail as f64),
+                    ("contact_fraction_tail", m.contact_fraction_tail),
+                    ("contact_force_tail_mean_n", m.contact_force_tail_mean_n),
+                    ("contact_force_fidelity", m.contact_force_fidelity),
+                    ("penetration_max_m", m.penetration_max_m),
+                    ("human_effort_ns", m.human_effort_ns),
+                    ("net_channel_j", m.net_channel_j),
+                    ("drift_max_m", m.drift_max_m),
+                    ("master_pc_active_fraction", m.master_pc_active_fraction),
+                    ("slave_pc_active_fraction", m.slave_pc_active_fraction),
+                ],
+            )
+        }
+    };
+    Ok(CellResult {
+        pc: mode.name(),
+        point: point.to_vec(),
+        stable,
+        residual_ratio,
+        heat,
+        columns,
+    })
+}
+
+type Cell = (bool, f64, f64, Vec<(&'static str, f64)>);
+
+/// The vehicle: the step test for stability, the preset's run for tracking.
+fn vehicle_cell(exp: &Experiment, mode: PcMode) -> Result<Cell, SweepError> {
+    let tracking = simulate(exp, mode, false)?;
+    let step_exp = step_test_experiment(exp);
     let step = simulate(&step_exp, mode, true)?;
     let residual = residual_ratio(&step, exp.reference.amplitude_rad);
     let m = &tracking.metrics;
@@ -169,19 +256,23 @@ pub fn evaluate_cell(
     } else {
         f64::NAN
     };
-    Ok(CellResult {
-        pc: mode.name(),
-        point: point.to_vec(),
-        stable: residual.is_finite() && residual <= UNSTABLE_RESIDUAL_RATIO,
-        residual_ratio: residual,
-        step_net_channel_j: step.metrics.channel_energy_j.net_channel_j,
+    Ok((
+        residual.is_finite() && residual <= UNSTABLE_RESIDUAL_RATIO,
+        residual,
         tracking_error_ratio,
-        human_effort_nms: m.human_effort_nms,
-        iae_command_rad_s: m.iae_command_rad_s,
-        iae_actual_rad_s: m.iae_actual_rad_s,
-        master_pc_active_fraction: m.master_pc_active_fraction,
-        slave_pc_active_fraction: m.slave_pc_active_fraction,
-    })
+        vec![
+            (
+                "step_net_channel_j",
+                step.metrics.channel_energy_j.net_channel_j,
+            ),
+            ("tracking_error_ratio", tracking_error_ratio),
+            ("human_effort_nms", m.human_effort_nms),
+            ("iae_command_rad_s", m.iae_command_rad_s),
+            ("iae_actual_rad_s", m.iae_actual_rad_s),
+            ("master_pc_active_fraction", m.master_pc_active_fraction),
+            ("slave_pc_active_fraction", m.slave_pc_active_fraction),
+        ],
+    ))
 }
 
 /// Every combination of the axes' values (first axis varies slowest).

@@ -1,8 +1,9 @@
 //! After a mode's run: read what every process wrote (its result, and the
 //! rows it streamed, also for an incarnation killed before it could write a
 //! result), merge the incarnations of a restarted process, compute the
-//! paper's metrics from the rows with the simulator's accumulator, and build
-//! the `timing` section.
+//! scenario's metrics from the rows with the simulator's accumulator, and
+//! build the `timing` section. Generic over the scenario: its rows are read
+//! as its own row types.
 
 use std::path::Path;
 
@@ -16,7 +17,7 @@ use record::result::{LinkRecord, ProcessResult};
 use rt::Percentiles;
 use serde::Serialize;
 use serde_json::{Value, json};
-use teleop::{MasterRow, Metrics, MetricsAccumulator, SlaveRow, UnitMap};
+use teleop::{Row, Scenario, Vehicle};
 
 use crate::SuperviseError;
 use crate::error::period_ns;
@@ -45,13 +46,13 @@ pub struct Fault {
     pub last_row_t_s: Option<f64>,
 }
 
-/// Everything one mode's real-time run produced.
+/// Everything one mode's real-time run of scenario `S` produced.
 #[derive(Debug, Clone)]
-pub struct ModeRun {
+pub struct ModeRun<S: Scenario = Vehicle> {
     pub mode: PcMode,
-    pub master: Vec<MasterRow>,
-    pub slave: Vec<SlaveRow>,
-    pub metrics: Metrics,
+    pub master: Vec<S::MasterRow>,
+    pub slave: Vec<S::SlaveRow>,
+    pub metrics: S::Metrics,
     /// `runs[i].timing` in report.json.
     pub timing: Value,
     /// Same shape as the simulator's `link` section.
@@ -71,29 +72,18 @@ struct RowsRead<R> {
     torn: bool,
 }
 
-fn read_rows<R>(
-    path: &Path,
-    read: fn(&Path) -> Result<record::csv::ReadRows<R>, record::RecordError>,
-) -> Result<Option<RowsRead<R>>, SuperviseError> {
+fn read_rows<R: Row>(path: &Path) -> Result<Option<RowsRead<R>>, SuperviseError> {
     if !path.exists() {
         return Ok(None);
     }
-    let r = read(path)?;
+    let r = record::csv::read_rows::<R, R>(path)?;
     Ok(Some(RowsRead {
         rows: r.rows,
         torn: r.torn_last_line,
     }))
 }
 
-fn master_rows(p: &Path) -> Result<record::csv::ReadRows<MasterRow>, record::RecordError> {
-    record::csv::read_rows::<MasterRow, MasterRow>(p)
-}
-
-fn slave_rows(p: &Path) -> Result<record::csv::ReadRows<SlaveRow>, record::RecordError> {
-    record::csv::read_rows::<SlaveRow, SlaveRow>(p)
-}
-
-pub(crate) fn collect(
+pub(crate) fn collect<S: Scenario>(
     exp: &Experiment,
     mode: PcMode,
     dir: &Path,
@@ -101,7 +91,7 @@ pub(crate) fn collect(
     mut faults: Vec<Fault>,
     interrupted: bool,
     wall_s: f64,
-) -> Result<ModeRun, SuperviseError> {
+) -> Result<ModeRun<S>, SuperviseError> {
     let mut processes = Vec::new();
     let mut master = Vec::new();
     let mut slave = Vec::new();
@@ -120,9 +110,9 @@ pub(crate) fn collect(
             };
             let csv = result_path(dir, *role, inc, "csv");
             let (n, last_t) = match role {
-                Role::Master => match read_rows(&csv, master_rows)? {
+                Role::Master => match read_rows::<S::MasterRow>(&csv)? {
                     Some(r) => {
-                        let info = (r.rows.len() as u64, r.rows.last().map(|x| x.t_s));
+                        let info = (r.rows.len() as u64, r.rows.last().map(Row::t_s));
                         if r.torn && result.is_some() {
                             eprintln!("run: {}: torn last line dropped", csv.display());
                         }
@@ -131,9 +121,9 @@ pub(crate) fn collect(
                     }
                     None => (0, None),
                 },
-                Role::Slave => match read_rows(&csv, slave_rows)? {
+                Role::Slave => match read_rows::<S::SlaveRow>(&csv)? {
                     Some(r) => {
-                        let info = (r.rows.len() as u64, r.rows.last().map(|x| x.t_s));
+                        let info = (r.rows.len() as u64, r.rows.last().map(Row::t_s));
                         slave.extend(r.rows);
                         info
                     }
@@ -147,22 +137,13 @@ pub(crate) fn collect(
             }
         }
     }
-    master.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
-    slave.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    master.sort_by(|a, b| a.t_s().total_cmp(&b.t_s()));
+    slave.sort_by(|a, b| a.t_s().total_cmp(&b.t_s()));
 
     let master_dt = period_ns(exp.master_hz)? as f64 * 1e-9;
     let slave_dt = period_ns(exp.slave_hz)? as f64 * 1e-9;
-    let mut acc = MetricsAccumulator::new(
-        &UnitMap::from_experiment(exp),
-        exp.feedback_gain_nm_per_lbf,
-        exp.steering_ratio,
-    );
-    for r in &master {
-        acc.on_master(r, master_dt);
-    }
-    for r in &slave {
-        acc.on_slave(r, slave_dt);
-    }
+    let mut acc = S::accumulator(exp);
+    teleop::feed(&mut acc, &master, master_dt, &slave, slave_dt);
 
     for f in faults.iter_mut() {
         f.restarted_at_s = processes
@@ -178,11 +159,15 @@ pub(crate) fn collect(
             f.last_row_t_s = *t;
         }
         let m = safe_state_s(
-            master.iter().map(|r| (r.t_s, r.watchdog)),
+            master.iter().map(|r| (r.t_s(), r.watchdog())),
             f.at_s,
             master_dt,
         );
-        let s = safe_state_s(slave.iter().map(|r| (r.t_s, r.watchdog)), f.at_s, slave_dt);
+        let s = safe_state_s(
+            slave.iter().map(|r| (r.t_s(), r.watchdog())),
+            f.at_s,
+            slave_dt,
+        );
         f.safe_state_s = match f.process {
             Role::Slave => m,
             Role::Master => s,
@@ -224,7 +209,7 @@ pub(crate) fn collect(
         mode,
         master,
         slave,
-        metrics: acc.finish(),
+        metrics: teleop::Accumulate::finish(&acc),
         timing,
         link,
         faults,
@@ -434,15 +419,15 @@ fn link_json(sh: &[&ProcessResult], m: &[&ProcessResult], s: &[&ProcessResult]) 
 /// Adds `timing.safe_states` (every stretch per side, faults or not, e.g. a
 /// frozen link) and, to each fault, the survivors' first stretch that was
 /// still on at or after the fault (same rule as `safe_state_s`).
-fn annotate_safe_states(run: &mut ModeRun, master_dt: f64, slave_dt: f64) {
+fn annotate_safe_states<S: Scenario>(run: &mut ModeRun<S>, master_dt: f64, slave_dt: f64) {
     let master = safe_state_spans(
         "master",
-        run.master.iter().map(|r| (r.t_s, r.watchdog)),
+        run.master.iter().map(|r| (r.t_s(), r.watchdog())),
         master_dt,
     );
     let slave = safe_state_spans(
         "slave",
-        run.slave.iter().map(|r| (r.t_s, r.watchdog)),
+        run.slave.iter().map(|r| (r.t_s(), r.watchdog())),
         slave_dt,
     );
     for f in run.faults.iter_mut() {

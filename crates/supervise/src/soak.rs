@@ -24,6 +24,7 @@ use record::seqmap::{SeqDump, SeqSet};
 use crate::accounting::{self, HopAccount, HopSpec};
 use crate::error::period_ns;
 use crate::{ModeRun, SuperviseError, SupervisorOpts};
+use teleop::Scenario;
 
 /// Samples sent in the last `max delay + this` of the run are in flight at
 /// the stop: the receivers' poll periods, the slave's step and the stop
@@ -68,6 +69,32 @@ pub fn run(
     opts: &SoakOpts,
     progress: &(dyn Fn(&Value) + Sync),
 ) -> Result<SoakOutcome, SuperviseError> {
+    struct Soak<'a> {
+        exp: &'a Experiment,
+        opts: &'a SoakOpts,
+        progress: &'a (dyn Fn(&Value) + Sync),
+    }
+    impl teleop::ScenarioFn for Soak<'_> {
+        type Output = Result<SoakOutcome, SuperviseError>;
+        fn call<S: Scenario>(self) -> Self::Output {
+            run_as::<S>(self.exp, self.opts, self.progress)
+        }
+    }
+    teleop::dispatch(
+        exp.scenario,
+        Soak {
+            exp,
+            opts,
+            progress,
+        },
+    )
+}
+
+fn run_as<S: Scenario>(
+    exp: &Experiment,
+    opts: &SoakOpts,
+    progress: &(dyn Fn(&Value) + Sync),
+) -> Result<SoakOutcome, SuperviseError> {
     let dir = opts.out.join("processes");
     std::fs::create_dir_all(&dir).map_err(|e| SuperviseError::io(&dir, e))?;
     let soak_json = opts.out.join("soak.json");
@@ -96,7 +123,7 @@ pub fn run(
     let done = AtomicBool::new(false);
     let runs = std::thread::scope(|s| {
         let monitor = s.spawn(|| monitor(opts, &dir, &soak_json, began, &done, progress));
-        let r = crate::supervisor::run(&exp, &sup, &[opts.pc], &|_| dir.clone());
+        let r = crate::supervisor::run::<S>(&exp, &sup, &[opts.pc], &|_| dir.clone());
         done.store(true, Ordering::Release);
         monitor.thread().unpark();
         let _ = monitor.join();
@@ -276,10 +303,10 @@ fn empty() -> SeqDump {
 
 /// The per-sequence verdict and the final `soak.json`:
 /// (summary, invariants held, interrupted).
-pub fn final_summary(
+pub fn final_summary<S: Scenario>(
     exp: &Experiment,
     opts: &SoakOpts,
-    run: &ModeRun,
+    run: &ModeRun<S>,
     dir: &Path,
     elapsed_s: f64,
 ) -> Result<(Value, bool, bool), SuperviseError> {

@@ -18,6 +18,7 @@ use protocol::{
 };
 use ptdpc::PcMode;
 use rt::signals;
+use teleop::Scenario;
 
 use crate::SuperviseError;
 use crate::collect::{self, Fault, ModeRun};
@@ -59,16 +60,25 @@ struct Proc {
 
 /// Runs each mode in turn; stops early (keeping what ran) on SIGINT/SIGTERM.
 /// `result_dir(mode)` is where that mode's processes write their files.
-pub fn run(
+/// `S` is the scenario the config describes (the children pick the same
+/// from the config they are given); its rows are read back as `S`'s.
+pub fn run<S: Scenario>(
     exp: &Experiment,
     opts: &SupervisorOpts,
     modes: &[PcMode],
     result_dir: &dyn Fn(PcMode) -> PathBuf,
-) -> Result<Vec<ModeRun>, SuperviseError> {
+) -> Result<Vec<ModeRun<S>>, SuperviseError> {
+    if exp.scenario != S::KIND {
+        return Err(SuperviseError::Config(format!(
+            "the config describes scenario {}, not {}",
+            exp.scenario,
+            S::KIND
+        )));
+    }
     for sig in signals::install() {
         eprintln!("run: warning: could not install a {sig} handler");
     }
-    let runs = run_modes(exp, opts, modes, result_dir);
+    let runs = run_modes::<S>(exp, opts, modes, result_dir);
     // Every child has exited and the supervisor's node is dropped: remove
     // what the namespace still holds (dead nodes of children killed without
     // a restart, iceoryx2's management segment) so a run leaves nothing in
@@ -88,12 +98,12 @@ pub fn run(
     runs
 }
 
-fn run_modes(
+fn run_modes<S: Scenario>(
     exp: &Experiment,
     opts: &SupervisorOpts,
     modes: &[PcMode],
     result_dir: &dyn Fn(PcMode) -> PathBuf,
-) -> Result<Vec<ModeRun>, SuperviseError> {
+) -> Result<Vec<ModeRun<S>>, SuperviseError> {
     let node = make_node(
         &opts.namespace,
         &format!("supervisor_{}", std::process::id()),
@@ -115,12 +125,14 @@ fn run_modes(
         let dir = result_dir(*mode);
         std::fs::create_dir_all(&dir).map_err(|e| SuperviseError::io(&dir, e))?;
         let run_id = base_id + i as u64;
-        runs.push(run_mode(exp, opts, *mode, run_id, &dir, &status, &control)?);
+        runs.push(run_mode::<S>(
+            exp, opts, *mode, run_id, &dir, &status, &control,
+        )?);
     }
     Ok(runs)
 }
 
-fn run_mode(
+fn run_mode<S: Scenario>(
     exp: &Experiment,
     opts: &SupervisorOpts,
     mode: PcMode,
@@ -128,7 +140,7 @@ fn run_mode(
     dir: &Path,
     status: &Sub<StatusSample>,
     control: &Pub<ControlSample>,
-) -> Result<ModeRun, SuperviseError> {
+) -> Result<ModeRun<S>, SuperviseError> {
     let wall = std::time::Instant::now();
     let spawn = |role: Role, incarnation: u32| -> Result<Child, SuperviseError> {
         let log = dir.join(format!("{}-{incarnation}.log", role.name()));
@@ -274,7 +286,7 @@ fn run_mode(
         wait_for_exit(&procs, WATCH_MS);
     }
     let incarnations: Vec<(Role, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
-    collect::collect(
+    collect::collect::<S>(
         exp,
         mode,
         dir,

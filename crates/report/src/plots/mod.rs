@@ -7,6 +7,7 @@
 
 mod heatmap;
 mod lines;
+mod scenarios;
 mod series;
 
 use std::path::{Path, PathBuf};
@@ -17,6 +18,7 @@ use teleop::{MasterRow, SlaveRow};
 
 pub use heatmap::{plot_heatmap, plot_heatmap_with_marks};
 use lines::{Line, LineFigure, PALETTE, Panel};
+pub use scenarios::{RunRows, ScenarioPlots};
 use series::{MAX_POINTS, decimate, running_integral};
 
 use crate::ReportError;
