@@ -29,15 +29,17 @@ enum Command {
     Sim(cmd::sim::SimArgs),
     /// Stability and tracking over a grid of delay × reflection gain, or a robustness study.
     Sweep(cmd::sweep::SweepArgs),
+    /// Analytic critical delay of a linear scenario (two_mass_pd) beside the simulated one.
+    Analyze(cmd::analyze::AnalyzeArgs),
     /// Report what this machine offers for real-time work, with fixes.
     RtCheck(cmd::rt_check::RtCheckArgs),
     /// Run the experiment for real: shim, slave and master processes, supervised.
     Run(cmd::run::RunArgs),
     /// Soak the real-time runtime: hours at full rate, every sample accounted for at every hop.
     Soak(cmd::soak::SoakArgs),
-    /// The 1 kHz master process (wheel, operator, master passivity controller).
+    /// The master process (vehicle: wheel, operator, master passivity controller, 1 kHz).
     Master(cmd::process::ProcessArgs),
-    /// The 5 Hz slave process (vehicle steering, load cell, slave passivity controller).
+    /// The slave process (vehicle: steering, load cell, slave passivity controller, 5 Hz).
     Slave(cmd::process::ProcessArgs),
     /// The delay/loss link process between master and slave.
     Shim(cmd::process::ProcessArgs),
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(a) => cmd::sim::run(a),
         Command::Sweep(a) => cmd::sweep::run(a),
+        Command::Analyze(a) => cmd::analyze::run(a),
         Command::RtCheck(a) => cmd::rt_check::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Soak(a) => cmd::soak::run(a),

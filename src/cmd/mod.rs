@@ -1,5 +1,6 @@
 //! One module per subcommand, plus the pieces they share.
 
+pub mod analyze;
 pub mod common;
 pub mod process;
 pub mod rt_check;
