@@ -50,6 +50,52 @@ fn step_loop_does_not_allocate() {
     }
 }
 
+/// The scenario library's devices allocate nothing per step either.
+#[test]
+fn scenario_step_loops_do_not_allocate() {
+    fn check<S: teleop::Scenario>(preset: &str) {
+        for mode in PcMode::ALL {
+            for record in [false, true] {
+                let at = |d: f64| {
+                    Experiment::embedded(preset)
+                        .unwrap()
+                        .with_overrides(&[("experiment.duration_s".into(), format!("{d:?}"))])
+                        .unwrap()
+                };
+                let (short, long) = (at(2.0), at(8.0));
+                let a = allocs_of(|| {
+                    sim::simulate_as::<S>(&short, mode, record).unwrap();
+                });
+                let b = allocs_of(|| {
+                    sim::simulate_as::<S>(&long, mode, record).unwrap();
+                });
+                assert!(
+                    a > 0,
+                    "{preset} {mode:?} record={record}: no allocation counted"
+                );
+                assert_eq!(
+                    a, b,
+                    "{preset} {mode:?} record={record}: {a} vs {b} allocations"
+                );
+            }
+        }
+    }
+    check::<teleop::TwoMassPd>("two_mass_pd");
+    check::<teleop::WallContact>("wall_contact");
+}
+
+#[test]
+fn a_scenario_run_needs_its_own_config() {
+    let paper = preset(1.0);
+    let e = sim::simulate_as::<teleop::TwoMassPd>(&paper, PcMode::Off, false).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "the config describes scenario vehicle, not two_mass_pd"
+    );
+    let tm = Experiment::embedded("two_mass_pd").unwrap();
+    assert!(sim::simulate(&tm, PcMode::Off, false).is_err());
+}
+
 #[test]
 fn same_seed_same_telemetry_different_seed_differs() {
     let e = preset(20.0);

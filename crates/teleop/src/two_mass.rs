@@ -505,3 +505,131 @@ impl Accumulate<TwoMassMasterRow, TwoMassSlaveRow> for TwoMassAccumulator {
         m
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (workspace rule)
+mod tests {
+    use super::*;
+
+    fn preset() -> Experiment {
+        Experiment::embedded("two_mass_pd").unwrap()
+    }
+
+    fn fb(x: f64, v: f64) -> FeedbackIn {
+        FeedbackIn {
+            x_a_rad: x,
+            v_a_rad_s: v,
+            ..FeedbackIn::default()
+        }
+    }
+
+    #[test]
+    fn one_step_is_pd_on_the_received_state_then_semi_implicit_euler() {
+        let e = preset();
+        let p = e.two_mass_pd;
+        let mut m = TwoMassMaster::new(&e, PcMode::Off);
+        let h = 1e-3;
+        let (row, out) = m.step(0.0, h, Some(&fb(0.02, -0.1)));
+        // The state the force was computed from is what is sent.
+        assert_eq!((out.x_m_rad, out.v_m_rad_s), (0.0, 0.1));
+        let f = p.kp_n_m * (0.02 - 0.0) + p.kd_n_s_m * (-0.1 - 0.1);
+        assert_eq!(row.f_applied_n, f);
+        assert_eq!(row.f_port_n, -f);
+        let v1 = 0.1 + h * (f - p.damping_n_s_m * 0.1) / p.mass_kg;
+        let (row, _) = m.step(h, h, None);
+        assert_eq!((row.x_master_m, row.v_master_m_s), (h * v1, v1));
+        // No new sample: the last one is held.
+        assert_eq!((row.x_slave_rx_m, row.v_slave_rx_m_s), (0.02, -0.1));
+    }
+
+    #[test]
+    fn before_the_first_sample_the_peer_is_at_its_initial_state() {
+        let e = preset();
+        let mut s = TwoMassSlave::new(&e, PcMode::Off);
+        let (row, out) = s.step(0.0, 1e-3, None);
+        let p = e.two_mass_pd;
+        assert_eq!(
+            (row.x_master_rx_m, row.v_master_rx_m_s),
+            (p.x0_master_m, p.v0_master_m_s)
+        );
+        // The master's push pulls the slave along through Kd.
+        assert_eq!(row.f_applied_n, p.kd_n_s_m * p.v0_master_m_s);
+        assert_eq!(out.f_s_lbf, 0.0);
+        assert_eq!((out.x_a_rad, out.v_a_rad_s), (0.0, 0.0));
+    }
+
+    #[test]
+    fn mirrored_sides_compute_mirrored_forces_exactly() {
+        let e = preset();
+        let mut m = TwoMassMaster::new(&e, PcMode::Tdpa);
+        let mut s = TwoMassSlave::new(&e, PcMode::Tdpa);
+        let (rm, _) = m.step(0.0, 1e-3, Some(&fb(0.3, -0.7)));
+        let c = CommandIn {
+            x_m_rad: 0.3,
+            v_m_rad_s: -0.7,
+            energy_in_j: 0.0,
+        };
+        let (rs, _) = s.step(0.0, 1e-3, Some(&c));
+        // Master at (0, 0.1) against (0.3, -0.7); slave at (0, 0) against (0.3, -0.7):
+        // the same formula, each from its own state.
+        let p = e.two_mass_pd;
+        assert_eq!(
+            rm.f_port_n,
+            p.kp_n_m * (0.0 - 0.3) + p.kd_n_s_m * (0.1 + 0.7)
+        );
+        assert_eq!(
+            rs.f_port_n,
+            p.kp_n_m * (0.0 - 0.3) + p.kd_n_s_m * (0.0 + 0.7)
+        );
+    }
+
+    #[test]
+    fn non_finite_samples_are_ignored_and_never_reach_the_mass() {
+        let e = preset();
+        let mut m = TwoMassMaster::new(&e, PcMode::Ptdpc);
+        m.step(0.0, 1e-3, Some(&fb(0.01, 0.0)));
+        let (row, out) = m.step(1e-3, 1e-3, Some(&fb(f64::NAN, f64::INFINITY)));
+        assert_eq!((row.x_slave_rx_m, row.v_slave_rx_m_s), (0.01, 0.0));
+        assert!(row.f_applied_n.is_finite() && out.x_m_rad.is_finite());
+        // A huge state saturates at the actuator limit, and says so.
+        let (row, _) = m.step(2e-3, 1e-3, Some(&fb(1e12, 0.0)));
+        assert_eq!(row.f_applied_n, e.two_mass_pd.force_limit_n);
+        assert_eq!(row.saturated, 1);
+    }
+
+    #[test]
+    fn the_accumulator_pairs_rows_of_one_instant_and_measures_growth() {
+        let e = preset()
+            .with_overrides(&[("experiment.duration_s".into(), "4".into())])
+            .unwrap();
+        let mut acc = TwoMassAccumulator::new(&e);
+        // Velocity difference amplitude 1 in q3 (t in [2, 3)), 2 in q4.
+        for k in 0..4000 {
+            let t = k as f64 * 1e-3;
+            let a = if t >= 3.0 { 2.0 } else { 1.0 };
+            let v = a * (t * 20.0).sin();
+            acc.on_slave(
+                &TwoMassSlaveRow {
+                    t_s: t,
+                    v_slave_m_s: -v / 2.0,
+                    ..TwoMassSlaveRow::default()
+                },
+                1e-3,
+            );
+            acc.on_master(
+                &TwoMassMasterRow {
+                    t_s: t,
+                    v_master_m_s: v / 2.0,
+                    ..TwoMassMasterRow::default()
+                },
+                1e-3,
+            );
+        }
+        let m = acc.finish();
+        assert!((m.difference_growth - 2.0).abs() < 1e-3, "{m:?}");
+        assert_eq!(m.sum_growth, 0.0);
+        assert_eq!((m.master_steps, m.slave_steps), (4000, 4000));
+        assert_eq!(growth(0.0, 0.0), 0.0);
+        assert_eq!(growth(0.0, 1.0), f64::INFINITY);
+    }
+}

@@ -551,3 +551,119 @@ impl Accumulate<WallMasterRow, WallSlaveRow> for WallAccumulator {
         m
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (workspace rule)
+mod tests {
+    use super::*;
+
+    fn preset() -> Experiment {
+        Experiment::embedded("wall_contact").unwrap()
+    }
+
+    #[test]
+    fn the_wall_pushes_back_only_when_touched_and_never_pulls() {
+        let e = preset();
+        let s = WallSlave::new(&e, PcMode::Off);
+        let w = e.wall_contact;
+        assert_eq!(s.contact_n(w.wall_position_m - 1e-3, 1.0), 0.0);
+        let x = w.wall_position_m + 1e-3;
+        let f = s.contact_n(x, 0.1);
+        let depth = x - w.wall_position_m;
+        assert_eq!(f, w.wall_stiffness_n_m * depth + w.wall_damping_n_s_m * 0.1);
+        // Leaving fast: the damper would pull; a wall does not.
+        assert_eq!(s.contact_n(w.wall_position_m + 1e-6, -10.0), 0.0);
+    }
+
+    #[test]
+    fn the_contact_force_crosses_the_wire_in_lbf_and_returns_in_newton() {
+        let e = preset();
+        let mut s = WallSlave::new(&e, PcMode::Off);
+        // Put the slave 2 mm into the wall.
+        s.x = e.wall_contact.wall_position_m + 2e-3;
+        let (row, out) = s.step(0.0, 1e-3, None);
+        assert!(row.f_contact_n > 0.0);
+        assert_eq!(out.f_s_lbf, row.f_contact_n / NEWTON_PER_LBF);
+        let mut m = WallMaster::new(&e, PcMode::Off);
+        let fb = FeedbackIn {
+            f_s_lbf: out.f_s_lbf,
+            ..FeedbackIn::default()
+        };
+        let (mrow, _) = m.step(0.0, 1e-3, Some(&fb));
+        assert!((mrow.f_contact_rx_n - row.f_contact_n).abs() <= 1e-12 * row.f_contact_n);
+        assert_eq!(mrow.f_feedback_n, mrow.f_contact_rx_n);
+    }
+
+    #[test]
+    fn the_human_reference_ramps_to_the_target() {
+        let e = preset();
+        let m = WallMaster::new(&e, PcMode::Off);
+        let w = e.wall_contact;
+        assert_eq!(m.reference_m(0.0), 0.0);
+        assert_eq!(m.reference_m(0.5), 0.5 * w.human_approach_speed_m_s);
+        assert_eq!(m.reference_m(100.0), w.human_target_m);
+    }
+
+    #[test]
+    fn off_leaves_the_reference_exactly_on_the_master_and_stale_commands_hold_it() {
+        let e = preset();
+        let mut s = WallSlave::new(&e, PcMode::Off);
+        let c = CommandIn {
+            x_m_rad: 0.03,
+            v_m_rad_s: 0.2,
+            energy_in_j: 0.0,
+        };
+        let (row, _) = s.step(0.0, 1e-3, Some(&c));
+        assert_eq!((row.x_cmd_m, row.v_cmd_m_s), (0.03, 0.2));
+        // Silence past the command timeout: the reference holds, the flow is 0.
+        let late = e.runtime.command_timeout_s + 0.1;
+        let (row, out) = s.step(late, 1e-3, None);
+        assert_eq!((row.x_cmd_m, row.v_cmd_m_s, row.watchdog), (0.03, 0.0, 1));
+        assert!(out.watchdog);
+        // NaN commands are ignored.
+        let bad = CommandIn {
+            x_m_rad: f64::NAN,
+            ..c
+        };
+        let (row, _) = s.step(late + 1e-3, 1e-3, Some(&bad));
+        assert_eq!(row.x_master_rx_m, 0.03);
+        assert!(row.f_pd_n.is_finite());
+    }
+
+    #[test]
+    fn metrics_count_bounces_and_judge_the_tail_against_the_push() {
+        let e = preset()
+            .with_overrides(&[("experiment.duration_s".into(), "1".into())])
+            .unwrap();
+        let mut acc = WallAccumulator::new(&e);
+        let w = e.wall_contact;
+        let f_ref = w.human_stiffness_n_m * (w.human_target_m - w.wall_position_m);
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            // Two bounces before the tail (t >= 0.6), steady contact in it.
+            let touching = t >= 0.1 && !(0.2..0.25).contains(&t) && !(0.3..0.35).contains(&t);
+            let f = if touching { f_ref } else { 0.0 };
+            acc.on_slave(
+                &WallSlaveRow {
+                    t_s: t,
+                    f_contact_n: f,
+                    penetration_m: if touching {
+                        f / w.wall_stiffness_n_m
+                    } else {
+                        0.0
+                    },
+                    ..WallSlaveRow::default()
+                },
+                1e-3,
+            );
+        }
+        let m = acc.finish();
+        assert_eq!(m.first_contact_s, 0.1);
+        assert_eq!((m.contact_losses, m.contact_losses_tail), (2, 0));
+        assert_eq!(m.contact_fraction_tail, 1.0);
+        assert_eq!(m.reference_force_n, f_ref);
+        assert!(
+            m.contact_force_oscillation < 1e-9 && (m.contact_force_fidelity - 1.0).abs() < 1e-12
+        );
+    }
+}
