@@ -58,6 +58,12 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         }
         exp.duration_s = d;
     }
+    if args.perturb && exp.scenario != config::ScenarioKind::Vehicle {
+        bail!(
+            "--perturb draws the vehicle's plant parameters; scenario {} has a grid sweep only",
+            exp.scenario
+        );
+    }
     let out_dir = args.out.clone().unwrap_or_else(|| {
         exp.output
             .dir
@@ -66,12 +72,6 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     let out = OutputDir::create(&out_dir)
         .with_context(|| format!("creating output folder {}", out_dir.display()))?;
     if args.perturb {
-        if exp.scenario != config::ScenarioKind::Vehicle {
-            bail!(
-                "--perturb draws the vehicle's plant parameters; scenario {} has a grid sweep only",
-                exp.scenario
-            );
-        }
         perturb(&args, &exp, &out)?;
     } else {
         grid(&args, &exp, &out)?;
