@@ -38,7 +38,8 @@ pub struct AnalyzeArgs {
 const CRITERION: &str = "passivity controllers off, lossless constant delay of N whole loop periods each way; \
     the mode excited alone (difference: x0 = +1 cm / -1 cm; sum: both pushed at 1 cm/s); \
     unstable when the mode velocity's largest magnitude in the last quarter of the run exceeds \
-    that in the third quarter, or the coupling force saturates; bisection on N to one step";
+    that in the third quarter (and 1e-9 of its peak: below that it has settled to rounding), \
+    or the coupling force saturates; bisection on N to one step";
 
 struct ModeRow {
     mode: Mode,

@@ -22,7 +22,9 @@ pub fn two_mass_growth(m: &TwoMassMetrics) -> f64 {
 }
 
 /// `two_mass_pd` is stable when neither mode's oscillation grows from the
-/// third to the last quarter of the run and the coupling force never hit
+/// third to the last quarter of the run (a mode settled to rounding,
+/// `teleop::two_mass::SETTLED` of its peak, does not grow) and the coupling
+/// force never hit
 /// the actuator limit. The limit lies far above any force the excitation
 /// produces in a stable run, so reaching it means the loop grew (an
 /// unstable linear loop saturates into a limit cycle whose envelope no

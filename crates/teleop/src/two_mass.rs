@@ -372,7 +372,12 @@ pub struct TwoMassMetrics {
     pub difference_envelope_q4_m_s: f64,
     pub sum_envelope_q3_m_s: f64,
     pub sum_envelope_q4_m_s: f64,
-    /// q4 / q3 per mode: > 1 the oscillation grows (0 when neither window moved).
+    /// Largest mode velocity over the whole run (m/s).
+    pub difference_peak_m_s: f64,
+    pub sum_peak_m_s: f64,
+    /// q4 / q3 per mode: > 1 the oscillation grows. 0 when the mode has
+    /// settled: its last-quarter envelope is below [`SETTLED`] of its peak,
+    /// where what is left is rounding, whose ratio means nothing.
     pub difference_growth: f64,
     pub sum_growth: f64,
     /// Energy of the undelayed coupled pair, `m (v_m^2 + v_s^2) / 2 + Kp (x_m - x_s)^2 / 2`:
@@ -442,6 +447,8 @@ impl TwoMassAccumulator {
         m.energy_final_j = e;
         m.peak_difference_m = m.peak_difference_m.max(d.abs());
         let (ud, us) = ((vm - vs).abs(), (vm + vs).abs());
+        m.difference_peak_m_s = m.difference_peak_m_s.max(ud);
+        m.sum_peak_m_s = m.sum_peak_m_s.max(us);
         if t >= self.q4_s {
             m.difference_envelope_q4_m_s = m.difference_envelope_q4_m_s.max(ud);
             m.sum_envelope_q4_m_s = m.sum_envelope_q4_m_s.max(us);
@@ -452,9 +459,18 @@ impl TwoMassAccumulator {
     }
 }
 
-/// `late / early`, 0 when neither moved, infinite when only the late one did.
-pub fn growth(early: f64, late: f64) -> f64 {
-    if early == 0.0 && late == 0.0 {
+/// A mode whose last-quarter envelope is below this fraction of its peak
+/// over the run has settled: 1e-9 is far below any oscillation a run of
+/// this length leaves growing or decaying at the rates near the boundary
+/// (there the envelope stays of the order of its peak), and far above the
+/// rounding (~1e-16 of the state) a decayed mode ends at.
+pub const SETTLED: f64 = 1e-9;
+
+/// `late / early`; 0 when the late envelope is at or below `SETTLED` of the
+/// mode's peak (settled, including a mode that never moved), infinite when
+/// only the late one moved.
+pub fn growth(early: f64, late: f64, peak: f64) -> f64 {
+    if late <= SETTLED * peak {
         0.0
     } else {
         late / early
@@ -498,8 +514,12 @@ impl Accumulate<TwoMassMasterRow, TwoMassSlaveRow> for TwoMassAccumulator {
 
     fn finish(&self) -> TwoMassMetrics {
         let mut m = self.m;
-        m.difference_growth = growth(m.difference_envelope_q3_m_s, m.difference_envelope_q4_m_s);
-        m.sum_growth = growth(m.sum_envelope_q3_m_s, m.sum_envelope_q4_m_s);
+        m.difference_growth = growth(
+            m.difference_envelope_q3_m_s,
+            m.difference_envelope_q4_m_s,
+            m.difference_peak_m_s,
+        );
+        m.sum_growth = growth(m.sum_envelope_q3_m_s, m.sum_envelope_q4_m_s, m.sum_peak_m_s);
         m.master_pc_active_fraction = fraction(self.master_active, m.master_steps);
         m.slave_pc_active_fraction = fraction(self.slave_active, m.slave_steps);
         m
@@ -629,7 +649,10 @@ mod tests {
         assert!((m.difference_growth - 2.0).abs() < 1e-3, "{m:?}");
         assert_eq!(m.sum_growth, 0.0);
         assert_eq!((m.master_steps, m.slave_steps), (4000, 4000));
-        assert_eq!(growth(0.0, 0.0), 0.0);
-        assert_eq!(growth(0.0, 1.0), f64::INFINITY);
+        assert_eq!(growth(0.0, 0.0, 0.0), 0.0);
+        assert_eq!(growth(0.0, 1.0, 1.0), f64::INFINITY);
+        // Rounding left in a settled mode is no growth, whatever its ratio.
+        assert_eq!(growth(1e-17, 3e-17, 0.1), 0.0);
+        assert_eq!(growth(1e-3, 3e-3, 0.1), 3.0);
     }
 }
