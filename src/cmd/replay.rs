@@ -51,7 +51,29 @@ pub fn replay(args: ReplayArgs) -> Result<ExitCode> {
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     let rec = read(&args.file)?;
     let parts = replay::parts::parts(&rec)?;
-    let files = replay::plot::plot(&args.file, &parts, &args.out)?;
+    let exp = replay::parts::config(&rec)?;
+    let files = super::common::per_scenario(
+        exp.scenario,
+        Figures {
+            file: &args.file,
+            parts: &parts,
+            out: &args.out,
+        },
+    )?;
     println!("wrote {} figures to {}", files.len(), args.out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The figures of whichever scenario the recording's config names.
+struct Figures<'a> {
+    file: &'a std::path::Path,
+    parts: &'a [replay::parts::Part],
+    out: &'a std::path::Path,
+}
+
+impl super::common::PerScenario for Figures<'_> {
+    type Output = Result<Vec<PathBuf>>;
+    fn call<S: report::ScenarioPlots>(self) -> Self::Output {
+        Ok(replay::plot::plot::<S>(self.file, self.parts, self.out)?)
+    }
 }

@@ -111,9 +111,13 @@ pub fn replay_recording(rec: &Recording) -> Result<ReplayReport, ReplayError> {
     })
 }
 
-/// `telepass plot`: the figures of every mode in the recording into `out`.
-pub fn plot_file(path: &Path, out: &Path) -> Result<Vec<std::path::PathBuf>, ReplayError> {
+/// `telepass plot`: the figures of every mode in the recording into `out`,
+/// drawn as scenario `S` (the one its config names: [`parts::config`]).
+pub fn plot_file<S: report::ScenarioPlots>(
+    path: &Path,
+    out: &Path,
+) -> Result<Vec<std::path::PathBuf>, ReplayError> {
     let rec = record::recording::read(path)?;
     let parts = parts::parts(&rec)?;
-    plot::plot(path, &parts, out)
+    plot::plot::<S>(path, &parts, out)
 }

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+use report::ScenarioPlots;
 use serde::de::DeserializeOwned;
-use teleop::{MasterRow, SlaveRow};
 
 use crate::ReplayError;
 use crate::parts::Part;
@@ -25,12 +25,24 @@ fn rows<R: DeserializeOwned>(parts: &[&Part]) -> Result<Vec<R>, ReplayError> {
     Ok(all.into_iter().map(|(_, r)| r).collect())
 }
 
-/// Draws every mode of the recording into `out`; returns the files.
-pub fn plot(path: &Path, parts: &[Part], out: &Path) -> Result<Vec<PathBuf>, ReplayError> {
+/// One mode's rows: (mode, master rows, slave rows).
+type ModeRows<'a, S> = (
+    &'a str,
+    Vec<<S as teleop::Scenario>::MasterRow>,
+    Vec<<S as teleop::Scenario>::SlaveRow>,
+);
+
+/// Draws every mode of the recording into `out` with scenario `S`'s
+/// figures (the recording's config names the scenario); returns the files.
+pub fn plot<S: ScenarioPlots>(
+    path: &Path,
+    parts: &[Part],
+    out: &Path,
+) -> Result<Vec<PathBuf>, ReplayError> {
     let mut modes: Vec<&str> = parts.iter().map(|p| p.mode.as_str()).collect();
     modes.dedup();
     let mut files = Vec::new();
-    let mut slaves: Vec<(&str, Vec<SlaveRow>)> = Vec::new();
+    let mut runs: Vec<ModeRows<'_, S>> = Vec::new();
     for mode in modes {
         let of = |role: protocol::Role| -> Vec<&Part> {
             parts
@@ -38,8 +50,8 @@ pub fn plot(path: &Path, parts: &[Part], out: &Path) -> Result<Vec<PathBuf>, Rep
                 .filter(|p| p.mode == mode && p.role == role)
                 .collect()
         };
-        let master: Vec<MasterRow> = rows(&of(protocol::Role::Master))?;
-        let slave: Vec<SlaveRow> = rows(&of(protocol::Role::Slave))?;
+        let master: Vec<S::MasterRow> = rows(&of(protocol::Role::Master))?;
+        let slave: Vec<S::SlaveRow> = rows(&of(protocol::Role::Slave))?;
         if master.is_empty() || slave.is_empty() {
             return Err(ReplayError::Recording {
                 path: path.to_path_buf(),
@@ -47,14 +59,17 @@ pub fn plot(path: &Path, parts: &[Part], out: &Path) -> Result<Vec<PathBuf>, Rep
             });
         }
         files.extend(
-            report::plot_run(out, mode, &master, &slave)
+            S::plot_run(out, mode, &master, &slave)
                 .map_err(|e| ReplayError::Report(Box::new(e), out.to_path_buf()))?,
         );
-        slaves.push((mode, slave));
+        runs.push((mode, master, slave));
     }
-    let series: Vec<(&str, &[SlaveRow])> = slaves.iter().map(|(m, s)| (*m, s.as_slice())).collect();
+    let series: Vec<report::RunRows<'_, S::MasterRow, S::SlaveRow>> = runs
+        .iter()
+        .map(|(m, ma, sl)| (*m, ma.as_slice(), sl.as_slice()))
+        .collect();
     files.extend(
-        report::plot_comparison(out, &series)
+        S::plot_comparison(out, &series)
             .map_err(|e| ReplayError::Report(Box::new(e), out.to_path_buf()))?,
     );
     Ok(files)

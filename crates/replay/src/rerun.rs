@@ -9,7 +9,7 @@ use runtime::codec::FromWire;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
-use teleop::{Device, MasterSide, SlaveSide};
+use teleop::{Device, Scenario, ScenarioFn};
 
 use crate::ReplayError;
 use crate::parts::Part;
@@ -137,11 +137,40 @@ pub fn replay_part(exp: &config::Experiment, part: &Part) -> Result<PartResult, 
     let sched = runtime::process::schedule_for(part.role, exp)
         .map_err(|e| ReplayError::Device(e.to_string()))?;
     let step_s = sched.step_ns() as f64 * 1e-9;
-    let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
-    match part.role {
-        Role::Master => rerun(MasterSide::new(exp, pc).map_err(dev_err)?, part, step_s),
-        Role::Slave => rerun(SlaveSide::new(exp, pc).map_err(dev_err)?, part, step_s),
-        r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
+    teleop::dispatch(
+        exp.scenario,
+        Rerun {
+            exp,
+            pc,
+            part,
+            step_s,
+        },
+    )
+}
+
+/// The part re-run with the devices of the scenario the config names.
+struct Rerun<'a> {
+    exp: &'a config::Experiment,
+    pc: ptdpc::PcMode,
+    part: &'a Part,
+    step_s: f64,
+}
+
+impl ScenarioFn for Rerun<'_> {
+    type Output = Result<PartResult, ReplayError>;
+    fn call<S: Scenario>(self) -> Self::Output {
+        let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
+        let Rerun {
+            exp,
+            pc,
+            part,
+            step_s,
+        } = self;
+        match part.role {
+            Role::Master => rerun(S::master(exp, pc).map_err(dev_err)?, part, step_s),
+            Role::Slave => rerun(S::slave(exp, pc).map_err(dev_err)?, part, step_s),
+            r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
+        }
     }
 }
 

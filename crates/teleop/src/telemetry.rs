@@ -83,3 +83,35 @@ impl Probes for SlaveRow {
         [self.po_s, self.v_pc, self.x_sc_rad, self.x_a_rad]
     }
 }
+
+impl Probes for crate::two_mass::TwoMassMasterRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_master_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_applied_n, self.x_master_m]
+    }
+}
+
+impl Probes for crate::two_mass::TwoMassSlaveRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_slave_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_applied_n, self.x_slave_m]
+    }
+}
+
+impl Probes for crate::wall::WallMasterRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_feedback_n", "x_master_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_feedback_n, self.x_master_m]
+    }
+}
+
+impl Probes for crate::wall::WallSlaveRow {
+    const PROBES: [&'static str; 4] = ["po", "v_pc_m_s", "f_contact_n", "x_slave_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.v_pc_m_s, self.f_contact_n, self.x_slave_m]
+    }
+}
