@@ -61,6 +61,10 @@ pub struct ProcessArgs {
     /// (default: the preset's runtime.hlog_interval_s).
     #[arg(long, value_name = "D")]
     live_interval: Option<String>,
+    /// Record every sample this process sends and receives, its rows and
+    /// interval statistics into FILE.mcap (opens in Foxglove; `telepass replay`).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 /// Allocator pool for the loop's remaining small allocations (iceoryx2's
@@ -111,12 +115,19 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         write_rows: exp.output.telemetry,
         with_shim: exp.deploy.shim.has_shim(),
         bridges: if exp.deploy.bridged { 2 } else { 0 },
+        record: args.record,
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
     let outcome = match which {
-        Which::Master => runtime::run_master(&exp, &opts),
-        Which::Slave => runtime::run_slave(&exp, &opts),
         Which::Shim => runtime::run_shim(&exp, &opts),
+        side => teleop::dispatch(
+            exp.scenario,
+            SideProcess {
+                exp: &exp,
+                opts: &opts,
+                role: side.role(),
+            },
+        ),
     };
     match outcome {
         Ok(r) => {
@@ -128,6 +139,27 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(130))
         }
         Err(e) => Err(e).with_context(|| format!("{} process", which.name())),
+    }
+}
+
+/// A master or slave process with the devices of the config's scenario:
+/// the runtime is generic over the device, the choice is made here.
+struct SideProcess<'a> {
+    exp: &'a config::Experiment,
+    opts: &'a ProcessOpts,
+    role: protocol::Role,
+}
+
+impl teleop::ScenarioFn for SideProcess<'_> {
+    type Output = Result<ProcessResult, RuntimeError>;
+    fn call<S: teleop::Scenario>(self) -> Self::Output {
+        let (exp, opts) = (self.exp, self.opts);
+        match self.role {
+            protocol::Role::Master => {
+                runtime::run_side(exp, opts, self.role, S::master(exp, opts.pc)?)
+            }
+            _ => runtime::run_side(exp, opts, self.role, S::slave(exp, opts.pc)?),
+        }
     }
 }
 

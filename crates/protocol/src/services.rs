@@ -10,6 +10,7 @@ pub const SERVICE_MASTER_TO_SLAVE: &str = "command/master_to_slave";
 pub const SERVICE_SLAVE_TO_MASTER: &str = "feedback/slave_to_master";
 pub const SERVICE_STATUS: &str = "status";
 pub const SERVICE_CONTROL: &str = "control";
+pub const SERVICE_STATS: &str = "stats";
 
 /// The full iceoryx2 service name of `hop` (one of the `SERVICE_*` names) in `namespace`.
 pub fn service_name(namespace: &str, hop: &str) -> String {
@@ -114,6 +115,22 @@ impl Hop {
 
     pub fn from_name(name: &str) -> Option<Hop> {
         Hop::ALL.into_iter().find(|h| h.name() == name)
+    }
+
+    /// The hop's id in `StatsSample` (1..=6; 0 means none).
+    pub const fn to_wire(self) -> u32 {
+        match self {
+            Hop::MasterToShim => 1,
+            Hop::ShimToSlave => 2,
+            Hop::SlaveToShim => 3,
+            Hop::ShimToMaster => 4,
+            Hop::MasterToSlave => 5,
+            Hop::SlaveToMaster => 6,
+        }
+    }
+
+    pub fn from_wire(v: u32) -> Option<Hop> {
+        Hop::ALL.into_iter().find(|h| h.to_wire() == v)
     }
 }
 

@@ -41,6 +41,9 @@ pub struct ProcessOpts {
     /// host, 2), each reporting `Ready` on `status` once it carries every
     /// hop of the deployment, so the run never starts on a half-open path.
     pub bridges: usize,
+    /// Record every sample sent and received, every row and the interval
+    /// statistics into this MCAP file (implies the rows).
+    pub record: Option<PathBuf>,
 }
 
 impl ProcessOpts {
@@ -59,6 +62,7 @@ impl ProcessOpts {
             live_interval_s: None,
             with_shim: true,
             bridges: 0,
+            record: None,
         }
     }
 }

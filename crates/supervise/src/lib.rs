@@ -9,6 +9,7 @@
 //!   verdict at every hop;
 //! - [`bridged`]: the same accounting for processes started by hand, on one
 //!   host or two joined by `telepass bridge` (`telepass account`);
+//! - [`recordings`]: the processes' MCAP recordings merged into the run's;
 //! - [`duration`]: `--duration` values.
 
 pub mod accounting;
@@ -16,6 +17,7 @@ pub mod bridged;
 pub mod collect;
 pub mod duration;
 mod error;
+pub mod recordings;
 pub mod safe_state;
 pub mod soak;
 pub mod supervisor;

@@ -24,6 +24,7 @@ use record::seqmap::{SeqDump, SeqSet};
 use crate::accounting::{self, HopAccount, HopSpec};
 use crate::error::period_ns;
 use crate::{ModeRun, SuperviseError, SupervisorOpts};
+use teleop::Scenario;
 
 /// Samples sent in the last `max delay + this` of the run are in flight at
 /// the stop: the receivers' poll periods, the slave's step and the stop
@@ -50,6 +51,8 @@ pub struct SoakOpts {
     pub out: PathBuf,
     pub pc: PcMode,
     pub rss_tolerance_kib: u64,
+    /// Record the soak into this MCAP file.
+    pub record: Option<PathBuf>,
 }
 
 /// The final summary and its verdict.
@@ -68,6 +71,32 @@ pub fn run(
     opts: &SoakOpts,
     progress: &(dyn Fn(&Value) + Sync),
 ) -> Result<SoakOutcome, SuperviseError> {
+    struct Soak<'a> {
+        exp: &'a Experiment,
+        opts: &'a SoakOpts,
+        progress: &'a (dyn Fn(&Value) + Sync),
+    }
+    impl teleop::ScenarioFn for Soak<'_> {
+        type Output = Result<SoakOutcome, SuperviseError>;
+        fn call<S: Scenario>(self) -> Self::Output {
+            run_as::<S>(self.exp, self.opts, self.progress)
+        }
+    }
+    teleop::dispatch(
+        exp.scenario,
+        Soak {
+            exp,
+            opts,
+            progress,
+        },
+    )
+}
+
+fn run_as<S: Scenario>(
+    exp: &Experiment,
+    opts: &SoakOpts,
+    progress: &(dyn Fn(&Value) + Sync),
+) -> Result<SoakOutcome, SuperviseError> {
     let dir = opts.out.join("processes");
     std::fs::create_dir_all(&dir).map_err(|e| SuperviseError::io(&dir, e))?;
     let soak_json = opts.out.join("soak.json");
@@ -75,6 +104,9 @@ pub fn run(
     let _ = std::fs::remove_file(&soak_json);
     for role in ROLES {
         let _ = std::fs::remove_file(snapshot_path(&dir, role));
+    }
+    for stale in crate::recordings::process_recordings(std::slice::from_ref(&dir)) {
+        let _ = std::fs::remove_file(stale);
     }
     let exp = exp
         .with_overrides(&[
@@ -91,12 +123,13 @@ pub fn run(
         namespace: opts.namespace.clone(),
         duration_s: opts.duration_s,
         live_interval_s: Some(opts.interval_s),
+        record: opts.record.is_some(),
     };
     let began = Instant::now();
     let done = AtomicBool::new(false);
     let runs = std::thread::scope(|s| {
         let monitor = s.spawn(|| monitor(opts, &dir, &soak_json, began, &done, progress));
-        let r = crate::supervisor::run(&exp, &sup, &[opts.pc], &|_| dir.clone());
+        let r = crate::supervisor::run::<S>(&exp, &sup, &[opts.pc], &|_| dir.clone());
         done.store(true, Ordering::Release);
         monitor.thread().unpark();
         let _ = monitor.join();
@@ -105,8 +138,16 @@ pub fn run(
     let Some(run) = runs.into_iter().next() else {
         return Err(SuperviseError::Interrupted);
     };
-    let (summary, held, interrupted) =
+    let (mut summary, held, interrupted) =
         final_summary(&exp, opts, &run, &dir, began.elapsed().as_secs_f64())?;
+    if let Some(out) = &opts.record {
+        let rep = crate::recordings::merge_run_recordings(std::slice::from_ref(&dir), out)?;
+        summary["recording"] = serde_json::json!({
+            "path": out,
+            "messages": rep.messages,
+            "damaged_inputs": rep.inputs.iter().filter(|i| i.damage.is_some()).count(),
+        });
+    }
     write_json_atomic(&soak_json, &summary)?;
     Ok(SoakOutcome {
         summary,
@@ -276,10 +317,10 @@ fn empty() -> SeqDump {
 
 /// The per-sequence verdict and the final `soak.json`:
 /// (summary, invariants held, interrupted).
-pub fn final_summary(
+pub fn final_summary<S: Scenario>(
     exp: &Experiment,
     opts: &SoakOpts,
-    run: &ModeRun,
+    run: &ModeRun<S>,
     dir: &Path,
     elapsed_s: f64,
 ) -> Result<(Value, bool, bool), SuperviseError> {
@@ -637,6 +678,7 @@ mod tests {
             out: "out".into(),
             pc: PcMode::Ptdpc,
             rss_tolerance_kib: RSS_TOLERANCE_KIB,
+            record: None,
         }
     }
 
