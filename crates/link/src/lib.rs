@@ -30,5 +30,27 @@ pub use model::{DelayModel, LinkModel, LinkParams, LossModel, ReorderPolicy, Ver
 /// Seconds to nanoseconds, rounded to the nearest ns. Callers pass validated,
 /// finite, non-negative values; the `as` cast saturates on absurdly large ones.
 pub(crate) fn secs_to_ns(t_s: f64) -> u64 {
-    (t_s * 1e9).round() as u64
+    let ns = t_s * 1e9;
+    // Round half away from zero, as f64::round, without its libm call (one
+    // per sample): the fraction ns - trunc(ns) is exact below 2^53.
+    if (0.0..9.0e15).contains(&ns) {
+        let int = ns as u64;
+        if ns - int as f64 >= 0.5 { int + 1 } else { int }
+    } else {
+        ns.round() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn secs_to_ns_rounds_as_f64_round() {
+        let mut r = seeded::Rng::new(11);
+        let halfway = [0.0, 0.5e-9, 1.5e-9, 2.5e-9, 0.1234567895, 0.15, 1e-3, 7.0];
+        let draws = (0..100_000).map(|_| r.uniform() * 2.0);
+        for t in halfway.into_iter().chain(draws) {
+            assert_eq!(super::secs_to_ns(t), (t * 1e9).round() as u64, "{t}");
+        }
+        assert_eq!(super::secs_to_ns(1e300), u64::MAX);
+    }
 }

@@ -129,8 +129,17 @@ impl Reference {
 
     /// Fraction of the period elapsed, in [0, 1).
     fn phase(&self, t_s: f64) -> f64 {
-        let p = (t_s / self.params.period_s).rem_euclid(1.0);
-        // rem_euclid of a tiny negative number rounds up to exactly 1.0.
+        let q = t_s / self.params.period_s;
+        // q - floor(q) is rem_euclid(q, 1) (the fraction is exact), without
+        // the software fmod that cost as much as the master's plant step.
+        let p = if q.abs() < 4.5e15 {
+            let int = q as i64 as f64; // truncation, exact at this size
+            let floor = if int > q { int - 1.0 } else { int };
+            q - floor
+        } else {
+            q.rem_euclid(1.0)
+        };
+        // A tiny negative q rounds up to exactly 1.0.
         if p >= 1.0 { 0.0 } else { p }
     }
 }
@@ -197,6 +206,27 @@ mod tests {
 
     const A: f64 = 0.25;
     const T: f64 = 10.0;
+
+    #[test]
+    fn phase_is_rem_euclid() {
+        let r = reference(Waveform::Triangle);
+        let mut t = -25.0;
+        while t < 60.0 {
+            let want = (t / T).rem_euclid(1.0);
+            let want = if want >= 1.0 { 0.0 } else { want };
+            // Bit for bit (a whole negative period may give +0 for -0).
+            assert!(
+                r.phase(t).to_bits() == want.to_bits() || (want == 0.0 && r.phase(t) == 0.0),
+                "{t}"
+            );
+            t += 0.000_7;
+        }
+        for t in [0.0, 10.0, 1e17, -1e-300, 40.0] {
+            let want = (t / T).rem_euclid(1.0);
+            let want = if want >= 1.0 { 0.0 } else { want };
+            assert_eq!(r.phase(t), want, "{t}");
+        }
+    }
 
     fn reference(waveform: Waveform) -> Reference {
         Reference::new(ReferenceParams {

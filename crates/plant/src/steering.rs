@@ -54,10 +54,29 @@ pub const SPEED_TIME_CONSTANT_S: f64 = 0.5;
 pub const MAX_SUBSTEPS: u64 = 100_000;
 
 /// Steering servo plus forward speed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Steering {
     params: SteeringParams,
     state: SteeringState,
+    /// The two decays of the last substep length: substeps are nearly all
+    /// `physics_step_s` long, and two `exp` per substep were most of the
+    /// slave's cost. Same values as computing them afresh.
+    decays: Option<SubstepDecays>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct SubstepDecays {
+    h_s: f64,
+    servo: f64,
+    speed_gain: f64,
+}
+
+/// Equal when the model is: same parameters and state (the cache is not
+/// part of the model).
+impl PartialEq for Steering {
+    fn eq(&self, other: &Self) -> bool {
+        self.params == other.params && self.state == other.state
+    }
 }
 
 impl Steering {
@@ -71,6 +90,7 @@ impl Steering {
         Ok(Self {
             params,
             state: SteeringState::default(),
+            decays: None,
         })
     }
 
@@ -128,17 +148,35 @@ impl Steering {
         self.state
     }
 
+    fn decays_for(&mut self, h_s: f64) -> SubstepDecays {
+        match self.decays {
+            Some(d) if d.h_s.to_bits() == h_s.to_bits() => d,
+            _ => {
+                let d = SubstepDecays {
+                    h_s,
+                    servo: (-h_s / self.params.time_constant_s).exp(),
+                    speed_gain: 1.0 - (-h_s / SPEED_TIME_CONSTANT_S).exp(),
+                };
+                self.decays = Some(d);
+                d
+            }
+        }
+    }
+
     /// One substep of length `h_s` > 0. The servo moves by its exact
     /// first-order response over `h_s` (stable for any step), then the slew
     /// limit and the hard stop cut that move.
     fn substep(&mut self, target_rad: f64, speed_cmd_m_s: f64, h_s: f64) {
+        let SubstepDecays {
+            servo: decay,
+            speed_gain,
+            ..
+        } = self.decays_for(h_s);
         let p = &self.params;
         let x = self.state.x_a_rad;
-        let decay = (-h_s / p.time_constant_s).exp();
         let max_move = p.rate_limit_rad_s * h_s;
         let dx = ((target_rad - x) * (1.0 - decay)).clamp(-max_move, max_move);
         let x_new = (x + dx).clamp(-p.limit_rad, p.limit_rad);
-        let speed_gain = 1.0 - (-h_s / SPEED_TIME_CONSTANT_S).exp();
         let speed = self.state.speed_m_s;
         self.state = SteeringState {
             x_a_rad: x_new,

@@ -94,12 +94,18 @@ fn sqrt(x: f64) -> f64 {
     if x <= 0.0 {
         return 0.0;
     }
-    // Newton iterations from a bit-level initial guess converge in <6 steps.
-    let mut y = f64::from_bits((x.to_bits() >> 1) + (1023u64 << 51));
-    for _ in 0..6 {
-        y = 0.5 * (y + x / y);
+    // Newton on 1/sqrt(x), multiplications only (a division costs as much
+    // as the whole iteration): from a bit-level guess within ~3.5 % the
+    // error squares each step, 3.5e-2 -> 1.8e-3 -> 5e-6 -> 4e-11 -> 2e-21,
+    // so four steps reach rounding; sqrt = x / sqrt(x) = x * rsqrt.
+    let mut y = f64::from_bits(0x5fe6_eb50_c7b5_37a9 - (x.to_bits() >> 1));
+    let half = 0.5 * x;
+    for _ in 0..4 {
+        y *= 1.5 - half * y * y;
     }
-    y
+    // One Newton step on sqrt itself removes the last ulps of rsqrt's error.
+    let r = x * y;
+    r + 0.5 * y * (x - r * r)
 }
 
 /// Natural log for finite x > 0 (normal numbers).
@@ -127,36 +133,42 @@ fn ln(x: f64) -> f64 {
 fn cos_2pi(u: f64) -> f64 {
     // Quadrant k = round(4u), remainder r in [-pi/4, pi/4]:
     // cos(k pi/2 + r) is ±cos r or ±sin r; Taylor to r^14 / r^15 errs < 1e-15.
+    // Horner in r^2 with the factorials folded into constants (no division
+    // on the hot path); both series run side by side, one is kept.
+    const C: [f64; 8] = [
+        1.0,
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+    ];
+    const S: [f64; 8] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+    ];
     let v = 4.0 * u;
     let k = (v + 0.5) as i64; // u >= 0, so truncation rounds
     let r = (v - k as f64) * core::f64::consts::FRAC_PI_2;
     let r2 = r * r;
-    let cos_r = 1.0
-        - r2 / 2.0
-            * (1.0
-                - r2 / 12.0
-                    * (1.0
-                        - r2 / 30.0
-                            * (1.0
-                                - r2 / 56.0
-                                    * (1.0
-                                        - r2 / 90.0 * (1.0 - r2 / 132.0 * (1.0 - r2 / 182.0))))));
-    let sin_r = r
-        * (1.0
-            - r2 / 6.0
-                * (1.0
-                    - r2 / 20.0
-                        * (1.0
-                            - r2 / 42.0
-                                * (1.0
-                                    - r2 / 72.0
-                                        * (1.0
-                                            - r2 / 110.0
-                                                * (1.0 - r2 / 156.0 * (1.0 - r2 / 210.0)))))));
+    let (mut c, mut s) = (C[7], S[7]);
+    for i in (0..7).rev() {
+        c = c * r2 + C[i];
+        s = s * r2 + S[i];
+    }
+    let sin_r = r * s;
     match k & 3 {
-        0 => cos_r,
+        0 => c,
         1 => -sin_r,
-        2 => -cos_r,
+        2 => -c,
         _ => sin_r,
     }
 }
@@ -210,6 +222,9 @@ mod tests {
                 (ln(x) - x.ln()).abs() < 1e-13 * x.ln().abs().max(1.0),
                 "ln {x}"
             );
+            // Box-Muller's radius: within an ulp or two of the exact root.
+            let q = -2.0 * x.ln();
+            assert!((sqrt(q) - q.sqrt()).abs() <= 4.5e-16 * q.sqrt(), "sqrt {q}");
         }
     }
 
