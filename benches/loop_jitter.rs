@@ -7,6 +7,10 @@
 //!   the master. The master's wake-up latency comes from its own result file
 //!   (`processes/master-0.json`), cyclictest's from its histogram: both
 //!   measured at the same time under the same conditions.
+//! - `monitor`: the same `system` rounds, alternately with `telepass monitor`
+//!   attached (in tmux, 80×24, 250 ms refresh, unpinned, as a user runs it)
+//!   and without: the master's wake-up with vs without, pooled and per pair
+//!   of rounds, beside each round's cyclictest.
 //! - `idle`, `stress_other_core`, `stress_same_core`: the one process loop
 //!   (`runtime::process_loop::run` with the master's `Side` work over the real
 //!   `MasterSide`, its telemetry ring and writer thread, on in-memory ports with
@@ -236,8 +240,13 @@ fn system_round(
     secs: u64,
     round: u64,
     dir: &Path,
+    monitor: bool,
 ) -> Result<(Sample, Sample, ProcessResult)> {
-    let ns = format!("lj_{}_{round}", std::process::id());
+    let ns = format!(
+        "lj_{}_{round}{}",
+        std::process::id(),
+        if monitor { "m" } else { "" }
+    );
     let out = dir.join(format!("run{round}"));
     // Our node watches the control service before the run exists.
     let node = protocol::make_node(&ns, "loop_jitter")?;
@@ -271,6 +280,24 @@ fn system_round(
     };
     // Only the start was needed: the run cleans its namespace at the end.
     drop(node);
+    // The dashboard as a user runs it: in a terminal (tmux, 80×24),
+    // unpinned, refreshing every 250 ms for the whole run.
+    let tmux = monitor.then(|| format!("lj_monitor_{}_{round}", std::process::id()));
+    if let Some(session) = &tmux {
+        let started = std::process::Command::new("tmux")
+            .args(["new-session", "-d", "-s", session, "-x", "80", "-y", "24"])
+            .arg(format!(
+                "{} monitor --namespace {ns} --interval 250ms",
+                bin.display()
+            ))
+            .status()
+            .context("start tmux for the monitor")?;
+        if !started.success() {
+            let _ = run.kill();
+            let _ = run.wait();
+            bail!("tmux could not start the monitor");
+        }
+    }
     // cyclictest runs the master's whole stretch (its own phase is its own).
     let lead = 5 * PERIOD_NS;
     let _ = rt::sleep_until_ns(start_at.saturating_sub(lead));
@@ -284,6 +311,11 @@ fn system_round(
     let ct = common::spawn_cyclictest(&args)?;
     let status = run.wait().context("wait for telepass run")?;
     let ct = common::finish_cyclictest(ct)?;
+    if let Some(session) = &tmux {
+        let _ = std::process::Command::new("tmux")
+            .args(["kill-session", "-t", session])
+            .status();
+    }
     let _ = protocol::cleanup_namespace(&ns);
     if !status.success() {
         bail!("telepass run exited with {status}");
@@ -566,6 +598,7 @@ fn main() -> Result<()> {
                     settings.pair_secs,
                     round,
                     scratch.path(),
+                    false,
                 )?;
                 print_table(&[(format!("  round {round}"), &tp.us, &ct.us)]);
                 rounds.push(json!({
@@ -601,6 +634,72 @@ fn main() -> Result<()> {
             cases_json.insert("system".into(), v);
             let (a, b) = pooled(&pairs);
             table.push(("system".into(), a, b));
+        }
+    }
+    // ---- monitor: the same system rounds, alternately with `telepass
+    // monitor` attached and without; the master's wake-up with vs without
+    // (each also against its cyclictest beside, the round's noise floor).
+    if only_case.as_deref().is_none_or(|c| c == "monitor") {
+        println!(
+            "\n== monitor: system rounds alternately with and without `telepass monitor` \
+             (tmux 80×24, 250 ms, unpinned) attached; {} rounds of {} s",
+            2 * settings.pair_rounds,
+            settings.pair_secs,
+        );
+        if !have_ct || !common::has_cmd("tmux") {
+            cases_json.insert(
+                "monitor".into(),
+                json!({"skipped": "cyclictest or tmux not installed"}),
+            );
+        } else {
+            let bin = common::telepass_binary()?;
+            let (mut with, mut without) = (Vec::new(), Vec::new());
+            for round in 0..2 * settings.pair_rounds {
+                let attached = round % 2 == 1;
+                let (tp, ct, _) = system_round(
+                    &bin,
+                    config_path.as_deref(),
+                    &settings,
+                    settings.pair_secs,
+                    round,
+                    scratch.path(),
+                    attached,
+                )?;
+                let label = if attached { "with" } else { "without" };
+                print_table(&[(format!("  round {round} {label}"), &tp.us, &ct.us)]);
+                if attached {
+                    with.push((tp.us, ct.us));
+                } else {
+                    without.push((tp.us, ct.us));
+                }
+            }
+            let (mw, cw) = pooled(&with);
+            let (mo, co) = pooled(&without);
+            let masters: Vec<(UsHist, UsHist)> = with
+                .iter()
+                .zip(&without)
+                .map(|((a, _), (b, _))| (a.clone(), b.clone()))
+                .collect();
+            let v = json!({
+                "with_monitor": pair_json(&with, ("telepass", "cyclictest"), &out_dir, "monitor_with", bench_start)?,
+                "without_monitor": pair_json(&without, ("telepass", "cyclictest"), &out_dir, "monitor_without", bench_start)?,
+                "master_with_vs_without": {
+                    "ratios": ratios(&mw, &mo),
+                    "per_round_pair_ratio": {
+                        "p50": ratio_spread(&masters, "p50"),
+                        "p99": ratio_spread(&masters, "p99"),
+                    },
+                },
+                "cyclictest_with_vs_without": ratios(&cw, &co),
+            });
+            println!("  pooled, master with monitor / master without:");
+            print_table(&[
+                ("master w/wo".into(), &mw, &mo),
+                ("cyclictest w/wo".into(), &cw, &co),
+            ]);
+            cases_json.insert("monitor".into(), v);
+            table.push(("monitor: with".into(), mw, cw));
+            table.push(("monitor: without".into(), mo, co));
         }
     }
     if have_ct

@@ -3,7 +3,8 @@
 //! all cores. Harness-less: prints its figures and writes
 //! target/telepass-bench/sim_speed.json.
 //!
-//! `cargo bench --bench sim_speed` (`-- --quick` for a shorter sweep).
+//! `cargo bench --bench sim_speed` (`-- --quick` for a shorter sweep,
+//! `-- --no-sweep` for the single runs only).
 
 use ptdpc::PcMode;
 use sim::sweep::{Axis, run_sweep};
@@ -16,6 +17,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
+    // Single runs only (profiling the engine without the sweep's threads).
+    let no_sweep = std::env::args().any(|a| a == "--no-sweep");
     let exp = match config::Experiment::embedded_default() {
         Ok(e) => e,
         Err(e) => {
@@ -64,6 +67,9 @@ fn main() {
         }
     }
 
+    if no_sweep {
+        return;
+    }
     let n = if quick { 10 } else { 30 };
     let axes = [
         Axis {

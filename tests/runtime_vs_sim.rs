@@ -72,6 +72,12 @@ fn realtime_metrics_match_the_simulator() {
             s["metrics"]["master_steps"].as_u64().unwrap(),
             r["metrics"]["master_steps"].as_u64().unwrap(),
         );
-        assert!(ms - mr <= 60, "master steps {ms} vs {mr}");
+        // The steps the real master did not take are its missed deadlines
+        // (how many depends on the machine's load, not on the code).
+        let missed = r["timing"]["master"]["missed_deadlines"].as_u64().unwrap();
+        assert!(
+            (ms.saturating_sub(2)..=ms).contains(&(mr + missed)),
+            "master steps {ms} (sim) vs {mr} + {missed} missed (real time)"
+        );
     }
 }
