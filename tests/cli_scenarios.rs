@@ -214,3 +214,77 @@ fn sim_wall_contact_and_a_two_mass_sweep() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr_line(&o).contains("--perturb draws the vehicle's plant parameters"));
 }
+
+/// `--gain-key` makes the grid's second axis (and the heat maps) any config
+/// key, here the passivity controller's impedance b; its values reach the
+/// controller (b = 1 and b = 100 give different runs at one delay).
+#[test]
+fn sweep_gain_axis_over_any_config_key() {
+    let tmp = scratch("gain-key");
+    let sweep = tmp.path().join("sweep");
+    let o = telepass(&[
+        "sweep",
+        "--config",
+        preset("two_mass_pd").to_str().unwrap(),
+        "--gain-key",
+        "ptdpc.master.b",
+        "--gains",
+        "1,100",
+        "--delays",
+        "0.3",
+        "--pc",
+        "ptdpc",
+        "--duration",
+        "12",
+        "--out",
+        sweep.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("highest stable ptdpc.master.b per delay"));
+    let text = std::fs::read_to_string(sweep.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(
+        lines[0].starts_with("pc,delay_s,ptdpc.master.b,stable,"),
+        "{}",
+        lines[0]
+    );
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines[1].starts_with("ptdpc,0.3,1,"), "{}", lines[1]);
+    assert!(lines[2].starts_with("ptdpc,0.3,100,"), "{}", lines[2]);
+    let rest = |l: &str| l.splitn(4, ',').nth(3).unwrap().to_string();
+    assert_ne!(
+        rest(lines[1]),
+        rest(lines[2]),
+        "b did not reach the controller"
+    );
+    assert!(sweep.join("heatmap_ptdpc.png").exists());
+
+    // Without values, or with a key the config does not have: one line, exit 2.
+    let config = preset("two_mass_pd");
+    let base = [
+        "sweep",
+        "--config",
+        config.to_str().unwrap(),
+        "--delays",
+        "0.3",
+        "--out",
+    ];
+    let out = tmp.path().join("x");
+    let mut args = base.to_vec();
+    args.extend([out.to_str().unwrap(), "--gain-key", "ptdpc.master.b"]);
+    let o = telepass(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr_line(&o).contains("give its values with --gains"));
+    let mut args = base.to_vec();
+    args.extend([
+        out.to_str().unwrap(),
+        "--gain-key",
+        "ptdpc.master.nope",
+        "--gains",
+        "1",
+    ]);
+    let o = telepass(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr_line(&o).contains("nope"));
+    assert!(!out.exists());
+}

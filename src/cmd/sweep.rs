@@ -24,6 +24,11 @@ pub struct SweepArgs {
     /// Kp (N/m; 5:100:10), wall_contact's wall stiffness (N/m; 1000:20000:10).
     #[arg(long)]
     gains: Option<String>,
+    /// Config key the gain axis varies instead of the scenario's natural gain,
+    /// e.g. `--gain-key ptdpc.master.b` (then `--gains` is required): the heat
+    /// maps are delay × this key.
+    #[arg(long, value_name = "KEY")]
+    gain_key: Option<String>,
     /// Extra axis over any config key, e.g. `--axis ptdpc.master.b=20,80,320`. Repeatable.
     #[arg(long = "axis", value_name = "KEY=VALUES")]
     axes: Vec<String>,
@@ -91,16 +96,34 @@ fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<(
     } else {
         pc_modes(Some(&args.pc), exp)?
     };
-    let (gain_key, gain_default, gain_label) = default_gain_axis(exp.scenario);
+    let (natural_key, gain_default, natural_label) = default_gain_axis(exp.scenario);
+    let (gain_key, gain_values, gain_label) = match &args.gain_key {
+        None => (
+            natural_key.to_string(),
+            args.gains.as_deref().unwrap_or(gain_default),
+            natural_label.to_string(),
+        ),
+        Some(key) => {
+            let Some(values) = args.gains.as_deref() else {
+                bail!("--gain-key {key}: give its values with --gains");
+            };
+            (key.clone(), values, key.clone())
+        }
+    };
+    let gain_values = parse_values(gain_values).map_err(|e| anyhow::anyhow!("--gains {e}"))?;
+    if args.gain_key.is_some() {
+        // Fail now, naming the key, rather than in the middle of the sweep.
+        exp.with_overrides(&[(gain_key.clone(), format!("{:?}", gain_values[0]))])
+            .map_err(anyhow::Error::msg)?;
+    }
     let mut axes = vec![
         Axis {
             key: "delay_s".into(),
             values: parse_values(&args.delays).map_err(|e| anyhow::anyhow!("--delays {e}"))?,
         },
         Axis {
-            key: gain_key.into(),
-            values: parse_values(args.gains.as_deref().unwrap_or(gain_default))
-                .map_err(|e| anyhow::anyhow!("--gains {e}"))?,
+            key: gain_key.clone(),
+            values: gain_values,
         },
     ];
     for spec in &args.axes {
@@ -133,9 +156,15 @@ fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<(
     let wall = started.elapsed().as_secs_f64();
     write_grid_csv(&out.path("sweep.csv"), &axes, &results)?;
     for mode in &modes {
-        heatmaps(out, exp, &axes, &results, mode.name(), gain_label)?;
+        heatmaps(out, exp, &axes, &results, mode.name(), &gain_label)?;
     }
-    print_grid_summary(exp.scenario, &axes, &modes, &results);
+    print_grid_summary(
+        exp.scenario,
+        &axes,
+        &modes,
+        &results,
+        args.gain_key.as_deref(),
+    );
     println!(
         "{} cells × {} of {:.0} s each in {:.2} s wall",
         results.len(),
@@ -239,18 +268,26 @@ fn print_grid_summary(
     axes: &[Axis],
     modes: &[PcMode],
     results: &[CellResult],
+    gain_key: Option<&str>,
 ) {
-    match kind {
-        config::ScenarioKind::Vehicle => println!(
-            "highest stable force-reflection gain per delay (step test, residual ≤ 10 % of amplitude):"
+    let (natural, criterion) = match kind {
+        config::ScenarioKind::Vehicle => (
+            "force-reflection gain",
+            "step test, residual ≤ 10 % of amplitude",
         ),
-        config::ScenarioKind::TwoMassPd => println!(
-            "highest stable Kp per delay (mode velocity envelope not growing from the 3rd to the 4th quarter, no saturation):"
+        config::ScenarioKind::TwoMassPd => (
+            "Kp",
+            "mode velocity envelope not growing from the 3rd to the 4th quarter, no saturation",
         ),
-        config::ScenarioKind::WallContact => println!(
-            "highest stable wall stiffness per delay (contact kept through the last 40 %, force std ≤ 10 % of its mean):"
+        config::ScenarioKind::WallContact => (
+            "wall stiffness",
+            "contact kept through the last 40 %, force std ≤ 10 % of its mean",
         ),
-    }
+    };
+    println!(
+        "highest stable {} per delay ({criterion}):",
+        gain_key.unwrap_or(natural)
+    );
     print!("{:>10}", "delay_s");
     for m in modes {
         print!("{:>12}", m.name());
