@@ -52,15 +52,19 @@ fn run_and_kill(
     let out = dir.join("out");
     let namespace = ns(name);
     let watcher = Watcher::new(&namespace);
-    // Recorded too: the killed incarnation's recording ends at its last
-    // complete chunk, and the run's merged recording still replays exactly.
+    // The slave's kill is recorded too: the killed incarnation's recording
+    // ends at its last complete chunk, and the run's merged recording still
+    // replays exactly. (Only there: recording every sample at 1 kHz makes
+    // each writer busier, and the other kills measure what a writer flushed.)
     let recording = dir.join("run.mcap");
+    let record = role == Role::Slave;
+    let record_args = ["--record", recording.to_str().unwrap()];
     let run = spawn_run_with(
         &config,
         &out,
         &namespace,
         "ptdpc",
-        &["--record", recording.to_str().unwrap()],
+        if record { &record_args[..] } else { &[] },
     );
     let start_at = start_at_ns(watcher.node(), &namespace);
     let victim = watcher.running(role, 1);
@@ -83,17 +87,19 @@ fn run_and_kill(
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}");
     let role_name = role.name();
-    assert!(
-        stdout.contains(&format!("{role_name}-0.mcap kept")),
-        "the killed process's recording is not reported as cut short:\n{stdout}"
-    );
-    let replay = telepass(&["replay", recording.to_str().unwrap()]);
-    let verdict = String::from_utf8_lossy(&replay.stdout);
-    assert!(
-        replay.status.success() && verdict.starts_with("replay matches: "),
-        "{verdict}{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
+    if record {
+        assert!(
+            stdout.contains(&format!("{role_name}-0.mcap kept")),
+            "the killed process's recording is not reported as cut short:\n{stdout}"
+        );
+        let replay = telepass(&["replay", recording.to_str().unwrap()]);
+        let verdict = String::from_utf8_lossy(&replay.stdout);
+        assert!(
+            replay.status.success() && verdict.starts_with("replay matches: "),
+            "{verdict}{}",
+            String::from_utf8_lossy(&replay.stderr)
+        );
+    }
 
     let report = report(&out);
     let faults = report["faults"].as_array().unwrap();
