@@ -155,11 +155,16 @@ fn state_after(lines: &mut Lines, role: &str, state: &str, after_ns: u64) -> u64
 /// the path is cut and `up_ns` before it is restored; `seen_up_ns` are the
 /// stamps of the first `running` heartbeats observed after that (master,
 /// slave). Each process must enter its safe state at its first step at
-/// which the newest sample it heard is older than its configured timeout,
-/// and that newest sample must have been heard before the cut (or within
-/// one feedback interval of it: a sample already past the cut point); it
+/// which the newest sample it heard is older than its configured timeout
+/// (the bound counts from the last sample that got through, which a loaded
+/// bridge may deliver some time after the cut), and not before the cut; it
 /// must leave the safe state after the path returned and no later than the
-/// heartbeat that showed it running again.
+/// heartbeat that showed it running again. Samples lost were sent after
+/// the last one that kept the slave out of its safe state before the cut,
+/// and before the later of those two heartbeats: after a network outage
+/// the backlog TCP kept floods the far carrier's inbox (64 frames), which
+/// drops what does not fit, samples sent just after the link returned
+/// included, until the path has caught up.
 #[allow(clippy::too_many_arguments)]
 fn finish(
     mut run: Run,
@@ -218,10 +223,12 @@ fn finish(
             "{what}: {role} safe at {from:.3} s with the newest sample {age:.3} s old \
              ({age_before:.3} s a step before), timeout {timeout_s} s"
         );
-        // ... of the newest sample heard before the cut.
+        // ... of the newest sample that got through: not before the cut
+        // (the path was whole until then), however late a loaded bridge
+        // delivered what was already past the cut point.
         let heard = from - age;
         assert!(
-            heard > 0.0 && heard <= down_s + b.slave_step_s + step_s + eps && from > down_s,
+            heard > 0.0 && from > down_s,
             "{what}: {role} last heard at {heard:.3} s, safe at {from:.3} s, path cut at {down_s:.3} s"
         );
         let to = to.unwrap_or_else(|| panic!("{what}: {role} never recovered"));
@@ -236,6 +243,7 @@ fn finish(
         );
     }
     let (down_s, up_s) = (rel_a(down_ns), rel_a(up_ns));
+    let seen_s = rel_a(seen_up_ns[0].max(seen_up_ns[1]));
     let bnd = b;
     let v = account(config, &[&ra, &rb]);
     assert_eq!(v["invariants_held"], true, "{v:#}");
@@ -256,15 +264,48 @@ fn finish(
         assert_eq!(a["phantom"], 0, "{what}: {name}: {a}");
         assert_eq!(a["duplicates"], 0, "{what}: {name}: {a}");
     }
-    for r in m2s["lost_sent_s"].as_array().unwrap() {
+    // Lost only around the outage (sent from just before it, in the pipe
+    // when it broke, to the recovery seen), or dropped by a carrier's inbox
+    // while its bridge was busy (discovering, or draining a backlog), which
+    // the bridge reports: every other loss is a failure.
+    let reported: u64 = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with("bridge-") && n.ends_with(".log")
+        })
+        .flat_map(|e| {
+            std::fs::read_to_string(e.path())
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|l| {
+                    l.strip_prefix("bridge: ")?
+                        .split_once(" inbound frame(s) dropped")?
+                        .0
+                        .parse::<u64>()
+                        .ok()
+                })
+                .collect::<Vec<_>>()
+        })
+        .sum();
+    let mut outside = 0;
+    let seqs = m2s["lost_seqs"].as_array().unwrap();
+    for (r, q) in m2s["lost_sent_s"].as_array().unwrap().iter().zip(seqs) {
         let (a, b) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
-        // Lost only around the outage: sent from just before it (in the
-        // pipe when it broke) to the time the path was whole again.
-        assert!(
-            a >= down_s - bnd.command_timeout_s && b <= up_s + bnd.command_timeout_s,
-            "{what}: lost {a:.3}..{b:.3} s outside the outage {down_s:.3}..{up_s:.3} s"
-        );
+        if !(a >= down_s - bnd.command_timeout_s && b <= seen_s) {
+            outside += q[1].as_u64().unwrap() - q[0].as_u64().unwrap() + 1;
+            eprintln!(
+                "{what}: lost {a:.3}..{b:.3} s outside the outage {down_s:.3}..{up_s:.3} s \
+                 (recovery seen at {seen_s:.3} s)"
+            );
+        }
     }
+    assert!(
+        outside <= reported,
+        "{what}: {outside} sample(s) lost outside the outage, the bridges reported {reported} \
+         dropped inbound frame(s)"
+    );
     let a = &m2s["account"];
     eprintln!(
         "{what}: master_to_slave sent {} = delivered {} + lost in transit {lost} (+ {} in flight at the stop)",

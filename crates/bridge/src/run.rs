@@ -1,10 +1,11 @@
 //! The bridge process's loop.
 //!
-//! Inbound (peer → this host): the Zenoh carrier wakes the link's listener
-//! when a frame arrives, and the loop propagates at once. Outbound (this
-//! host → peer): a local publish does not wake the link, so the loop
-//! propagates at least every `poll_us` (default 500 µs: a sample waits
-//! 250 µs on average before it leaves).
+//! The loop propagates every `poll_us` (default 500 µs), both ways: a
+//! local publish does not wake the link, and the wake-up the Zenoh carrier
+//! gives for an inbound frame is only drained, not waited on (iceoryx2's
+//! listener waits with a socket timeout the kernel rounds up to its tick,
+//! 4 ms and more, far longer than the poll). A sample waits 250 µs on
+//! average at each bridge before it moves on.
 //!
 //! Discovery (listing the local services, opening and closing bridges)
 //! cannot run beside propagation (both need the link), and while it runs
@@ -203,13 +204,20 @@ fn services_dir(namespace: &str) -> Result<PathBuf, BridgeError> {
     Ok(PathBuf::from(root).join("services"))
 }
 
-/// The names in `dir` (a service appears or goes: discovery is due).
-fn folder_listing(dir: &std::path::Path) -> Vec<std::ffi::OsString> {
+/// The names in `dir` of the services the bridge may carry (one of them
+/// appears or goes: discovery is due). Other services of the namespace
+/// (a process's `stats`, say) do not trigger a discovery: it would block
+/// the loop during a run for nothing it carries.
+fn folder_listing(dir: &std::path::Path, hashes: &[String]) -> Vec<std::ffi::OsString> {
     let mut names: Vec<_> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
         .map(|e| e.file_name())
+        .filter(|n| {
+            let n = n.to_string_lossy();
+            hashes.iter().any(|h| n.contains(h.as_str()))
+        })
         .collect();
     names.sort();
     names
@@ -340,7 +348,11 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     let status_every = Duration::from_secs_f64(spec.status_interval_s.max(0.1));
     let began = Instant::now();
     let services_dir = services_dir(ns)?;
-    let mut listing = folder_listing(&services_dir);
+    let hashes: Vec<String> = services
+        .iter()
+        .map(|(h, _)| h.as_str().to_string())
+        .collect();
+    let mut listing = folder_listing(&services_dir, &hashes);
     // The peers' offers change (a service appears or goes on the far host):
     // the carrier's own liveliness key, watched here to know when to discover.
     let offers_changed = Arc::new(AtomicBool::new(true));
@@ -367,12 +379,18 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     let (mut discover_failed, mut propagate_failed) = (false, false);
     let mut slowest_discover = Duration::ZERO;
     while !signals::stop_requested() {
-        // Inbound frames wake this at once; otherwise it is the outbound poll.
-        let _ = listener.timed_wait(|_| {}, poll);
+        // Not `listener.timed_wait(poll)`: its socket receive timeout is
+        // rounded up to the kernel's tick (4 ms at HZ=250, measured 4-8 ms
+        // with strace), which made every crossing wait a tick or two. The
+        // wake-ups are drained without blocking and the loop sleeps on a
+        // high-resolution timer instead, so inbound frames and local
+        // samples alike wait at most `poll_us`.
+        let _ = listener.try_wait(|_| {});
+        std::thread::sleep(poll);
         let now = Instant::now();
         if now >= next_check {
             next_check = now + DISCOVER_CHECK;
-            let l = folder_listing(&services_dir);
+            let l = folder_listing(&services_dir, &hashes);
             let now_peers: BTreeSet<String> = session
                 .info()
                 .peers_zid()
