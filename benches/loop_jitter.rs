@@ -312,9 +312,19 @@ fn system_round(
     let status = run.wait().context("wait for telepass run")?;
     let ct = common::finish_cyclictest(ct)?;
     if let Some(session) = &tmux {
+        // The monitor leaves on the hangup and drops its node; clean the
+        // namespace only once it is gone, or its files would stay behind.
+        let pid = common::cmd_out("tmux", &["display", "-p", "-t", session, "#{pane_pid}"]);
         let _ = std::process::Command::new("tmux")
             .args(["kill-session", "-t", session])
             .status();
+        if let Some(pid) = pid.as_deref().map(str::trim).filter(|p| !p.is_empty()) {
+            let proc_dir = Path::new("/proc").join(pid);
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while proc_dir.exists() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
     }
     let _ = protocol::cleanup_namespace(&ns);
     if !status.success() {
