@@ -20,9 +20,11 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// A tmux server of its own (`-L`), killed with its panes on drop.
+/// A tmux server of its own (`-L`), killed with its panes on drop, and its
+/// socket file removed (the server leaves it behind).
 struct Tmux {
     socket: String,
+    socket_path: Option<std::path::PathBuf>,
 }
 
 impl Tmux {
@@ -34,8 +36,9 @@ impl Tmux {
 
     /// One detached 80×24 session running `shell` (a `sh -c` line).
     fn start(socket: &str, shell: &str) -> Self {
-        let t = Tmux {
+        let mut t = Tmux {
             socket: socket.to_string(),
+            socket_path: None,
         };
         let ok = t
             .cmd()
@@ -55,6 +58,13 @@ impl Tmux {
             .status()
             .expect("tmux (apt-get install tmux)");
         assert!(ok.success(), "tmux new-session failed");
+        let path = t
+            .cmd()
+            .args(["display", "-p", "#{socket_path}"])
+            .output()
+            .unwrap();
+        let path = String::from_utf8_lossy(&path.stdout).trim().to_string();
+        t.socket_path = (!path.is_empty()).then(|| path.into());
         t
     }
 
@@ -100,6 +110,9 @@ impl Drop for Tmux {
             .arg("kill-server")
             .stderr(std::process::Stdio::null())
             .status();
+        if let Some(p) = &self.socket_path {
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 
