@@ -15,6 +15,9 @@
 //! something changed (checked every 100 ms: iceoryx2's service folder, the
 //! peers, the peers' offers on Zenoh's liveliness key; after a change again
 //! until one changes nothing) and otherwise once every 10 s.
+//! The bridge beats `Ready` only once settled (no change seen for 200 ms)
+//! and says `Starting` before each discovery after a change, so a starter
+//! does not start a run into a discovery (`runtime::bridge_watch`).
 //! Frames the inbox dropped are reported once a second; on a hop that
 //! crosses the bridge they are what `telepass account` counts as lost in
 //! transit.
@@ -62,6 +65,11 @@ const DISCOVER_CHECK: Duration = Duration::from_millis(100);
 /// Discovery runs at least this often anyway (what the checks cannot see:
 /// the last local user of a service leaving it to the bridge alone).
 const DISCOVER_EVERY: Duration = Duration::from_secs(10);
+/// Ready only this long after the last change a check saw (two checks):
+/// processes that have just appeared make each bridge discover, and a
+/// deployment started meanwhile would lose the frames queued beyond the
+/// carrier's inbox while it does.
+const SETTLE: Duration = Duration::from_millis(200);
 /// The Zenoh carrier's liveliness key of every peer's offers.
 const OFFERS_KEY: &str = "iox2/v1/offer/*/*/*";
 
@@ -368,6 +376,7 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
     let mut next_discover = began;
     let mut next_check = began;
     let mut again = true;
+    let mut last_change = began;
     let mut reason = "start";
     // TELEPASS_BRIDGE_TRACE=1: one line per discovery, with its reason and
     // CLOCK_MONOTONIC time (to hold against a run's start_at_ns).
@@ -423,10 +432,19 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             peers = now_peers;
             if changed {
                 next_discover = now;
+                last_change = now;
             }
         }
         if now >= next_discover {
             next_discover = now + DISCOVER_EVERY;
+            if ready && reason != "periodic" {
+                // Said before the discovery blocks the loop: the beat crosses
+                // with the first propagation after it, so a starter on the far
+                // host waits instead of starting into the discovery.
+                ready = false;
+                say!("bridge: settling: discovering after a change ({reason})");
+                beat(&beats, ProcState::Starting, carried.len() as u64);
+            }
             let t0 = Instant::now();
             let discovered = link.discover();
             let took = t0.elapsed();
@@ -462,6 +480,9 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
                 .collect();
             // Until a discovery changes nothing, run the next at the next check.
             again = now_carried != carried || discovered.is_err();
+            if again {
+                last_change = Instant::now();
+            }
             for s in now_carried.difference(&carried) {
                 say!("bridge: carrying {s}");
             }
@@ -482,8 +503,10 @@ pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
             next_beat = now + BEAT_EVERY;
             // Ready once settled too: a discovery still due would hold up the
             // first samples of a run started on this word.
-            let all =
-                spec.required.iter().all(|s| carried.contains(s)) && !peers.is_empty() && !again;
+            let all = spec.required.iter().all(|s| carried.contains(s))
+                && !peers.is_empty()
+                && !again
+                && now.duration_since(last_change) >= SETTLE;
             if all != ready {
                 ready = all;
                 if ready {

@@ -11,6 +11,7 @@ use protocol::{
     StatusSample, clock, open_publisher, open_subscriber,
 };
 
+use crate::bridge_watch::BridgeWatch;
 use crate::iox::{Pub, Sub, publish};
 use crate::{ProcessOpts, RuntimeError};
 use rt::signals;
@@ -123,8 +124,8 @@ impl Ctl {
             None
         };
         let mut seen = [false; 3];
-        // Bridged: both hosts' bridges, by pid, once they carry every hop.
-        let mut bridges_ready: Vec<u32> = Vec::new();
+        // Bridged: both hosts' bridges, settled after every process appeared.
+        let mut bridges = BridgeWatch::new(opts.bridges);
         let mut leader: Option<Pub<ControlSample>> = None;
         let began = rt::now_ns();
         loop {
@@ -171,11 +172,8 @@ impl Ctl {
                     let st = *s.payload();
                     let ready = ProcState::from_wire(st.state)
                         .is_some_and(|p| matches!(p, ProcState::Ready | ProcState::Running));
-                    if st.role == Role::Bridge.to_wire()
-                        && ready
-                        && !bridges_ready.contains(&st.pid)
-                    {
-                        bridges_ready.push(st.pid);
+                    if st.role == Role::Bridge.to_wire() {
+                        bridges.heard(st.pid, st.state == ProcState::Ready.to_wire(), now);
                     }
                     if let Some(i) = role_index(st.role)
                         && ready
@@ -187,8 +185,8 @@ impl Ctl {
                 let own = role_index(self.role.to_wire());
                 // Without a shim (`deploy.shim = "none"`) only the other side is awaited.
                 let awaited = |i: usize| Some(i) != own && (opts.with_shim || i != SHIM_INDEX);
-                let all = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i))
-                    && bridges_ready.len() >= opts.bridges;
+                let others = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i));
+                let all = bridges.settled(others, now);
                 if all && leader.is_none() {
                     let p = open_publisher::<ControlSample>(
                         node,

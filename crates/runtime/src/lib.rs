@@ -14,11 +14,13 @@
 //! Layers, each depending only on those before it:
 //! - [`port`] (traits), [`iox`] (iceoryx2), [`mem`] (in-memory);
 //! - [`lanes`]: the one receive path and the one send path;
-//! - [`control`]: heartbeats, start and stop;
+//! - [`control`]: heartbeats, start and stop ([`bridge_watch`]: when the
+//!   bridges of a two-host deployment let it start);
 //! - [`process_loop`]: the loop;
 //! - [`codec`], [`side`], [`shim`]: what the roles do in it;
 //! - [`process`]: a whole process over iceoryx2.
 
+pub mod bridge_watch;
 pub mod codec;
 pub mod control;
 mod error;

@@ -39,7 +39,8 @@ pub struct ProcessOpts {
     pub with_shim: bool,
     /// Bridges the start handshake waits for (`deploy.bridged`: one per
     /// host, 2), each reporting `Ready` on `status` once it carries every
-    /// hop of the deployment, so the run never starts on a half-open path.
+    /// hop of the deployment and has settled, so the run never starts on a
+    /// half-open path nor into a bridge's discovery (`bridge_watch`).
     pub bridges: usize,
     /// Record every sample sent and received, every row and the interval
     /// statistics into this MCAP file (implies the rows).
