@@ -5,7 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use record::seqmap::SeqSet;
+use record::seqfile::LinkSeq;
+use record::seqmap::{SeqDump, SeqSet};
 
 /// A set as a bitmap, for O(1) membership while comparing.
 #[derive(Debug, Clone, Default)]
@@ -124,6 +125,47 @@ pub fn account(spec: &HopSpec) -> HopAccount {
         && a.unrecorded == 0
         && (a.reorder_allowed || a.reordered == 0);
     a
+}
+
+/// A pure IPC hop: what `sent` published against what `recv` drained.
+pub fn ipc_hop(sent: &SeqDump, recv: &SeqDump, cut: u64) -> HopAccount {
+    account(&HopSpec {
+        sent: &sent.set,
+        delivered: &recv.set,
+        dropped_by_model: None,
+        policy_candidates: None,
+        policy_allowed: 0,
+        held_at_stop: None,
+        cut,
+        duplicates: recv.duplicates,
+        reordered: recv.reordered,
+        unrecorded: recv.beyond,
+        reorder_allowed: false,
+    })
+}
+
+/// A hop through the shim's link: `sent` (what was offered to the link, or
+/// what the first sender published, end to end) against what `recv`
+/// drained, explained by the link's record `l` and what the shim
+/// forwarded (`fwd`).
+pub fn link_hop(sent: &SeqSet, l: &LinkSeq, fwd: &SeqDump, recv: &SeqDump, cut: u64) -> HopAccount {
+    let candidates = difference(
+        &l.offered,
+        &[&l.lost, &fwd.set, &l.overflow, &l.in_flight_at_stop],
+    );
+    account(&HopSpec {
+        sent,
+        delivered: &recv.set,
+        dropped_by_model: Some(&l.lost),
+        policy_candidates: Some(&candidates),
+        policy_allowed: l.policy_dropped + l.in_flight_unidentified,
+        held_at_stop: Some(&l.in_flight_at_stop),
+        cut,
+        duplicates: recv.duplicates + fwd.duplicates,
+        reordered: recv.reordered,
+        unrecorded: recv.beyond + fwd.beyond,
+        reorder_allowed: l.reorder == link::ReorderPolicy::DeliverAll,
+    })
 }
 
 /// `a` minus every seq in `minus`.

@@ -26,7 +26,7 @@ use record::seqmap::{SeqDump, SeqSet};
 use serde::Serialize;
 
 use crate::SuperviseError;
-use crate::accounting::{self, HopAccount, HopSpec};
+use crate::accounting::{self, HopAccount};
 use crate::soak::IN_FLIGHT_MARGIN_S;
 
 /// The verdict on one hop.
@@ -173,19 +173,7 @@ pub fn account_dirs(exp: &Experiment, dirs: &[PathBuf]) -> Result<Verdict, Super
             .and_then(|d| get(Role::Shim).and_then(|(s, _)| s.link(d)));
         let (mut a, lost) = match (leg.link, link) {
             (None, _) => {
-                let a = accounting::account(&HopSpec {
-                    sent: &sent_dump.set,
-                    delivered: &recv.set,
-                    dropped_by_model: None,
-                    policy_candidates: None,
-                    policy_allowed: 0,
-                    held_at_stop: None,
-                    cut,
-                    duplicates: recv.duplicates,
-                    reordered: recv.reordered,
-                    unrecorded: recv.beyond,
-                    reorder_allowed: false,
-                });
+                let a = accounting::ipc_hop(sent_dump, recv, cut);
                 let lost = accounting::difference(&sent_dump.set, &[&recv.set]);
                 (a, lost)
             }
@@ -194,23 +182,7 @@ pub fn account_dirs(exp: &Experiment, dirs: &[PathBuf]) -> Result<Verdict, Super
                 let l = l.unwrap_or(&unknown);
                 // The shim's own record of what it forwarded on this hop.
                 let fwd = sent_dump;
-                let candidates = accounting::difference(
-                    &l.offered,
-                    &[&l.lost, &fwd.set, &l.overflow, &l.in_flight_at_stop],
-                );
-                let a = accounting::account(&HopSpec {
-                    sent: &l.offered,
-                    delivered: &recv.set,
-                    dropped_by_model: Some(&l.lost),
-                    policy_candidates: Some(&candidates),
-                    policy_allowed: l.policy_dropped + l.in_flight_unidentified,
-                    held_at_stop: Some(&l.in_flight_at_stop),
-                    cut,
-                    duplicates: recv.duplicates + fwd.duplicates,
-                    reordered: recv.reordered,
-                    unrecorded: recv.beyond + fwd.beyond,
-                    reorder_allowed: l.reorder == link::ReorderPolicy::DeliverAll,
-                });
+                let a = accounting::link_hop(&l.offered, l, fwd, recv, cut);
                 // Forwarded by the shim, never delivered: lost after the shim.
                 let lost = accounting::difference(&fwd.set, &[&recv.set]);
                 (a, lost)

@@ -21,7 +21,7 @@ use record::result::{ProcessResult, StopReason};
 use record::seqfile::{Direction, LinkSeq, SeqFile};
 use record::seqmap::{SeqDump, SeqSet};
 
-use crate::accounting::{self, HopAccount, HopSpec};
+use crate::accounting::{self, HopAccount};
 use crate::error::period_ns;
 use crate::{ModeRun, SuperviseError, SupervisorOpts};
 use teleop::Scenario;
@@ -378,40 +378,10 @@ pub fn final_summary<S: Scenario>(
         get("shim").and_then(|f| f.link(d)).unwrap_or(unknown)
     };
 
-    let ipc = |sent: &SeqDump, recv: &SeqDump, cut: u64| {
-        accounting::account(&HopSpec {
-            sent: &sent.set,
-            delivered: &recv.set,
-            dropped_by_model: None,
-            policy_candidates: None,
-            policy_allowed: 0,
-            held_at_stop: None,
-            cut,
-            duplicates: recv.duplicates,
-            reordered: recv.reordered,
-            unrecorded: recv.beyond,
-            reorder_allowed: false,
-        })
-    };
+    let ipc = accounting::ipc_hop;
     // Through the link: `sent` as given, delivered at the far receiver.
     let through = |sent: &SeqSet, l: &LinkSeq, fwd: &SeqDump, recv: &SeqDump, cut: u64| {
-        let candidates = accounting::difference(
-            &l.offered,
-            &[&l.lost, &fwd.set, &l.overflow, &l.in_flight_at_stop],
-        );
-        let a = accounting::account(&HopSpec {
-            sent,
-            delivered: &recv.set,
-            dropped_by_model: Some(&l.lost),
-            policy_candidates: Some(&candidates),
-            policy_allowed: l.policy_dropped + l.in_flight_unidentified,
-            held_at_stop: Some(&l.in_flight_at_stop),
-            cut,
-            duplicates: recv.duplicates + fwd.duplicates,
-            reordered: recv.reordered,
-            unrecorded: recv.beyond + fwd.beyond,
-            reorder_allowed: l.reorder == link::ReorderPolicy::DeliverAll,
-        });
+        let a = accounting::link_hop(sent, l, fwd, recv, cut);
         let extra = json!({
             "forwarded_by_shim": fwd.count,
             "overflow": l.overflow.len(),
