@@ -216,11 +216,7 @@ pub fn write_plots<S: ScenarioPlots>(
 
 /// A namespace a bridge or a foreign client can name: 1..=32 of [A-Za-z0-9_-].
 pub fn check_namespace(ns: &str) -> Result<()> {
-    let ok = (1..=32).contains(&ns.len())
-        && ns
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-    if !ok {
+    if !config::namespace_is_valid(ns) {
         bail!("--namespace {ns:?}: must be 1..=32 characters of [A-Za-z0-9_-]");
     }
     Ok(())

@@ -31,6 +31,7 @@ pub use file::{
 };
 pub use scenario::{ScenarioKind, TwoMassPdParams, WallContactParams};
 pub use units::{MasterForceUnit, ObserverUnits, SlaveForceUnit, SlaveVelocityUnit};
+pub use validate::namespace_is_valid;
 
 use ctx::Ctx;
 use error::{io_reason, one_line};

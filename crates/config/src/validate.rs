@@ -227,11 +227,7 @@ pub(crate) fn experiment(
 
     let rt = &f.runtime;
     let ns = &rt.namespace;
-    let ns_ok = (1..=32).contains(&ns.len())
-        && ns
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-    if !ns_ok {
+    if !namespace_is_valid(ns) {
         return Err(ctx.invalid(
             "runtime.namespace",
             format!("must be 1..=32 characters of [A-Za-z0-9_-] (got {ns:?})"),
@@ -527,4 +523,13 @@ fn bridge(b: &BridgeSection, ctx: &Ctx<'_>, base_dir: &Path) -> Result<Bridge> {
         core: b.core,
         nice: b.nice,
     })
+}
+
+/// Whether `ns` can name a deployment: it becomes part of iceoryx2 service
+/// names and shared-memory file names, so 1..=32 of `[A-Za-z0-9_-]`.
+pub fn namespace_is_valid(ns: &str) -> bool {
+    (1..=32).contains(&ns.len())
+        && ns
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }
