@@ -419,11 +419,7 @@ fn driver(quick: bool) -> Result<()> {
     // TELEPASS_BL_ZENOH_CONFIG=FILE: both bridges start from this Zenoh config.
     let zenoh = std::env::var("TELEPASS_BL_ZENOH_CONFIG").ok();
     let args = |flag: &'static str| -> Vec<String> {
-        let mut v: Vec<String> = ["bridge", "--namespace", &ns, "--config", &cfg, flag]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([h.b.endpoint("tcp")])
-            .collect();
+        let mut v = hosts::bridge_args(&ns, &cfg, flag, &h.b);
         if let Some(z) = &zenoh {
             v.extend(["--zenoh-config".to_string(), z.clone()]);
         }

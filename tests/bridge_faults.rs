@@ -55,18 +55,6 @@ fn safe_span(csv: &Path, age_col: &str) -> (f64, f64, f64, Option<f64>) {
     (from, rows[i][age], rows[i - 1][age], to)
 }
 
-fn bridge_args(namespace: &str, config: &str, flag: &str, peer: &Host) -> Vec<String> {
-    ["bridge", "--namespace", namespace, "--config", config, flag]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([peer.endpoint("tcp")])
-        .collect()
-}
-
-fn argv(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
-}
-
 struct Run {
     master: Child,
     slave: Child,
@@ -92,22 +80,7 @@ fn start(h: &Hosts, dir: &Path, config: &str, namespace: &str, warm_s: f64) -> R
     });
     let watch_a = start_status(&h.a, namespace, &dir.join("status-a.log"));
     let watch_b = start_status(&h.b, namespace, &dir.join("status-b.log"));
-    let side = |role: &str, res: &Path| -> Vec<String> {
-        [
-            role,
-            "--config",
-            config,
-            "--namespace",
-            namespace,
-            "--pc",
-            "ptdpc",
-            "--result-dir",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([res.display().to_string()])
-        .collect()
-    };
+    let side = |role: &str, res: &Path| side_args(role, config, namespace, res);
     let slave = h.b.spawn(
         &argv(&side("slave", &dir.join("b"))),
         &dir.join("slave.log"),

@@ -147,10 +147,6 @@ fn bridge(cfg: &Path, namespace: &str, flag: &str, endpoint: &str) -> Vec<String
     .collect()
 }
 
-fn argv(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
-}
-
 /// Lets a peer that cannot get in try for `tries_s` seconds (by its own
 /// retry lines), then checks that it never had a peer, that host B's bridge
 /// never saw one, and that no heartbeat of host A's master reached host B.

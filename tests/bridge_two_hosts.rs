@@ -24,13 +24,7 @@ fn bridges(
     config: &str,
     dir: &std::path::Path,
 ) -> [(std::process::Child, Lines); 2] {
-    let args = |flag: &'static str, host: &Host| -> Vec<String> {
-        ["bridge", "--namespace", namespace, "--config", config, flag]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([host.endpoint("tcp")])
-            .collect()
-    };
+    let args = |flag: &str, host: &Host| bridge_args(namespace, config, flag, host);
     let b = start_bridge(
         &h.b,
         &argv(&args("--listen", &h.b)),
@@ -47,20 +41,6 @@ fn bridges(
     [a, b]
 }
 
-fn side_args<'a>(role: &'a str, config: &'a str, namespace: &'a str, dir: &'a str) -> Vec<&'a str> {
-    vec![
-        role,
-        "--config",
-        config,
-        "--namespace",
-        namespace,
-        "--pc",
-        "ptdpc",
-        "--result-dir",
-        dir,
-    ]
-}
-
 #[test]
 fn master_and_slave_on_two_hosts_without_a_shim() {
     let mut h = Hosts::new("two");
@@ -74,14 +54,13 @@ fn master_and_slave_on_two_hosts_without_a_shim() {
     let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
     let (mut st, mut beats) = start_status(&h.a, &namespace, &dir.join("status-a.log"));
     let (ra, rb) = (dir.join("a"), dir.join("b"));
-    let (ra_s, rb_s) = (ra.to_str().unwrap(), rb.to_str().unwrap());
     let mut slave = h.b.spawn(
-        &side_args("slave", cfg, &namespace, rb_s),
+        &argv(&side_args("slave", cfg, &namespace, &rb)),
         &dir.join("slave.log"),
     );
-    let mut margs = side_args("master", cfg, &namespace, ra_s);
-    margs.push("--start-now");
-    let mut master = h.a.spawn(&margs, &dir.join("master.log"));
+    let mut margs = side_args("master", cfg, &namespace, &ra);
+    margs.push("--start-now".into());
+    let mut master = h.a.spawn(&argv(&margs), &dir.join("master.log"));
     // The slave's heartbeats reach host A only through the bridges.
     beats.wait_for(
         "the slave running, seen on A",
@@ -153,18 +132,17 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
     let namespace = ns("shimA");
     let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
     let (ra, rb) = (dir.join("a"), dir.join("b"));
-    let (ra_s, rb_s) = (ra.to_str().unwrap(), rb.to_str().unwrap());
     let mut shim = h.a.spawn(
-        &side_args("shim", cfg, &namespace, ra_s),
+        &argv(&side_args("shim", cfg, &namespace, &ra)),
         &dir.join("shim.log"),
     );
     let mut slave = h.b.spawn(
-        &side_args("slave", cfg, &namespace, rb_s),
+        &argv(&side_args("slave", cfg, &namespace, &rb)),
         &dir.join("slave.log"),
     );
-    let mut margs = side_args("master", cfg, &namespace, ra_s);
-    margs.push("--start-now");
-    let mut master = h.a.spawn(&margs, &dir.join("master.log"));
+    let mut margs = side_args("master", cfg, &namespace, &ra);
+    margs.push("--start-now".into());
+    let mut master = h.a.spawn(&argv(&margs), &dir.join("master.log"));
     let timeout = Duration::from_secs_f64(duration_s + 30.0);
     for (p, what) in [
         (&mut master, "master"),
@@ -206,8 +184,4 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
             host.label
         );
     }
-}
-
-fn argv(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
 }

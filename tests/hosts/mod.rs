@@ -416,3 +416,36 @@ pub fn start_status(host: &Host, namespace: &str, log: &Path) -> (Child, Lines) 
     });
     (child, lines)
 }
+
+/// `&str` views of an argument vector, for [`Host::spawn`].
+pub fn argv(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// `telepass bridge` arguments: `flag` (`--listen` or `--connect`) with
+/// `peer`'s TCP endpoint.
+pub fn bridge_args(namespace: &str, config: &str, flag: &str, peer: &Host) -> Vec<String> {
+    ["bridge", "--namespace", namespace, "--config", config, flag]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([peer.endpoint("tcp")])
+        .collect()
+}
+
+/// `telepass master|slave|shim` arguments (ptdpc) with results in `dir`.
+pub fn side_args(role: &str, config: &str, namespace: &str, dir: &Path) -> Vec<String> {
+    [
+        role,
+        "--config",
+        config,
+        "--namespace",
+        namespace,
+        "--pc",
+        "ptdpc",
+        "--result-dir",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([dir.display().to_string()])
+    .collect()
+}
