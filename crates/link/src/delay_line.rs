@@ -80,6 +80,9 @@ pub struct DelayLine<T: Copy> {
     /// Earliest `due_ns` among `held`, kept up to date so that polling an
     /// idle line (the simulator and the shim poll every cycle) is O(1).
     earliest_due_ns: Option<u64>,
+    /// [`Self::schedule`] as of the last change: the simulator and the shim
+    /// poll every cycle, and with a relay the schedule costs a division.
+    next_due_ns: Option<u64>,
     capacity: usize,
     policy: ReorderPolicy,
     relay_period_ns: Option<u64>,
@@ -102,6 +105,7 @@ impl<T: Copy> DelayLine<T> {
         Self {
             held: Vec::with_capacity(params.capacity),
             earliest_due_ns: None,
+            next_due_ns: None,
             capacity: params.capacity,
             policy: params.reorder,
             relay_period_ns: params
@@ -135,10 +139,23 @@ impl<T: Copy> DelayLine<T> {
             requested_delay_ns,
             item,
         };
-        // Usually an append; `insert` below capacity never reallocates.
-        let idx = self.held.partition_point(|e| e.seq <= seq);
-        self.held.insert(idx, entry);
-        self.earliest_due_ns = Some(self.earliest_due_ns.map_or(due_ns, |e| e.min(due_ns)));
+        // Pushes come in send order, so this is almost always an append; the
+        // search (and `insert`, which below capacity never reallocates) is
+        // for the rare caller that pushes out of order.
+        let at_front = if self.held.last().is_none_or(|e| e.seq <= seq) {
+            self.held.push(entry);
+            self.held.len() == 1
+        } else {
+            let idx = self.held.partition_point(|e| e.seq <= seq);
+            self.held.insert(idx, entry);
+            idx == 0
+        };
+        let earliest = Some(self.earliest_due_ns.map_or(due_ns, |e| e.min(due_ns)));
+        // The schedule reads only the earliest due time and (FIFO) the front.
+        if at_front || earliest != self.earliest_due_ns {
+            self.earliest_due_ns = earliest;
+            self.next_due_ns = self.schedule();
+        }
         Ok(())
     }
 
@@ -151,6 +168,12 @@ impl<T: Copy> DelayLine<T> {
     /// The earliest time anything may be released (a wake-up at this time may
     /// also only drop a late sample).
     pub fn next_due_ns(&self) -> Option<u64> {
+        self.next_due_ns
+    }
+
+    /// Computes [`Self::next_due_ns`] from the held samples and the release
+    /// history; called after every change to either.
+    fn schedule(&self) -> Option<u64> {
         let earliest_ns = match self.policy {
             ReorderPolicy::Fifo => self.held.first()?.due_ns,
             ReorderPolicy::DeliverAll | ReorderPolicy::DropLate => self.earliest_due_ns?,
@@ -175,26 +198,32 @@ impl<T: Copy> DelayLine<T> {
     /// are discarded and counted.
     pub fn pop_due(&mut self, now_ns: u64) -> Option<Delivery<T>> {
         loop {
-            let at_ns = self.next_due_ns()?;
+            let at_ns = self.next_due_ns?;
             if at_ns > now_ns {
                 return None;
             }
             let entry = match self.relay_period_ns {
-                None => self.take_next()?,
+                None => self.take_next(),
                 Some(_) => {
                     let entry = self.take_newest_due_by(at_ns);
                     self.last_tick_ns = Some(at_ns);
                     self.refresh_earliest();
-                    entry?
+                    entry
                 }
+            };
+            let Some(entry) = entry else {
+                self.next_due_ns = self.schedule();
+                return None;
             };
             let late = self.max_released_seq.is_some_and(|m| entry.seq <= m);
             if late && self.policy == ReorderPolicy::DropLate {
                 self.stats.dropped_late += 1;
+                self.next_due_ns = self.schedule();
                 continue;
             }
             self.stats.delivered += 1;
             self.last_release_ns = Some(at_ns);
+            self.next_due_ns = self.schedule();
             self.max_released_seq = Some(
                 self.max_released_seq
                     .map_or(entry.seq, |m| m.max(entry.seq)),
