@@ -127,6 +127,27 @@ impl Reference {
         }
     }
 
+    /// `(self.at(t_s), self.rate(t_s))`, bit for bit, computing the
+    /// triangle's phase once (the master asks for both every step).
+    pub fn at_and_rate(&self, t_s: f64) -> (f64, f64) {
+        match &self.params.waveform {
+            Waveform::Triangle if t_s.is_finite() => {
+                let a = self.params.amplitude_rad;
+                let p = self.phase(t_s);
+                // -4a/T rounds to exactly -(4a/T): rounding is symmetric.
+                let slope = 4.0 * a / self.params.period_s;
+                if p < 0.25 {
+                    (4.0 * a * p, slope)
+                } else if p < 0.75 {
+                    (a * (2.0 - 4.0 * p), -slope)
+                } else {
+                    (a * (4.0 * p - 4.0), slope)
+                }
+            }
+            _ => (self.at(t_s), self.rate(t_s)),
+        }
+    }
+
     /// Fraction of the period elapsed, in [0, 1).
     fn phase(&self, t_s: f64) -> f64 {
         let q = t_s / self.params.period_s;
@@ -206,6 +227,33 @@ mod tests {
 
     const A: f64 = 0.25;
     const T: f64 = 10.0;
+
+    #[test]
+    fn at_and_rate_is_at_then_rate_bit_for_bit() {
+        let shapes = [
+            Waveform::Triangle,
+            Waveform::Sawtooth,
+            Waveform::Sine,
+            Waveform::Step,
+            Waveform::Trace(vec![(0.0, 0.0), (1.0, 0.2), (3.0, -0.1)]),
+        ];
+        let mut rng = seeded::Rng::new(5);
+        for waveform in shapes {
+            let r = Reference::new(ReferenceParams {
+                waveform,
+                amplitude_rad: 0.25,
+                period_s: 10.0,
+            })
+            .unwrap();
+            let edges = [0.0, 2.5, 7.5, 10.0, -2.5, f64::NAN, f64::INFINITY];
+            let draws = (0..20_000).map(|_| rng.uniform_in(-30.0, 50.0));
+            for t in edges.into_iter().chain(draws) {
+                let (x, v) = r.at_and_rate(t);
+                assert_eq!(x.to_bits(), r.at(t).to_bits(), "at {t}");
+                assert_eq!(v.to_bits(), r.rate(t).to_bits(), "rate {t}");
+            }
+        }
+    }
 
     #[test]
     fn phase_is_rem_euclid() {

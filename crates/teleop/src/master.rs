@@ -81,8 +81,7 @@ impl MasterSide {
             self.watchdog.heard(t_s);
         }
         let hold = self.watchdog.factor(t_s, dt_s);
-        let x_hd = self.reference.at(t_s);
-        let x_hd_rate = self.reference.rate(t_s);
+        let (x_hd, x_hd_rate) = self.reference.at_and_rate(t_s);
         let state = self.wheel.state();
         let f_h = self
             .operator
