@@ -7,7 +7,7 @@
 //! loss and one for delay, so the delay of packet k does not depend on whether
 //! earlier packets were lost, nor on the loss model at all.
 
-use seeded::Rng;
+use seeded::{NORMAL_BATCH, Rng};
 
 use crate::error::LinkError;
 use crate::model::{DelayModel, LinkParams, LossModel, Verdict};
@@ -26,6 +26,11 @@ pub struct LinkModel {
     prev_delay_s: Option<f64>,
     /// Next trace index.
     trace_idx: usize,
+    /// Standard normals drawn ahead from `delay_rng` in one batch (the same
+    /// values, in the same order, as one draw per call: see
+    /// `Rng::standard_normals`), and how many of them are used.
+    normals: [f64; NORMAL_BATCH],
+    normals_used: usize,
 }
 
 impl LinkModel {
@@ -44,6 +49,8 @@ impl LinkModel {
             ge_bad: false,
             prev_delay_s: None,
             trace_idx: 0,
+            normals: [0.0; NORMAL_BATCH],
+            normals_used: NORMAL_BATCH,
         })
     }
 
@@ -98,7 +105,8 @@ impl LinkModel {
         }
     }
 
-    /// Constant and Trace: 0 draws; Uniform: 1; Normal: 2 (Box-Muller).
+    /// Constant and Trace: 0 draws; Uniform: 1; Normal: 2 (Box-Muller, taken
+    /// from the batch drawn ahead).
     fn draw_delay_s(&mut self) -> f64 {
         match &self.delay {
             DelayModel::Constant { delay_s } => *delay_s,
@@ -120,7 +128,14 @@ impl LinkModel {
                 // Censored at min_s (a draw below becomes min_s) rather than
                 // rejection-sampled, to keep a fixed draw count per call. The
                 // AR(1) blend of values >= min_s stays >= min_s.
-                let x = self.delay_rng.normal(*mean_s, *std_s).max(*min_s);
+                if self.normals_used == NORMAL_BATCH {
+                    self.normals = self.delay_rng.standard_normals();
+                    self.normals_used = 0;
+                }
+                let z = self.normals[self.normals_used % NORMAL_BATCH];
+                self.normals_used += 1;
+                // As Rng::normal: mean + std * z.
+                let x = (*mean_s + *std_s * z).max(*min_s);
                 let rho = *correlation;
                 self.blend(x, rho)
             }

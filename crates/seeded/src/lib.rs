@@ -82,7 +82,35 @@ impl Rng {
     pub fn normal(&mut self, mean: f64, std_dev: f64) -> f64 {
         mean + std_dev * self.standard_normal()
     }
+
+    /// The next [`NORMAL_BATCH`] values of [`Self::standard_normal`], bit for
+    /// bit, leaving the generator where those calls would.
+    ///
+    /// Why: one draw is a chain of ~45 dependent floating-point operations
+    /// (ln, then sqrt, beside cos), so single calls run at the chain's
+    /// latency; the draws of a batch are independent of each other, and
+    /// computed stage by stage the processor overlaps them.
+    pub fn standard_normals(&mut self) -> [f64; NORMAL_BATCH] {
+        let mut u1 = [0.0; NORMAL_BATCH];
+        let mut u2 = [0.0; NORMAL_BATCH];
+        // The stream order of single calls: u1 then u2, draw after draw.
+        for (a, b) in u1.iter_mut().zip(u2.iter_mut()) {
+            *a = 1.0 - self.uniform();
+            *b = self.uniform();
+        }
+        // Stage by stage, so the lanes' chains sit side by side.
+        let radius = u1.map(|a| sqrt(-2.0 * ln(a)));
+        let cosine = u2.map(cos_2pi);
+        let mut z = [0.0; NORMAL_BATCH];
+        for ((z, r), c) in z.iter_mut().zip(radius).zip(cosine) {
+            *z = r * c;
+        }
+        z
+    }
 }
+
+/// Draws per [`Rng::standard_normals`] batch.
+pub const NORMAL_BATCH: usize = 16;
 
 // `core` has no transcendental functions; these small versions keep the
 // crate `no_std` and bit-identical on every platform (no libm differences).
@@ -90,35 +118,43 @@ impl Rng {
 // what matters, and they are cheap (the link draws one normal per sample, so
 // this sits on the simulator's hot path).
 
+// Every helper is branch-free (selects, no jumps), so a batch's lanes
+// compile to straight-line code the processor overlaps (or the compiler
+// vectorises); a select returns exactly what the branch it replaces did.
+
+#[inline(always)]
 fn sqrt(x: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
-    }
     // Newton on 1/sqrt(x), multiplications only (a division costs as much
     // as the whole iteration): from a bit-level guess within ~3.5 % the
     // error squares each step, 3.5e-2 -> 1.8e-3 -> 5e-6 -> 4e-11 -> 2e-21,
     // so four steps reach rounding; sqrt = x / sqrt(x) = x * rsqrt.
-    let mut y = f64::from_bits(0x5fe6_eb50_c7b5_37a9 - (x.to_bits() >> 1));
+    let mut y = f64::from_bits(0x5fe6_eb50_c7b5_37a9_u64.wrapping_sub(x.to_bits() >> 1));
     let half = 0.5 * x;
     for _ in 0..4 {
         y *= 1.5 - half * y * y;
     }
     // One Newton step on sqrt itself removes the last ulps of rsqrt's error.
     let r = x * y;
-    r + 0.5 * y * (x - r * r)
+    let root = r + 0.5 * y * (x - r * r);
+    if x <= 0.0 { 0.0 } else { root }
 }
 
+/// 2^52: adding and subtracting it rounds a smaller non-negative double to
+/// an integer; it also turns small integer bit patterns into doubles.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
+
 /// Natural log for finite x > 0 (normal numbers).
+#[inline(always)]
 fn ln(x: f64) -> f64 {
     // x = m * 2^e with m in [sqrt(1/2), sqrt(2)); ln m = 2 atanh(z) with
     // z = (m-1)/(m+1), |z| <= 0.172, so the series to z^15 errs < 1e-14.
     let bits = x.to_bits();
-    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
-    if m > core::f64::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1;
-    }
+    // The biased exponent as a double, exactly (2^52 + field, minus 2^52).
+    let field = f64::from_bits(TWO_52.to_bits() | ((bits >> 52) & 0x7ff)) - TWO_52;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
+    let high = m > core::f64::consts::SQRT_2;
+    let m = if high { m * 0.5 } else { m };
+    let e = field - 1023.0 + if high { 1.0 } else { 0.0 };
     let z = (m - 1.0) / (m + 1.0);
     let w = z * z;
     let series = 1.0
@@ -126,10 +162,11 @@ fn ln(x: f64) -> f64 {
             + w * (1.0 / 5.0
                 + w * (1.0 / 7.0
                     + w * (1.0 / 9.0 + w * (1.0 / 11.0 + w * (1.0 / 13.0 + w * (1.0 / 15.0)))))));
-    e as f64 * core::f64::consts::LN_2 + 2.0 * z * series
+    e * core::f64::consts::LN_2 + 2.0 * z * series
 }
 
 /// cos(2 pi u) for u in [0, 1).
+#[inline(always)]
 fn cos_2pi(u: f64) -> f64 {
     // Quadrant k = round(4u), remainder r in [-pi/4, pi/4]:
     // cos(k pi/2 + r) is ±cos r or ±sin r; Taylor to r^14 / r^15 errs < 1e-15.
@@ -156,8 +193,12 @@ fn cos_2pi(u: f64) -> f64 {
         -1.0 / 1_307_674_368_000.0,
     ];
     let v = 4.0 * u;
-    let k = (v + 0.5) as i64; // u >= 0, so truncation rounds
-    let r = (v - k as f64) * core::f64::consts::FRAC_PI_2;
+    // k = trunc(v + 0.5) (u >= 0, so truncation rounds): round w to the
+    // nearest integer with 2^52, one less where that rounded up.
+    let w = v + 0.5;
+    let nearest = (w + TWO_52) - TWO_52;
+    let k = if nearest > w { nearest - 1.0 } else { nearest };
+    let r = (v - k) * core::f64::consts::FRAC_PI_2;
     let r2 = r * r;
     let (mut c, mut s) = (C[7], S[7]);
     for i in (0..7).rev() {
@@ -165,12 +206,11 @@ fn cos_2pi(u: f64) -> f64 {
         s = s * r2 + S[i];
     }
     let sin_r = r * s;
-    match k & 3 {
-        0 => c,
-        1 => -sin_r,
-        2 => -c,
-        _ => sin_r,
-    }
+    // k in 0..=4 (4 is quadrant 0): cos, -sin, -cos, sin.
+    let odd = k == 1.0 || k == 3.0;
+    let negative = k == 1.0 || k == 2.0;
+    let value = if odd { sin_r } else { c };
+    if negative { -value } else { value }
 }
 
 #[cfg(test)]
@@ -225,6 +265,47 @@ mod tests {
             // Box-Muller's radius: within an ulp or two of the exact root.
             let q = -2.0 * x.ln();
             assert!((sqrt(q) - q.sqrt()).abs() <= 4.5e-16 * q.sqrt(), "sqrt {q}");
+        }
+    }
+
+    /// The stream is part of the product (every simulated figure and the
+    /// shim's link decisions derive from it): these are the bits of the
+    /// first draws and a digest of a million, from the Box-Muller with
+    /// branches that came before the branch-free helpers.
+    #[test]
+    fn normal_stream_is_the_documented_one() {
+        let mut r = Rng::new(1);
+        let first = [
+            0xbfa1_0473_e028_5fd1,
+            0xbf86_5cc9_844f_2bb5,
+            0xbfe1_3b77_9018_468e,
+            0xc007_4be4_5ad7_3837,
+            0x3fd3_2c7a_6631_0f6e,
+            0xbff3_f361_9ee5_ac31,
+        ];
+        for bits in first {
+            assert_eq!(r.standard_normal().to_bits(), bits);
+        }
+        let mut r = Rng::new(2);
+        let mut h = 0xcbf2_9ce4_8422_2325_u64;
+        for _ in 0..1_000_000 {
+            h ^= r.standard_normal().to_bits();
+            h = h.wrapping_mul(0x100_0000_01b3);
+        }
+        assert_eq!(h, 0x260a_e797_a520_9737);
+    }
+
+    #[test]
+    fn batched_normals_are_single_draws_bit_for_bit() {
+        for seed in [0, 1, 42, u64::MAX] {
+            let mut single = Rng::new(seed);
+            let mut batched = Rng::new(seed);
+            for _ in 0..2_000 {
+                for z in batched.standard_normals() {
+                    assert_eq!(z.to_bits(), single.standard_normal().to_bits());
+                }
+                assert_eq!(batched, single, "stream position");
+            }
         }
     }
 
