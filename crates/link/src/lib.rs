@@ -33,9 +33,11 @@ pub(crate) fn secs_to_ns(t_s: f64) -> u64 {
     let ns = t_s * 1e9;
     // Round half away from zero, as f64::round, without its libm call (one
     // per sample): the fraction ns - trunc(ns) is exact below 2^53.
+    // Signed conversions: one instruction each way on x86-64 (the unsigned
+    // ones are sequences), and the same values in this range.
     if (0.0..9.0e15).contains(&ns) {
-        let int = ns as u64;
-        if ns - int as f64 >= 0.5 { int + 1 } else { int }
+        let int = ns as i64;
+        (if ns - int as f64 >= 0.5 { int + 1 } else { int }) as u64
     } else {
         ns.round() as u64
     }

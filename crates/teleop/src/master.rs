@@ -70,6 +70,10 @@ impl MasterSide {
     /// One master period ending at `t_s`. `feedback` is a sample that arrived
     /// since the previous step (already validated), if any; otherwise the last
     /// one is held (zero-order hold), subject to the watchdog.
+    ///
+    /// Inlined into the caller's loop: called out of line, the simulator
+    /// spent a fifth of its loop copying the returned row (13 fields).
+    #[inline(always)]
     pub fn step(
         &mut self,
         t_s: f64,
