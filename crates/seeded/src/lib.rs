@@ -4,8 +4,10 @@
 //! seed across releases and platforms, and the shim must draw exactly the same
 //! sequence as the simulator. A fixed, documented algorithm (xoshiro256++
 //! seeded through splitmix64) gives that without tracking a third-party
-//! crate's value-stability policy. `no_std`, no allocation, `Copy` state.
-#![no_std]
+//! crate's value-stability policy. No allocation, `Copy` state; `no_std`
+//! without the default `std` feature, which only adds the run-time check
+//! that lets normal batches use AVX2 (same values, see `standard_normals`).
+#![cfg_attr(not(feature = "std"), no_std)]
 
 /// xoshiro256++ by Blackman and Vigna, seeded with splitmix64.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,15 +100,35 @@ impl Rng {
             *a = 1.0 - self.uniform();
             *b = self.uniform();
         }
-        // Stage by stage, so the lanes' chains sit side by side.
-        let radius = u1.map(|a| sqrt(-2.0 * ln(a)));
-        let cosine = u2.map(cos_2pi);
-        let mut z = [0.0; NORMAL_BATCH];
-        for ((z, r), c) in z.iter_mut().zip(radius).zip(cosine) {
-            *z = r * c;
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            return unsafe { box_muller_avx2(&u1, &u2) };
         }
-        z
+        box_muller(&u1, &u2)
     }
+}
+
+/// The batch's Box-Muller transform, stage by stage so the lanes' chains
+/// sit side by side.
+#[inline(always)]
+fn box_muller(u1: &[f64; NORMAL_BATCH], u2: &[f64; NORMAL_BATCH]) -> [f64; NORMAL_BATCH] {
+    let radius = u1.map(|a| sqrt(-2.0 * ln(a)));
+    let cosine = u2.map(cos_2pi);
+    let mut z = [0.0; NORMAL_BATCH];
+    for ((z, r), c) in z.iter_mut().zip(radius).zip(cosine) {
+        *z = r * c;
+    }
+    z
+}
+
+/// [`box_muller`] compiled for four lanes instead of the baseline's two.
+/// The same IEEE operations in the same order per lane (Rust never fuses a
+/// multiply and an add), so the values are bit-identical; a test compares.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+fn box_muller_avx2(u1: &[f64; NORMAL_BATCH], u2: &[f64; NORMAL_BATCH]) -> [f64; NORMAL_BATCH] {
+    box_muller(u1, u2)
 }
 
 /// Draws per [`Rng::standard_normals`] batch.
@@ -306,6 +328,27 @@ mod tests {
                 }
                 assert_eq!(batched, single, "stream position");
             }
+        }
+    }
+
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[test]
+    fn avx2_lanes_are_the_baseline_bit_for_bit() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return; // nothing to compare on this processor
+        }
+        let mut r = Rng::new(9);
+        for _ in 0..20_000 {
+            let mut u1 = [0.0; NORMAL_BATCH];
+            let mut u2 = [0.0; NORMAL_BATCH];
+            for (a, b) in u1.iter_mut().zip(u2.iter_mut()) {
+                *a = 1.0 - r.uniform();
+                *b = r.uniform();
+            }
+            // SAFETY: AVX2 is present, checked above.
+            let fast = unsafe { box_muller_avx2(&u1, &u2) };
+            let base = box_muller(&u1, &u2);
+            assert_eq!(fast.map(f64::to_bits), base.map(f64::to_bits));
         }
     }
 
