@@ -113,11 +113,14 @@ impl Rng {
 /// sit side by side.
 #[inline(always)]
 fn box_muller(u1: &[f64; NORMAL_BATCH], u2: &[f64; NORMAL_BATCH]) -> [f64; NORMAL_BATCH] {
-    let radius = u1.map(|a| sqrt(-2.0 * ln(a)));
-    let cosine = u2.map(cos_2pi);
+    // Plain loops over arrays: `array::map` stayed a call per lane.
+    let mut radius = [0.0; NORMAL_BATCH];
+    for (r, &a) in radius.iter_mut().zip(u1) {
+        *r = sqrt(-2.0 * ln(a));
+    }
     let mut z = [0.0; NORMAL_BATCH];
-    for ((z, r), c) in z.iter_mut().zip(radius).zip(cosine) {
-        *z = r * c;
+    for ((z, &r), &b) in z.iter_mut().zip(&radius).zip(u2) {
+        *z = r * cos_2pi(b);
     }
     z
 }
