@@ -57,6 +57,7 @@ impl LinkModel {
     /// Decides the fate of one sent sample. `seq` is not used in the decision
     /// (see the module docs: the call order is what counts); it is accepted so
     /// callers pass what they have and the signature can carry it later.
+    #[inline]
     pub fn on_send(&mut self, seq: u64, t_send_ns: u64) -> Verdict {
         let _ = seq;
         // Both draws always happen, in this order, whatever the outcome.

@@ -70,6 +70,7 @@ impl Operator {
     /// jump in x_hd (sawtooth, step) gives no derivative kick. Non-finite
     /// inputs count as 0 and a non-finite or negative `dt_s` as 0, so the
     /// integral never becomes NaN.
+    #[inline]
     pub fn step(
         &mut self,
         x_hd_rad: f64,

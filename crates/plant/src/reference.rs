@@ -129,6 +129,7 @@ impl Reference {
 
     /// `(self.at(t_s), self.rate(t_s))`, bit for bit, computing the
     /// triangle's phase once (the master asks for both every step).
+    #[inline]
     pub fn at_and_rate(&self, t_s: f64) -> (f64, f64) {
         match &self.params.waveform {
             Waveform::Triangle if t_s.is_finite() => {

@@ -72,6 +72,7 @@ impl Wheel {
     /// velocity) with the viscous term taken implicitly, so it stays stable
     /// for any step. Non-finite torques count as 0, a non-finite or
     /// non-positive `dt_s` leaves the state unchanged.
+    #[inline]
     pub fn step(&mut self, f_h_nm: f64, f_fb_nm: f64, dt_s: f64) -> (WheelState, f64) {
         let p = &self.params;
         let limit = p.motor_torque_limit_nm;

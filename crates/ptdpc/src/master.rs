@@ -77,6 +77,7 @@ impl MasterPc {
         }
     }
 
+    #[inline]
     pub fn step(&mut self, i: &MasterPcInput) -> MasterPcOutput {
         let mut ok = true;
         let v = num::signal(i.v_m, &mut ok);

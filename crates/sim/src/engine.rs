@@ -157,7 +157,8 @@ where
         while let Some(d) = bwd_line.pop_due(t) {
             fb_box.offer(d.seq, d.item);
         }
-        let t_s = t as f64 * 1e-9;
+        // Through i64 (one instruction; u64 is a sequence): the same value.
+        let t_s = i64::try_from(t).map_or(t as f64, |t| t as f64) * 1e-9;
         if t_slave == t {
             let (row, out) = slave.step(t_s, slave_dt, cmd_box.take().as_ref());
             acc.on_slave(&row, slave_dt);
@@ -210,6 +211,7 @@ where
     })
 }
 
+#[inline]
 fn send<T: Copy>(model: &mut LinkModel, line: &mut DelayLine<T>, seq: u64, t_ns: u64, item: T) {
     match model.on_send(seq, t_ns) {
         Verdict::Deliver {

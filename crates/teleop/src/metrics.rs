@@ -71,6 +71,7 @@ impl MetricsAccumulator {
         }
     }
 
+    #[inline]
     pub fn on_master(&mut self, r: &MasterRow, dt_s: f64) {
         let m = &mut self.m;
         m.human_effort_nms += r.f_h_nm.abs() * dt_s;
