@@ -351,11 +351,18 @@ pub fn bridged_config(dir: &Path, duration_s: f64, deploy: &str, extra: &str) ->
     for line in text.lines() {
         if line.starts_with("duration_s") {
             out.push_str(&format!("duration_s = {duration_s}\n"));
+        } else if line.starts_with("recovery_samples") {
+            // As rt-config/rt-box.toml, the two-host preset.
+            out.push_str("recovery_samples = 2\n");
         } else {
             out.push_str(line);
             out.push('\n');
         }
     }
+    assert!(
+        out.contains("recovery_samples = 2"),
+        "{base} has no recovery_samples line"
+    );
     out.push_str(&format!("\n[deploy]\nbridged = true\n{deploy}\n{extra}\n"));
     let path = dir.join("experiment.toml");
     std::fs::write(&path, out).unwrap();

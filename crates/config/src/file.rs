@@ -413,6 +413,9 @@ pub struct Runtime {
     pub feedback_ramp_s: f64,
     /// Slave: commands older than this hold the steering and stop the vehicle.
     pub command_timeout_s: f64,
+    /// Both sides: after a watchdog trip, samples that must arrive before the
+    /// side leaves its safe state (1: the first clears it).
+    pub recovery_samples: u32,
     pub restart: RestartPolicy,
     pub max_restarts: u32,
     pub heartbeat_hz: f64,
@@ -430,6 +433,7 @@ impl Default for Runtime {
             feedback_timeout_s: 0.6,
             feedback_ramp_s: 0.2,
             command_timeout_s: 1.0,
+            recovery_samples: 1,
             restart: RestartPolicy::OnFailure,
             max_restarts: 3,
             heartbeat_hz: 10.0,

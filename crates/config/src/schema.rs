@@ -239,6 +239,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("feedback_ramp_s", Leaf(Float)),
             ("command_timeout_s", Leaf(Float)),
             ("restart", Leaf(Enum(RESTART_POLICIES))),
+            ("recovery_samples", Leaf(Int { min: 1, max: 1000 })),
             ("max_restarts", Leaf(Int { min: 0, max: 1000 })),
             ("heartbeat_hz", Leaf(Float)),
             ("hlog_interval_s", Leaf(Float)),

@@ -53,7 +53,11 @@ impl MasterSide {
             wheel: Wheel::new(exp.wheel)?,
             pc: MasterPc::new(mode, exp.master_pc),
             units: UnitMap::from_experiment(exp),
-            watchdog: Watchdog::new(exp.runtime.feedback_timeout_s, exp.runtime.feedback_ramp_s),
+            watchdog: Watchdog::new(
+                exp.runtime.feedback_timeout_s,
+                exp.runtime.feedback_ramp_s,
+                exp.runtime.recovery_samples,
+            ),
             latest: None,
         })
     }

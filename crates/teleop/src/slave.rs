@@ -68,7 +68,11 @@ impl SlaveSide {
             limit_rad: exp.steering.limit_rad,
             cruise_speed_m_s: exp.steering.speed_m_s,
             // The slave's watchdog holds the steering at once (no ramp).
-            watchdog: Watchdog::new(exp.runtime.command_timeout_s, 0.0),
+            watchdog: Watchdog::new(
+                exp.runtime.command_timeout_s,
+                0.0,
+                exp.runtime.recovery_samples,
+            ),
             latest: None,
             pc_offset_rad: 0.0,
             x_sc_rad: 0.0,

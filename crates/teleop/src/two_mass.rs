@@ -89,7 +89,7 @@ impl Body {
             remote_v: remote.1,
             remote_energy_j: 0.0,
             pc: MasterPc::new(mode, exp.master_pc),
-            watchdog: Watchdog::new(timeout_s, ramp_s),
+            watchdog: Watchdog::new(timeout_s, ramp_s, exp.runtime.recovery_samples),
         }
     }
 
