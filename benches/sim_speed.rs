@@ -1,6 +1,6 @@
-//! Simulator speed: one 40 s experiment at 1 kHz (target: < 10 ms of one
-//! core, 4000× real time) and a 30 × 30 delay × gain sweep of 40 s runs on
-//! all cores. Harness-less: prints its figures and writes
+//! Simulator speed: one 40 s experiment at 1 kHz (target: 10,000× real time
+//! with the telemetry rows, i.e. at most 4 ms of one core) and a 30 × 30
+//! delay × gain sweep of 40 s runs on all cores. Harness-less: prints its figures and writes
 //! target/telepass-bench/sim_speed.json.
 //!
 //! `cargo bench --bench sim_speed` (`-- --quick` for a shorter sweep,
