@@ -74,16 +74,7 @@ impl Reference {
         }
         let a = self.params.amplitude_rad;
         match &self.params.waveform {
-            Waveform::Triangle => {
-                let p = self.phase(t_s);
-                if p < 0.25 {
-                    4.0 * a * p
-                } else if p < 0.75 {
-                    a * (2.0 - 4.0 * p)
-                } else {
-                    a * (4.0 * p - 4.0)
-                }
-            }
+            Waveform::Triangle => self.triangle(self.phase(t_s)).0,
             // Shifted half a period so x(0) = 0 mid-ramp; the jump from +A to
             // -A falls at T/2, 3T/2, ...
             Waveform::Sawtooth => a * (2.0 * self.phase(t_s + 0.5 * self.params.period_s) - 1.0),
@@ -109,14 +100,7 @@ impl Reference {
         let a = self.params.amplitude_rad;
         let period = self.params.period_s;
         match &self.params.waveform {
-            Waveform::Triangle => {
-                let p = self.phase(t_s);
-                if (0.25..0.75).contains(&p) {
-                    -4.0 * a / period
-                } else {
-                    4.0 * a / period
-                }
-            }
+            Waveform::Triangle => self.triangle(self.phase(t_s)).1,
             Waveform::Sawtooth => 2.0 * a / period,
             Waveform::Sine => {
                 let w = core::f64::consts::TAU / period;
@@ -132,20 +116,23 @@ impl Reference {
     #[inline]
     pub fn at_and_rate(&self, t_s: f64) -> (f64, f64) {
         match &self.params.waveform {
-            Waveform::Triangle if t_s.is_finite() => {
-                let a = self.params.amplitude_rad;
-                let p = self.phase(t_s);
-                // -4a/T rounds to exactly -(4a/T): rounding is symmetric.
-                let slope = 4.0 * a / self.params.period_s;
-                if p < 0.25 {
-                    (4.0 * a * p, slope)
-                } else if p < 0.75 {
-                    (a * (2.0 - 4.0 * p), -slope)
-                } else {
-                    (a * (4.0 * p - 4.0), slope)
-                }
-            }
+            Waveform::Triangle if t_s.is_finite() => self.triangle(self.phase(t_s)),
             _ => (self.at(t_s), self.rate(t_s)),
+        }
+    }
+
+    /// The triangle's value and slope at phase `p` in [0, 1): up a quarter,
+    /// down half a period, up the last quarter.
+    #[inline]
+    fn triangle(&self, p: f64) -> (f64, f64) {
+        let a = self.params.amplitude_rad;
+        let slope = 4.0 * a / self.params.period_s;
+        if p < 0.25 {
+            (4.0 * a * p, slope)
+        } else if p < 0.75 {
+            (a * (2.0 - 4.0 * p), -slope)
+        } else {
+            (a * (4.0 * p - 4.0), slope)
         }
     }
 
