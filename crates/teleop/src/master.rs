@@ -53,11 +53,7 @@ impl MasterSide {
             wheel: Wheel::new(exp.wheel)?,
             pc: MasterPc::new(mode, exp.master_pc),
             units: UnitMap::from_experiment(exp),
-            watchdog: Watchdog::new(
-                exp.runtime.feedback_timeout_s,
-                exp.runtime.feedback_ramp_s,
-                exp.runtime.recovery_samples,
-            ),
+            watchdog: Watchdog::feedback(&exp.runtime),
             latest: None,
         })
     }

@@ -68,11 +68,7 @@ impl SlaveSide {
             limit_rad: exp.steering.limit_rad,
             cruise_speed_m_s: exp.steering.speed_m_s,
             // The slave's watchdog holds the steering at once (no ramp).
-            watchdog: Watchdog::new(
-                exp.runtime.command_timeout_s,
-                0.0,
-                exp.runtime.recovery_samples,
-            ),
+            watchdog: Watchdog::commands(&exp.runtime),
             latest: None,
             pc_offset_rad: 0.0,
             x_sc_rad: 0.0,

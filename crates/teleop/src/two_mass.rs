@@ -78,8 +78,7 @@ impl Body {
         mode: PcMode,
         own: (f64, f64),
         remote: (f64, f64),
-        timeout_s: f64,
-        ramp_s: f64,
+        watchdog: Watchdog,
     ) -> Self {
         Self {
             p: exp.two_mass_pd,
@@ -89,7 +88,7 @@ impl Body {
             remote_v: remote.1,
             remote_energy_j: 0.0,
             pc: MasterPc::new(mode, exp.master_pc),
-            watchdog: Watchdog::new(timeout_s, ramp_s, exp.runtime.recovery_samples),
+            watchdog,
         }
     }
 
@@ -235,14 +234,12 @@ pub struct TwoMassSlave(Body);
 impl TwoMassMaster {
     pub fn new(exp: &Experiment, mode: PcMode) -> Self {
         let p = &exp.two_mass_pd;
-        let rt = &exp.runtime;
         Self(Body::new(
             exp,
             mode,
             (p.x0_master_m, p.v0_master_m_s),
             (p.x0_slave_m, p.v0_slave_m_s),
-            rt.feedback_timeout_s,
-            rt.feedback_ramp_s,
+            Watchdog::feedback(&exp.runtime),
         ))
     }
 
@@ -303,8 +300,7 @@ impl TwoMassSlave {
             mode,
             (p.x0_slave_m, p.v0_slave_m_s),
             (p.x0_master_m, p.v0_master_m_s),
-            exp.runtime.command_timeout_s,
-            0.0,
+            Watchdog::commands(&exp.runtime),
         ))
     }
 

@@ -153,11 +153,7 @@ impl WallMaster {
             f_contact_n: 0.0,
             remote_energy_j: 0.0,
             pc: MasterPc::new(mode, exp.master_pc),
-            watchdog: Watchdog::new(
-                exp.runtime.feedback_timeout_s,
-                exp.runtime.feedback_ramp_s,
-                exp.runtime.recovery_samples,
-            ),
+            watchdog: Watchdog::feedback(&exp.runtime),
         }
     }
 
@@ -275,11 +271,7 @@ impl WallSlave {
             x_cmd: 0.0,
             pc: SlavePc::new(mode, exp.slave_pc),
             // As the vehicle's slave: hold at once, no ramp.
-            watchdog: Watchdog::new(
-                exp.runtime.command_timeout_s,
-                0.0,
-                exp.runtime.recovery_samples,
-            ),
+            watchdog: Watchdog::commands(&exp.runtime),
         }
     }
 

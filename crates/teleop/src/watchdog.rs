@@ -20,6 +20,21 @@ pub struct Watchdog {
 }
 
 impl Watchdog {
+    /// A master's feedback watchdog as `[runtime]` configures it.
+    pub fn feedback(rt: &config::Runtime) -> Self {
+        Self::new(
+            rt.feedback_timeout_s,
+            rt.feedback_ramp_s,
+            rt.recovery_samples,
+        )
+    }
+
+    /// A slave's command watchdog as `[runtime]` configures it: it holds at
+    /// once, no ramp.
+    pub fn commands(rt: &config::Runtime) -> Self {
+        Self::new(rt.command_timeout_s, 0.0, rt.recovery_samples)
+    }
+
     /// `recovery_samples` below 1 counts as 1.
     pub fn new(timeout_s: f64, ramp_s: f64, recovery_samples: u32) -> Self {
         Self {
@@ -71,7 +86,6 @@ impl Watchdog {
             self.factor = (self.factor - step).max(0.0);
         } else {
             self.factor = 1.0;
-            self.heard_since_trip = 0;
         }
         self.factor
     }
