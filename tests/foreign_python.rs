@@ -1,5 +1,5 @@
 //! A Python client, written only against the documented wire layout
-//! (README "Wire layout" / protocol/LAYOUT.md), subscribes to a live run via
+//! (crates/protocol/LAYOUT.md, docs/foreign-clients.md), subscribes to a live run via
 //! iceoryx2's Python bindings: `examples/python/subscribe_commands.py`.
 //!
 //! The bindings are a CI prerequisite (`.ci/run` installs them); without them

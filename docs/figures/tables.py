@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compact text tables of a `telepass sweep` grid (README, "Scenario library").
+"""Compact text tables of a `telepass sweep` grid (docs/scenarios.md).
 
 usage: python3 docs/figures/tables.py SWEEP_DIR/sweep.csv [INITIAL_ENERGY_J]
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Subscribe to a running telepass namespace from Python, using only the
-documented wire layout (README "Wire layout" / crates/protocol/LAYOUT.md).
+documented wire layout (crates/protocol/LAYOUT.md, docs/foreign-clients.md).
 
 Nothing here is generated from the Rust code: the payload structs, their
 iceoryx2 type names, the service names and the shared-memory prefix are all

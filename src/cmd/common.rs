@@ -43,7 +43,7 @@ pub fn require_supervisable(exp: &Experiment, command: &str) -> Result<()> {
     if !d.shim.has_shim() || d.bridged {
         bail!(
             "{}: deploy.shim = {:?}, deploy.bridged = {}: telepass {command} supervises master, \
-             shim and slave on one host; start this deployment's processes by hand (README \"Two hosts\")",
+             shim and slave on one host; start this deployment's processes by hand (docs/deploying.md, \"Two hosts\")",
             exp.origin,
             d.shim.name(),
             d.bridged

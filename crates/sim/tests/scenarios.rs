@@ -6,7 +6,7 @@
 //! `wall_contact` settles under each controller at a delay where it
 //! chatters without one.
 //!
-//! Small grids and short runs only: the long sweeps are CLI runs (README).
+//! Small grids and short runs only: the long sweeps are CLI runs (docs/scenarios.md).
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -113,7 +113,7 @@ fn simulated_boundary_is_the_sampled_prediction() {
         let p = params(&e);
         for mode in Mode::ALL {
             // The slowest set's sum mode (T* = 1.66 s) is covered by the CLI
-            // (`telepass analyze`, README): 1600 samples in flight make it
+            // (`telepass analyze`, docs/scenarios.md): 1600 samples in flight make it
             // slow in a debug build.
             if m == 2.0 && mode == Mode::Sum {
                 continue;
@@ -281,7 +281,7 @@ fn tdpa_keeps_two_mass_pd_bounded_beyond_the_critical_delay() {
 
 /// Stiff contact with 5 ms each way: without passivity control the slave
 /// bounces off the wall; each controller keeps it on the wall with a steady
-/// force. (How much of the push the human feels differs: see the README.)
+/// force. (How much of the push the human feels differs: see docs/scenarios.md.)
 #[test]
 fn wall_contact_settles_under_each_controller_where_off_chatters() {
     let e = with_delay(&Experiment::embedded("wall_contact").unwrap(), 0.005);
