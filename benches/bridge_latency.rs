@@ -122,6 +122,13 @@ fn poll<T>(within: Duration, mut f: impl FnMut() -> Result<Option<T>>) -> Result
 trait Ping {
     fn send(&mut self, seq: u64, t_ns: u64) -> Result<()>;
     fn recv(&mut self) -> Result<Option<(u64, u64)>>;
+    /// Tells the echo to exit: three times, in case one is lost.
+    fn stop(&mut self) -> Result<()> {
+        for _ in 0..3 {
+            self.send(STOP, rt::now_ns())?;
+        }
+        Ok(())
+    }
 }
 
 struct IoxPing {
@@ -174,6 +181,22 @@ impl Ping for UdpPing {
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
             Err(e) => Err(e).context("udp recv"),
         }
+    }
+    /// The echo exits on the first STOP it reads and closes its port, so a
+    /// later STOP draws an ICMP port-unreachable, which the next `send` on
+    /// this connected socket reports as `ConnectionRefused`: that is the
+    /// echo having gone, as asked, not a failure.
+    fn stop(&mut self) -> Result<()> {
+        let mut buf = [0u8; size_of::<CommandSample>()];
+        buf[..8].copy_from_slice(&STOP.to_le_bytes());
+        for i in 0..3 {
+            match self.0.send(&buf) {
+                Ok(_) => {}
+                Err(e) if i > 0 && e.kind() == std::io::ErrorKind::ConnectionRefused => break,
+                Err(e) => return Err(e).context("udp send (stop)"),
+            }
+        }
+        Ok(())
     }
 }
 
@@ -316,9 +339,7 @@ fn ping_main(kind: PathKind) -> Result<()> {
             out.push_str(&format!("{rtt}\n"));
         }
     }
-    for _ in 0..3 {
-        p.send(STOP, rt::now_ns())?;
-    }
+    p.stop()?;
     print!("{out}");
     println!("done");
     Ok(())

@@ -131,13 +131,13 @@ fn links(text: &str) -> Vec<(usize, String)> {
     let mut out = Vec::new();
     for (n, line) in prose_lines(text) {
         let t = line.trim_start();
-        if let Some(rest) = t.strip_prefix('[') {
-            if let Some(close) = rest.find("]:") {
-                if let Some(target) = rest[close + 2..].split_whitespace().next() {
-                    out.push((n, target.to_string()));
-                }
-                continue;
+        if let Some(rest) = t.strip_prefix('[')
+            && let Some(close) = rest.find("]:")
+        {
+            if let Some(target) = rest[close + 2..].split_whitespace().next() {
+                out.push((n, target.to_string()));
             }
+            continue;
         }
         let mut rest = line.as_str();
         while let Some(at) = rest.find("](") {
@@ -208,12 +208,12 @@ fn check_link(root: &Path, from: &Path, target: &str) -> Result<(), String> {
     if !resolved.canonicalize().unwrap().starts_with(root) {
         return Err("resolves (through a symlink) outside the repository".into());
     }
-    if let Some(anchor) = anchor {
-        if resolved.extension().is_some_and(|e| e == "md") {
-            let text = std::fs::read_to_string(&resolved).unwrap();
-            if !anchors(&text).contains(anchor) {
-                return Err(format!("no heading with anchor #{anchor}"));
-            }
+    if let Some(anchor) = anchor
+        && resolved.extension().is_some_and(|e| e == "md")
+    {
+        let text = std::fs::read_to_string(&resolved).unwrap();
+        if !anchors(&text).contains(anchor) {
+            return Err(format!("no heading with anchor #{anchor}"));
         }
     }
     Ok(())

@@ -82,5 +82,11 @@ pub fn run(cmd: DeployCommand) -> Result<ExitCode> {
         std::fs::write(&path, &f.text).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
+    if !bridge::CARRIES && roles.contains(&Role::Bridge) {
+        eprintln!(
+            "note: this telepass was built without the bridge; the bridge unit needs a binary \
+             built with `cargo build --profile dist --features bridge`"
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

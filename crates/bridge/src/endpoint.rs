@@ -7,7 +7,7 @@
 use std::net::IpAddr;
 use std::str::FromStr;
 
-use crate::error::{BridgeError, one_line};
+use crate::error::BridgeError;
 
 /// How the link is carried.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,10 +72,12 @@ impl Endpoint {
         if flag == "--connect" && port == 0 {
             return Err(bad("cannot connect to port 0"));
         }
+        // Zenoh's own parse, where the build has Zenoh (feature `link`).
+        #[cfg(feature = "link")]
         zenoh::config::EndPoint::from_str(text).map_err(|e| {
             bad(&format!(
                 "not a Zenoh endpoint: {}",
-                one_line(&e.to_string())
+                crate::error::one_line(&e.to_string())
             ))
         })?;
         Ok(Self {

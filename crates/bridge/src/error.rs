@@ -25,12 +25,17 @@ pub enum BridgeError {
         "another bridge ({node}) already carries namespace {namespace} on this host: run one per host"
     )]
     AlreadyBridged { namespace: String, node: String },
+    #[error(
+        "this telepass was built without the bridge: build it with `cargo build --profile dist --features bridge` (or `cargo install --path . --features bridge`)"
+    )]
+    NotBuilt,
     #[error(transparent)]
     Protocol(#[from] protocol::ProtocolError),
 }
 
 /// Makes any message one line (zenoh's errors can span several), without
 /// the source location zenoh appends (` at /…/src/lib.rs:1486.`).
+#[cfg(feature = "link")]
 pub(crate) fn one_line(s: &str) -> String {
     let joined = s.split_whitespace().collect::<Vec<_>>().join(" ");
     match joined.rfind(" at /") {

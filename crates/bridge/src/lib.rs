@@ -17,7 +17,12 @@
 //!   scouting), mutual TLS when certificates are configured.
 //! - [`log`]: iceoryx2's warnings as one-line bridge messages, a peer's
 //!   differing sample types as a plain type error.
-//! - [`run`]: the loop: discovery, propagation, status lines, stop on a signal.
+//! - [`spec`]: what one bridge carries and the checks of its arguments.
+//! - `run` (feature `link`, on by default): the loop: discovery,
+//!   propagation, status lines, stop on a signal. Without the feature the
+//!   crate keeps its argument checks and [`run()`] says how to get a build
+//!   that carries: the Zenoh family is a third of a cold build, and a user
+//!   who only simulates should not pay for it.
 //!
 //! What only the namespace's services cross: the bridge's node lives under
 //! the namespace's iceoryx2 `global.prefix` (it sees no other namespace) and
@@ -25,6 +30,7 @@
 
 /// A line on stdout that never panics: a reader that went away (a closed
 /// pipe) must not take the bridge down with it.
+#[cfg(feature = "link")]
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
@@ -35,12 +41,29 @@ macro_rules! say {
 }
 
 pub mod endpoint;
+#[cfg(feature = "link")]
 pub mod log;
+#[cfg(feature = "link")]
 pub mod run;
+pub mod spec;
+#[cfg(feature = "link")]
 pub mod zconfig;
 
 mod error;
 
 pub use endpoint::{Endpoint, Scheme};
 pub use error::BridgeError;
-pub use run::{BridgeSpec, TlsFiles, required_services, run};
+#[cfg(feature = "link")]
+pub use run::run;
+pub use spec::{BridgeSpec, TlsFiles, required_services};
+
+/// Whether this build carries services (the `link` feature).
+pub const CARRIES: bool = cfg!(feature = "link");
+
+/// Without the `link` feature nothing can be carried: say so and how to get
+/// a build that can, before anything opens.
+#[cfg(not(feature = "link"))]
+pub fn run(spec: &BridgeSpec) -> Result<(), BridgeError> {
+    spec.check()?;
+    Err(BridgeError::NotBuilt)
+}

@@ -21,7 +21,7 @@ use serde_json::{Value, json};
 
 use crate::endpoint::Endpoint;
 use crate::error::{BridgeError, one_line};
-use crate::run::TlsFiles;
+use crate::spec::TlsFiles;
 
 /// The session configuration for these endpoints.
 pub fn build(
