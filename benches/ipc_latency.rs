@@ -13,8 +13,6 @@
 //! = the echo's receive time minus the ping's send stamp carried in the
 //! payload (one CLOCK_MONOTONIC on one machine), sent back in the reply.
 
-mod common;
-
 use std::io::{BufRead, BufReader};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -32,9 +30,10 @@ use iceoryx2::prelude::{
 use protocol::{
     CommandSample, FeedbackSample, Hop, Wire, WirePcMode, make_node, namespace_prefix, service_name,
 };
-use rt::{HlogWriter, LatencyHistogram, RtRequest};
+use rt::{HlogWriter, LatencyHistogram, RtRequest, now_ns};
 use runtime::lanes::{RxLane, TxLane};
 use runtime::steady::Steady;
+use testkit::bench;
 
 const ECHO_ENV: &str = "TELEPASS_IPC_ECHO";
 const NS_ENV: &str = "TELEPASS_IPC_NS";
@@ -62,33 +61,17 @@ enum PathKind {
     Unix,
 }
 
+names::names!(PathKind {
+    Telepass => "telepass",
+    IoxSamples => "iceoryx2_samples",
+    Iox => "iceoryx2_u64",
+    TelepassEvent => "telepass_event",
+    IoxEvent => "iceoryx2_u64_event",
+    Udp => "udp_loopback",
+    Unix => "unix_datagram",
+});
+
 impl PathKind {
-    const ALL: [PathKind; 7] = [
-        PathKind::Telepass,
-        PathKind::IoxSamples,
-        PathKind::Iox,
-        PathKind::TelepassEvent,
-        PathKind::IoxEvent,
-        PathKind::Udp,
-        PathKind::Unix,
-    ];
-
-    const fn name(self) -> &'static str {
-        match self {
-            PathKind::Telepass => "telepass",
-            PathKind::IoxSamples => "iceoryx2_samples",
-            PathKind::Iox => "iceoryx2_u64",
-            PathKind::TelepassEvent => "telepass_event",
-            PathKind::IoxEvent => "iceoryx2_u64_event",
-            PathKind::Udp => "udp_loopback",
-            PathKind::Unix => "unix_datagram",
-        }
-    }
-
-    fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == s)
-    }
-
     /// Busy-polling paths are cheap per round; blocking ones sleep twice per round.
     const fn rounds(self, quick: bool) -> usize {
         let n = match self {
@@ -105,10 +88,6 @@ impl PathKind {
 
 // ---------------------------------------------------------------- helpers
 
-fn now_ns() -> u64 {
-    rt::now_ns()
-}
-
 fn prio() -> u8 {
     std::env::var(PRIO_ENV)
         .ok()
@@ -119,7 +98,7 @@ fn prio() -> u8 {
 /// Pin + SCHED_FIFO (+ mlockall) the calling thread the way the runtime's
 /// processes do; what the kernel refused is returned, not fatal.
 fn apply_rt(core: usize) -> rt::RtApplied {
-    let cores = common::online_cpus();
+    let cores = bench::online_cpus();
     let p = prio();
     rt::apply(&RtRequest {
         core: (cores > core).then_some(core),
@@ -136,7 +115,7 @@ fn widen_affinity() {
     // CPU_SETSIZE; sched_setaffinity only reads the set.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for cpu in 0..common::online_cpus().min(libc::CPU_SETSIZE as usize) {
+        for cpu in 0..bench::online_cpus().min(libc::CPU_SETSIZE as usize) {
             libc::CPU_SET(cpu, &mut set);
         }
         libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set);
@@ -284,187 +263,251 @@ fn sock_paths(ns: &str) -> (PathBuf, PathBuf) {
     )
 }
 
+// ---------------------------------------------------------------- setup both sides share
+
+/// The event ports of an evented path (notifier on `tx_name`, listener on
+/// `rx_name`); none for a busy-polling one.
+fn evented_ports(
+    kind: PathKind,
+    node: &Node<ipc::Service>,
+    tx_name: &str,
+    rx_name: &str,
+) -> Result<Option<(Notifier<ipc::Service>, Listener<ipc::Service>)>> {
+    Ok(if kind.evented() {
+        Some(event_ports(node, tx_name, rx_name)?)
+    } else {
+        None
+    })
+}
+
+type LaneRx<T> = RxLane<T, runtime::iox::IoxInbox<T>>;
+type LaneTx<T> = TxLane<runtime::iox::IoxOutbox<T>>;
+
+/// The runtime's receive path of `hop`: drain → count → validate → accept.
+fn rx_lane<T: Wire>(node: &Node<ipc::Service>, ns: &str, hop: Hop, cap: u64) -> Result<LaneRx<T>> {
+    Ok(RxLane::new(
+        runtime::iox::inbox::<T>(node, ns, hop)?,
+        hop,
+        cap,
+    )?)
+}
+
+/// The runtime's send path of `hop`: publish → count → mark.
+fn tx_lane<T: Wire>(node: &Node<ipc::Service>, ns: &str, hop: Hop, cap: u64) -> Result<LaneTx<T>> {
+    Ok(TxLane::new(
+        runtime::iox::outbox::<T>(node, ns, hop)?,
+        hop,
+        cap,
+    ))
+}
+
 // ---------------------------------------------------------------- echo side
 
-fn echo_main(kind: PathKind) -> Result<()> {
-    let ns = std::env::var(NS_ENV).context("namespace env")?;
-    let rounds: usize = std::env::var(ROUNDS_ENV)
-        .context("rounds env")?
-        .parse()
-        .context("rounds")?;
-    widen_affinity();
-    let applied = apply_rt(ECHO_CORE);
-    for w in &applied.not_applied {
-        eprintln!("echo: not applied: {w}");
+/// The echo peer of one path, as the ping started it.
+struct EchoPeer {
+    ns: String,
+    rounds: usize,
+    applied: rt::RtApplied,
+}
+
+impl EchoPeer {
+    /// Reads the ping's environment, then pins and raises the echo.
+    fn from_env() -> Result<Self> {
+        let ns = std::env::var(NS_ENV).context("namespace env")?;
+        let rounds: usize = std::env::var(ROUNDS_ENV)
+            .context("rounds env")?
+            .parse()
+            .context("rounds")?;
+        widen_affinity();
+        let applied = apply_rt(ECHO_CORE);
+        for w in &applied.not_applied {
+            eprintln!("echo: not applied: {w}");
+        }
+        Ok(Self {
+            ns,
+            rounds,
+            applied,
+        })
     }
-    let ready = |extra: &str| {
+
+    /// Tells the ping the echo's ports are up: `ready<TAB>sched<TAB>extra`.
+    fn ready(&self, extra: &str) {
+        let applied = &self.applied;
         println!(
             "ready\t{}\t{extra}",
-            common::describe_rt(&applied.policy, applied.priority, applied.core)
+            bench::describe_rt(&applied.policy, applied.priority, applied.core)
         );
-    };
-    match kind {
-        PathKind::Telepass | PathKind::TelepassEvent => {
-            let node = make_node(&ns, "ipc_echo")?;
-            let cap = rounds as u64 + 1024;
-            // The runtime's own receive and send paths (the shim's hops):
-            // drain → count → validate → accept; publish → count → mark.
-            let mut rx = RxLane::new(
-                runtime::iox::inbox::<CommandSample>(&node, &ns, Hop::MasterToShim)?,
-                Hop::MasterToShim,
-                cap,
-            )?;
-            let mut tx = TxLane::new(
-                runtime::iox::outbox::<FeedbackSample>(&node, &ns, Hop::ShimToMaster)?,
-                Hop::ShimToMaster,
-                cap,
-            );
-            let mut steady = Steady::new(u64::MAX, false);
-            let ev = if kind.evented() {
-                Some(event_ports(
-                    &node,
-                    &service_name(&ns, EV_PONG),
-                    &service_name(&ns, EV_PING),
-                )?)
-            } else {
-                None
-            };
-            ready("");
-            let mut take = || -> Result<Option<(CommandSample, u64)>> {
-                let mut got = None;
-                let mut t_rx = 0;
-                rx.drain_with(
-                    || {
-                        t_rx = now_ns();
-                        t_rx
-                    },
-                    |v| got = Some(v),
-                );
-                Ok(got.map(|v| (v, t_rx)))
-            };
-            for _ in 0..rounds {
-                let (cmd, t_rx) = match &ev {
-                    Some((_, l)) => wait_event(l, &mut take)?,
-                    None => poll(&mut take)?,
-                };
-                let mut fb = FeedbackSample {
-                    f_s_lbf: 1.0,
-                    x_a_rad: cmd.x_m_rad,
-                    x_sc_rad: cmd.x_m_rad,
-                    shim_rx_ns: t_rx,
-                    // Bench use of the field: the forward leg's measured delay.
-                    requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
-                    pc_mode: cmd.pc_mode,
-                    ..FeedbackSample::default()
-                };
-                fb.stamp_send(cmd.seq, now_ns(), 0);
-                if !tx.send(fb, &mut steady) {
-                    bail!("echo: feedback publish refused");
-                }
-                if let Some((n, _)) = &ev {
-                    notify(n)?;
-                }
-            }
-            if rx.rejected() > 0 {
-                bail!("echo: {} commands rejected by validation", rx.rejected());
-            }
-        }
-        PathKind::IoxSamples => {
-            // The same samples and services, without the runtime's lanes.
-            let node = make_node(&ns, "ipc_echo")?;
-            let sub = protocol::open_subscriber::<CommandSample>(
-                &node,
-                &ns,
-                Hop::MasterToShim.service(),
-                &protocol::ServiceQos::DATA,
-            )?;
-            let publ = protocol::open_publisher::<FeedbackSample>(
-                &node,
-                &ns,
-                Hop::ShimToMaster.service(),
-                &protocol::ServiceQos::DATA,
-            )?;
-            ready("");
-            let mut take = || -> Result<Option<(CommandSample, u64)>> {
-                match sub.receive() {
-                    Ok(Some(s)) => Ok(Some((*s.payload(), now_ns()))),
-                    Ok(None) => Ok(None),
-                    Err(e) => Err(anyhow!("receive: {e:?}")),
-                }
-            };
-            for _ in 0..rounds {
-                let (cmd, t_rx) = poll(&mut take)?;
-                let fb = FeedbackSample {
-                    seq: cmd.seq,
-                    t_send_ns: now_ns(),
-                    shim_rx_ns: t_rx,
-                    requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
-                    ..FeedbackSample::default()
-                };
-                if !protocol::publish(&publ, fb) {
-                    bail!("echo: feedback publish refused");
-                }
-            }
-        }
-        PathKind::Iox | PathKind::IoxEvent => {
-            let node = bare_node(&ns, "ipc_echo")?;
-            let (p, s) = bare_ports(&node, IOX_PONG, IOX_PING)?;
-            let ev = if kind.evented() {
-                Some(event_ports(&node, EV_PONG, EV_PING)?)
-            } else {
-                None
-            };
-            ready("");
-            let take =
-                || -> Result<Option<(u64, u64)>> { Ok(recv_u64(&s)?.map(|v| (v, now_ns()))) };
-            let mut take = take;
-            for _ in 0..rounds {
-                let (t_tx, t_rx) = match &ev {
-                    Some((_, l)) => wait_event(l, &mut take)?,
-                    None => poll(&mut take)?,
-                };
-                send_u64(&p, t_rx.saturating_sub(t_tx))?;
-                if let Some((n, _)) = &ev {
-                    notify(n)?;
-                }
-            }
-        }
-        PathKind::Udp => {
-            let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
-            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
-            ready(&sock.local_addr()?.port().to_string());
-            let mut buf = [0u8; 8];
-            for _ in 0..rounds {
-                let (n, from) = sock.recv_from(&mut buf)?;
-                let t_rx = now_ns();
-                if n != 8 {
-                    bail!("udp echo: {n}-byte datagram");
-                }
-                let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
-                sock.send_to(&d.to_le_bytes(), from)?;
-            }
-        }
-        PathKind::Unix => {
-            let (ping_path, echo_path) = sock_paths(&std::env::var(SOCK_ENV).context("sock env")?);
-            let _ = std::fs::remove_file(&echo_path);
-            let sock = UnixDatagram::bind(&echo_path)?;
-            sock.connect(&ping_path)?;
-            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
-            ready("");
-            let mut buf = [0u8; 8];
-            for _ in 0..rounds {
-                let n = sock.recv(&mut buf)?;
-                let t_rx = now_ns();
-                if n != 8 {
-                    bail!("unix echo: {n}-byte datagram");
-                }
-                let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
-                sock.send(&d.to_le_bytes())?;
-            }
-            let _ = std::fs::remove_file(&echo_path);
-        }
     }
-    Ok(())
+
+    /// The telepass paths (polled or evented): the runtime's lanes.
+    fn telepass(&self, kind: PathKind) -> Result<()> {
+        let (ns, rounds) = (self.ns.as_str(), self.rounds);
+        let node = make_node(ns, "ipc_echo")?;
+        let cap = rounds as u64 + 1024;
+        // The runtime's own receive and send paths (the shim's hops):
+        // drain → count → validate → accept; publish → count → mark.
+        let mut rx = rx_lane::<CommandSample>(&node, ns, Hop::MasterToShim, cap)?;
+        let mut tx = tx_lane::<FeedbackSample>(&node, ns, Hop::ShimToMaster, cap)?;
+        let mut steady = Steady::new(u64::MAX, false);
+        let ev = evented_ports(
+            kind,
+            &node,
+            &service_name(ns, EV_PONG),
+            &service_name(ns, EV_PING),
+        )?;
+        self.ready("");
+        let mut take = || -> Result<Option<(CommandSample, u64)>> {
+            let mut got = None;
+            let mut t_rx = 0;
+            rx.drain_with(
+                || {
+                    t_rx = now_ns();
+                    t_rx
+                },
+                |v| got = Some(v),
+            );
+            Ok(got.map(|v| (v, t_rx)))
+        };
+        for _ in 0..rounds {
+            let (cmd, t_rx) = match &ev {
+                Some((_, l)) => wait_event(l, &mut take)?,
+                None => poll(&mut take)?,
+            };
+            let mut fb = FeedbackSample {
+                f_s_lbf: 1.0,
+                x_a_rad: cmd.x_m_rad,
+                x_sc_rad: cmd.x_m_rad,
+                shim_rx_ns: t_rx,
+                // Bench use of the field: the forward leg's measured delay.
+                requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
+                pc_mode: cmd.pc_mode,
+                ..FeedbackSample::default()
+            };
+            fb.stamp_send(cmd.seq, now_ns(), 0);
+            if !tx.send(fb, &mut steady) {
+                bail!("echo: feedback publish refused");
+            }
+            if let Some((n, _)) = &ev {
+                notify(n)?;
+            }
+        }
+        if rx.rejected() > 0 {
+            bail!("echo: {} commands rejected by validation", rx.rejected());
+        }
+        Ok(())
+    }
+
+    /// The same samples and services, without the runtime's lanes.
+    fn iox_samples(&self) -> Result<()> {
+        let ns = self.ns.as_str();
+        let node = make_node(ns, "ipc_echo")?;
+        let sub = protocol::open_subscriber::<CommandSample>(
+            &node,
+            ns,
+            Hop::MasterToShim.service(),
+            &protocol::ServiceQos::DATA,
+        )?;
+        let publ = protocol::open_publisher::<FeedbackSample>(
+            &node,
+            ns,
+            Hop::ShimToMaster.service(),
+            &protocol::ServiceQos::DATA,
+        )?;
+        self.ready("");
+        let mut take = || -> Result<Option<(CommandSample, u64)>> {
+            match sub.receive() {
+                Ok(Some(s)) => Ok(Some((*s.payload(), now_ns()))),
+                Ok(None) => Ok(None),
+                Err(e) => Err(anyhow!("receive: {e:?}")),
+            }
+        };
+        for _ in 0..self.rounds {
+            let (cmd, t_rx) = poll(&mut take)?;
+            let fb = FeedbackSample {
+                seq: cmd.seq,
+                t_send_ns: now_ns(),
+                shim_rx_ns: t_rx,
+                requested_delay_ns: t_rx.saturating_sub(cmd.t_send_ns),
+                ..FeedbackSample::default()
+            };
+            if !protocol::publish(&publ, fb) {
+                bail!("echo: feedback publish refused");
+            }
+        }
+        Ok(())
+    }
+
+    /// Bare iceoryx2 with a `u64`, polled or evented.
+    fn iox(&self, kind: PathKind) -> Result<()> {
+        let node = bare_node(&self.ns, "ipc_echo")?;
+        let (p, s) = bare_ports(&node, IOX_PONG, IOX_PING)?;
+        let ev = evented_ports(kind, &node, EV_PONG, EV_PING)?;
+        self.ready("");
+        let take = || -> Result<Option<(u64, u64)>> { Ok(recv_u64(&s)?.map(|v| (v, now_ns()))) };
+        let mut take = take;
+        for _ in 0..self.rounds {
+            let (t_tx, t_rx) = match &ev {
+                Some((_, l)) => wait_event(l, &mut take)?,
+                None => poll(&mut take)?,
+            };
+            send_u64(&p, t_rx.saturating_sub(t_tx))?;
+            if let Some((n, _)) = &ev {
+                notify(n)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// UDP on loopback; the echo's port goes to the ping in the ready line.
+    fn udp(&self) -> Result<()> {
+        let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
+        sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+        self.ready(&sock.local_addr()?.port().to_string());
+        let mut buf = [0u8; 8];
+        for _ in 0..self.rounds {
+            let (n, from) = sock.recv_from(&mut buf)?;
+            let t_rx = now_ns();
+            if n != 8 {
+                bail!("udp echo: {n}-byte datagram");
+            }
+            let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
+            sock.send_to(&d.to_le_bytes(), from)?;
+        }
+        Ok(())
+    }
+
+    /// A Unix datagram socket pair in the temp directory.
+    fn unix(&self) -> Result<()> {
+        let (ping_path, echo_path) = sock_paths(&std::env::var(SOCK_ENV).context("sock env")?);
+        let _ = std::fs::remove_file(&echo_path);
+        let sock = UnixDatagram::bind(&echo_path)?;
+        sock.connect(&ping_path)?;
+        sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+        self.ready("");
+        let mut buf = [0u8; 8];
+        for _ in 0..self.rounds {
+            let n = sock.recv(&mut buf)?;
+            let t_rx = now_ns();
+            if n != 8 {
+                bail!("unix echo: {n}-byte datagram");
+            }
+            let d = t_rx.saturating_sub(u64::from_le_bytes(buf));
+            sock.send(&d.to_le_bytes())?;
+        }
+        let _ = std::fs::remove_file(&echo_path);
+        Ok(())
+    }
+}
+
+fn echo_main(kind: PathKind) -> Result<()> {
+    let echo = EchoPeer::from_env()?;
+    match kind {
+        PathKind::Telepass | PathKind::TelepassEvent => echo.telepass(kind),
+        PathKind::IoxSamples => echo.iox_samples(),
+        PathKind::Iox | PathKind::IoxEvent => echo.iox(kind),
+        PathKind::Udp => echo.udp(),
+        PathKind::Unix => echo.unix(),
+    }
 }
 
 // ---------------------------------------------------------------- ping side
@@ -559,195 +602,213 @@ fn finish_peer(mut peer: Peer) -> Result<String> {
     Ok(peer.echo_rt)
 }
 
+/// What a path's ping loop counted beside its histograms.
+struct PingEnd {
+    echo_rt: String,
+    rejected: u64,
+    mismatched: u64,
+}
+
+impl PingEnd {
+    fn new(echo_rt: String, rejected: u64, mismatched: u64) -> Self {
+        Self {
+            echo_rt,
+            rejected,
+            mismatched,
+        }
+    }
+}
+
 fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
     let warmup = (n / 10).max(100);
     let total = n + warmup;
     let mut rec = Recorder::new(kind, warmup)?;
-    let (mut rejected, mut mismatched) = (0u64, 0u64);
     let started = std::time::Instant::now();
-    let echo_rt = match kind {
-        PathKind::Telepass | PathKind::TelepassEvent => {
-            let node = make_node(ns, "ipc_ping")?;
-            let cap = total as u64 + 1024;
-            // The master's side of the runtime: its send path and its receive path.
-            let mut tx = TxLane::new(
-                runtime::iox::outbox::<CommandSample>(&node, ns, Hop::MasterToShim)?,
-                Hop::MasterToShim,
-                cap,
-            );
-            let mut rx = RxLane::new(
-                runtime::iox::inbox::<FeedbackSample>(&node, ns, Hop::ShimToMaster)?,
-                Hop::ShimToMaster,
-                cap,
-            )?;
-            let mut steady = Steady::new(u64::MAX, false);
-            let ev = if kind.evented() {
-                Some(event_ports(
-                    &node,
-                    &service_name(ns, EV_PING),
-                    &service_name(ns, EV_PONG),
-                )?)
-            } else {
-                None
-            };
-            let peer = spawn_echo(kind, ns, total)?;
-            for seq in 1..=total as u64 {
-                let t_tx = now_ns();
-                let mut cmd = CommandSample {
-                    x_m_rad: 0.1,
-                    v_m_rad_s: -0.5,
-                    pc_mode: WirePcMode::Ptdpc.to_wire(),
-                    ..CommandSample::default()
-                };
-                cmd.stamp_send(seq, t_tx, 0);
-                if !tx.send(cmd, &mut steady) {
-                    bail!("command publish refused");
-                }
-                // The receive time is the one the lane read when the sample came.
-                let mut take = || -> Result<Option<(FeedbackSample, u64)>> {
-                    let (mut got, mut t_rx) = (None, 0);
-                    rx.drain_with(
-                        || {
-                            t_rx = now_ns();
-                            t_rx
-                        },
-                        |v| got = Some(v),
-                    );
-                    Ok(got.map(|v| (v, t_rx)))
-                };
-                let (fb, t_rx) = match &ev {
-                    Some((notifier, listener)) => {
-                        notify(notifier)?;
-                        wait_event(listener, &mut take)?
-                    }
-                    None => poll(&mut take)?,
-                };
-                if fb.seq != seq {
-                    mismatched += 1;
-                }
-                rec.record(t_rx - t_tx, fb.requested_delay_ns);
-            }
-            rejected += rx.rejected();
-            finish_peer(peer)?
-        }
-        PathKind::IoxSamples => {
-            let node = make_node(ns, "ipc_ping")?;
-            let publ = protocol::open_publisher::<CommandSample>(
-                &node,
-                ns,
-                Hop::MasterToShim.service(),
-                &protocol::ServiceQos::DATA,
-            )?;
-            let sub = protocol::open_subscriber::<FeedbackSample>(
-                &node,
-                ns,
-                Hop::ShimToMaster.service(),
-                &protocol::ServiceQos::DATA,
-            )?;
-            let peer = spawn_echo(kind, ns, total)?;
-            let mut take = || -> Result<Option<FeedbackSample>> {
-                match sub.receive() {
-                    Ok(Some(s)) => Ok(Some(*s.payload())),
-                    Ok(None) => Ok(None),
-                    Err(e) => Err(anyhow!("receive: {e:?}")),
-                }
-            };
-            for seq in 1..=total as u64 {
-                let t_tx = now_ns();
-                let cmd = CommandSample {
-                    seq,
-                    t_send_ns: t_tx,
-                    x_m_rad: 0.1,
-                    pc_mode: WirePcMode::Ptdpc.to_wire(),
-                    ..CommandSample::default()
-                };
-                if !protocol::publish(&publ, cmd) {
-                    bail!("command publish refused");
-                }
-                let fb = poll(&mut take)?;
-                let t_rx = now_ns();
-                if fb.seq != seq {
-                    mismatched += 1;
-                }
-                rec.record(t_rx - t_tx, fb.requested_delay_ns);
-            }
-            finish_peer(peer)?
-        }
-        PathKind::Iox | PathKind::IoxEvent => {
-            let node = bare_node(ns, "ipc_ping")?;
-            let (p, s) = bare_ports(&node, IOX_PING, IOX_PONG)?;
-            let ev = if kind.evented() {
-                Some(event_ports(&node, EV_PING, EV_PONG)?)
-            } else {
-                None
-            };
-            let peer = spawn_echo(kind, ns, total)?;
-            let mut take = || recv_u64(&s);
-            for _ in 0..total {
-                let t_tx = now_ns();
-                send_u64(&p, t_tx)?;
-                let one_way = match &ev {
-                    Some((notifier, listener)) => {
-                        notify(notifier)?;
-                        wait_event(listener, &mut take)?
-                    }
-                    None => poll(&mut take)?,
-                };
-                let t_rx = now_ns();
-                rec.record(t_rx - t_tx, one_way);
-            }
-            finish_peer(peer)?
-        }
-        PathKind::Udp => {
-            let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
-            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
-            let peer = spawn_echo(kind, ns, total)?;
-            sock.connect(format!("127.0.0.1:{}", peer.extra))?;
-            let mut buf = [0u8; 8];
-            for _ in 0..total {
-                let t_tx = now_ns();
-                sock.send(&t_tx.to_le_bytes())?;
-                let got = sock.recv(&mut buf)?;
-                let t_rx = now_ns();
-                if got != 8 {
-                    bail!("udp: {got}-byte reply");
-                }
-                rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
-            }
-            finish_peer(peer)?
-        }
-        PathKind::Unix => {
-            let (ping_path, echo_path) = sock_paths(ns);
-            let _ = std::fs::remove_file(&ping_path);
-            let sock = UnixDatagram::bind(&ping_path)?;
-            sock.set_read_timeout(Some(PEER_TIMEOUT))?;
-            let peer = spawn_echo(kind, ns, total)?;
-            sock.connect(&echo_path)?;
-            let mut buf = [0u8; 8];
-            for _ in 0..total {
-                let t_tx = now_ns();
-                sock.send(&t_tx.to_le_bytes())?;
-                let got = sock.recv(&mut buf)?;
-                let t_rx = now_ns();
-                if got != 8 {
-                    bail!("unix: {got}-byte reply");
-                }
-                rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
-            }
-            let r = finish_peer(peer);
-            let _ = std::fs::remove_file(&ping_path);
-            r?
-        }
+    let end = match kind {
+        PathKind::Telepass | PathKind::TelepassEvent => ping_telepass(kind, ns, total, &mut rec)?,
+        PathKind::IoxSamples => ping_iox_samples(kind, ns, total, &mut rec)?,
+        PathKind::Iox | PathKind::IoxEvent => ping_iox(kind, ns, total, &mut rec)?,
+        PathKind::Udp => ping_udp(kind, ns, total, &mut rec)?,
+        PathKind::Unix => ping_unix(kind, ns, total, &mut rec)?,
     };
     Ok(Measured {
         kind,
         rtt: rec.rtt,
         one_way: rec.one_way,
-        rejected,
-        mismatched,
-        echo_rt,
+        rejected: end.rejected,
+        mismatched: end.mismatched,
+        echo_rt: end.echo_rt,
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The telepass paths (polled or evented): the runtime's lanes.
+fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
+    let mut mismatched = 0u64;
+    let node = make_node(ns, "ipc_ping")?;
+    let cap = total as u64 + 1024;
+    // The master's side of the runtime: its send path and its receive path.
+    let mut tx = tx_lane::<CommandSample>(&node, ns, Hop::MasterToShim, cap)?;
+    let mut rx = rx_lane::<FeedbackSample>(&node, ns, Hop::ShimToMaster, cap)?;
+    let mut steady = Steady::new(u64::MAX, false);
+    let ev = evented_ports(
+        kind,
+        &node,
+        &service_name(ns, EV_PING),
+        &service_name(ns, EV_PONG),
+    )?;
+    let peer = spawn_echo(kind, ns, total)?;
+    for seq in 1..=total as u64 {
+        let t_tx = now_ns();
+        let mut cmd = CommandSample {
+            x_m_rad: 0.1,
+            v_m_rad_s: -0.5,
+            pc_mode: WirePcMode::Ptdpc.to_wire(),
+            ..CommandSample::default()
+        };
+        cmd.stamp_send(seq, t_tx, 0);
+        if !tx.send(cmd, &mut steady) {
+            bail!("command publish refused");
+        }
+        // The receive time is the one the lane read when the sample came.
+        let mut take = || -> Result<Option<(FeedbackSample, u64)>> {
+            let (mut got, mut t_rx) = (None, 0);
+            rx.drain_with(
+                || {
+                    t_rx = now_ns();
+                    t_rx
+                },
+                |v| got = Some(v),
+            );
+            Ok(got.map(|v| (v, t_rx)))
+        };
+        let (fb, t_rx) = match &ev {
+            Some((notifier, listener)) => {
+                notify(notifier)?;
+                wait_event(listener, &mut take)?
+            }
+            None => poll(&mut take)?,
+        };
+        if fb.seq != seq {
+            mismatched += 1;
+        }
+        rec.record(t_rx - t_tx, fb.requested_delay_ns);
+    }
+    let rejected = rx.rejected();
+    Ok(PingEnd::new(finish_peer(peer)?, rejected, mismatched))
+}
+
+/// The same samples and services, without the runtime's lanes.
+fn ping_iox_samples(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
+    let mut mismatched = 0u64;
+    let node = make_node(ns, "ipc_ping")?;
+    let publ = protocol::open_publisher::<CommandSample>(
+        &node,
+        ns,
+        Hop::MasterToShim.service(),
+        &protocol::ServiceQos::DATA,
+    )?;
+    let sub = protocol::open_subscriber::<FeedbackSample>(
+        &node,
+        ns,
+        Hop::ShimToMaster.service(),
+        &protocol::ServiceQos::DATA,
+    )?;
+    let peer = spawn_echo(kind, ns, total)?;
+    let mut take = || -> Result<Option<FeedbackSample>> {
+        match sub.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(anyhow!("receive: {e:?}")),
+        }
+    };
+    for seq in 1..=total as u64 {
+        let t_tx = now_ns();
+        let cmd = CommandSample {
+            seq,
+            t_send_ns: t_tx,
+            x_m_rad: 0.1,
+            pc_mode: WirePcMode::Ptdpc.to_wire(),
+            ..CommandSample::default()
+        };
+        if !protocol::publish(&publ, cmd) {
+            bail!("command publish refused");
+        }
+        let fb = poll(&mut take)?;
+        let t_rx = now_ns();
+        if fb.seq != seq {
+            mismatched += 1;
+        }
+        rec.record(t_rx - t_tx, fb.requested_delay_ns);
+    }
+    Ok(PingEnd::new(finish_peer(peer)?, 0, mismatched))
+}
+
+/// Bare iceoryx2 with a `u64`, polled or evented.
+fn ping_iox(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
+    let node = bare_node(ns, "ipc_ping")?;
+    let (p, s) = bare_ports(&node, IOX_PING, IOX_PONG)?;
+    let ev = evented_ports(kind, &node, EV_PING, EV_PONG)?;
+    let peer = spawn_echo(kind, ns, total)?;
+    let mut take = || recv_u64(&s);
+    for _ in 0..total {
+        let t_tx = now_ns();
+        send_u64(&p, t_tx)?;
+        let one_way = match &ev {
+            Some((notifier, listener)) => {
+                notify(notifier)?;
+                wait_event(listener, &mut take)?
+            }
+            None => poll(&mut take)?,
+        };
+        let t_rx = now_ns();
+        rec.record(t_rx - t_tx, one_way);
+    }
+    Ok(PingEnd::new(finish_peer(peer)?, 0, 0))
+}
+
+/// UDP on loopback, to the port the echo announced.
+fn ping_udp(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+    let peer = spawn_echo(kind, ns, total)?;
+    sock.connect(format!("127.0.0.1:{}", peer.extra))?;
+    let mut buf = [0u8; 8];
+    for _ in 0..total {
+        let t_tx = now_ns();
+        sock.send(&t_tx.to_le_bytes())?;
+        let got = sock.recv(&mut buf)?;
+        let t_rx = now_ns();
+        if got != 8 {
+            bail!("udp: {got}-byte reply");
+        }
+        rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
+    }
+    Ok(PingEnd::new(finish_peer(peer)?, 0, 0))
+}
+
+/// A Unix datagram socket pair in the temp directory.
+fn ping_unix(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
+    let (ping_path, echo_path) = sock_paths(ns);
+    let _ = std::fs::remove_file(&ping_path);
+    let sock = UnixDatagram::bind(&ping_path)?;
+    sock.set_read_timeout(Some(PEER_TIMEOUT))?;
+    let peer = spawn_echo(kind, ns, total)?;
+    sock.connect(&echo_path)?;
+    let mut buf = [0u8; 8];
+    for _ in 0..total {
+        let t_tx = now_ns();
+        sock.send(&t_tx.to_le_bytes())?;
+        let got = sock.recv(&mut buf)?;
+        let t_rx = now_ns();
+        if got != 8 {
+            bail!("unix: {got}-byte reply");
+        }
+        rec.record(t_rx - t_tx, u64::from_le_bytes(buf));
+    }
+    let r = finish_peer(peer);
+    let _ = std::fs::remove_file(&ping_path);
+    Ok(PingEnd::new(r?, 0, 0))
 }
 
 // ---------------------------------------------------------------- report
@@ -823,8 +884,51 @@ fn cleanup(ns: &str) -> Result<Vec<String>> {
 
 fn ping_main(quick: bool) -> Result<()> {
     let ns = format!("tp_ipc_bench_{}", std::process::id());
+    let ping_rt = set_up_ping(quick);
+    let (results, failed) = run_passes(&ns, quick);
+    let left = cleanup(&ns)?;
+
+    print_header();
+    let dir = bench::out_dir()?;
+    let start = SystemTime::now();
+    let (paths, ratios) = report_paths(&results, &dir, start)?;
+    print_irregular(&results);
+    let targets = check_targets(&results);
+    println!(
+        "iceoryx2 files left behind by the run (removed now): {}",
+        left.len()
+    );
+    for f in &left {
+        println!("  {f}");
+    }
+
+    let json = serde_json::json!({
+        "bench": "ipc_latency",
+        "quick": quick,
+        "paths": paths,
+        "ratios": ratios,
+        "ratio_basis": "path / telepass, round-trip percentiles",
+        "targets": targets,
+        "one_way": "echo receive time minus ping send stamp, CLOCK_MONOTONIC, ping→echo leg",
+        "failed": failed,
+        "iceoryx2_files_left": left,
+        "machine": bench::machine(serde_json::json!({"ping_core": PING_CORE, "echo_core": ECHO_CORE, "ping_sched": &ping_rt})),
+        "date": bench::utc_now(),
+    });
+    let out = dir.join("ipc_latency.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&json)?)?;
+    println!("wrote {} and ipc_latency_<path>.hlog", out.display());
+    if !failed.is_empty() {
+        bail!("paths failed: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+/// Pins and raises the ping, says what it will measure; returns its
+/// scheduling as applied.
+fn set_up_ping(quick: bool) -> String {
     let applied = apply_rt(PING_CORE);
-    let ping_rt = common::describe_rt(&applied.policy, applied.priority, applied.core);
+    let ping_rt = bench::describe_rt(&applied.policy, applied.priority, applied.core);
     println!(
         "ipc_latency: {} round trips per busy path, {} per blocking path, in {PASSES} alternated \
          blocks (warm-up +10 % each)",
@@ -835,7 +939,12 @@ fn ping_main(quick: bool) -> Result<()> {
     for w in &applied.not_applied {
         println!("  not applied: {w}");
     }
+    ping_rt
+}
 
+/// Every path in [`PASSES`] alternated blocks, merged per path; a path
+/// that fails once is dropped (and named in the second list).
+fn run_passes(ns: &str, quick: bool) -> (Vec<Measured>, Vec<&'static str>) {
     // Paths alternate in PASSES blocks so a drift of the machine (other load,
     // frequency, cache state) spreads over all of them instead of biasing the
     // ratios against whichever path ran first.
@@ -846,7 +955,7 @@ fn ping_main(quick: bool) -> Result<()> {
             if failed.contains(&kind.name()) {
                 continue;
             }
-            match measure(kind, &ns, kind.rounds(quick) / PASSES) {
+            match measure(kind, ns, kind.rounds(quick) / PASSES) {
                 Ok(m) => match results.iter_mut().find(|r| r.kind == kind) {
                     Some(acc) => acc.merge(&m),
                     None => results.push(m),
@@ -859,15 +968,15 @@ fn ping_main(quick: bool) -> Result<()> {
         }
     }
     results.retain(|m| !failed.contains(&m.kind.name()));
-    let left = cleanup(&ns)?;
+    (results, failed)
+}
 
-    let base = results
-        .iter()
-        .find(|m| m.kind == PathKind::Telepass)
-        .map(|m| pcts(&m.rtt))
-        .unwrap_or_default();
-    let by = |k: PathKind| results.iter().find(|m| m.kind == k).map(|m| pcts(&m.rtt));
+/// The round-trip percentiles of path `k`, if it ran.
+fn rtt_of(results: &[Measured], k: PathKind) -> Option<Pcts> {
+    results.iter().find(|m| m.kind == k).map(|m| pcts(&m.rtt))
+}
 
+fn print_header() {
     println!(
         "\n{:<20} {:>7} | {:>8} {:>8} {:>8} {:>9} | {:>8} {:>8} {:>8} {:>9} | {:>7} {:>7}",
         "path (µs)",
@@ -883,12 +992,17 @@ fn ping_main(quick: bool) -> Result<()> {
         "×tp p50",
         "×tp p99"
     );
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/telepass-bench");
-    std::fs::create_dir_all(&dir)?;
-    let start = SystemTime::now();
+}
+
+type JsonMap = serde_json::Map<String, serde_json::Value>;
+
+/// One table row, one JSON entry (and its ratios to `telepass`) and one
+/// `.hlog` per path.
+fn report_paths(results: &[Measured], dir: &Path, start: SystemTime) -> Result<(JsonMap, JsonMap)> {
+    let base = rtt_of(results, PathKind::Telepass).unwrap_or_default();
     let mut paths = serde_json::Map::new();
     let mut ratios = serde_json::Map::new();
-    for m in &results {
+    for m in results {
         let (r, o) = (pcts(&m.rtt), pcts(&m.one_way));
         let (q50, q99) = (ratio(r.p50, base.p50), ratio(r.p99, base.p99));
         println!(
@@ -931,6 +1045,11 @@ fn ping_main(quick: bool) -> Result<()> {
         w.write_interval(&m.one_way, 0.0, m.wall_s, Some("one_way"))?;
         w.flush()?;
     }
+    Ok((paths, ratios))
+}
+
+/// Paths whose samples the validator refused or that came out of sequence.
+fn print_irregular(results: &[Measured]) {
     for m in results.iter().filter(|m| m.rejected + m.mismatched > 0) {
         println!(
             "{}: {} rejected by the validator, {} out of sequence",
@@ -939,11 +1058,14 @@ fn ping_main(quick: bool) -> Result<()> {
             m.mismatched
         );
     }
+}
 
-    // Targets (figures, not assertions): the typed path's p99 within 10 % of
-    // bare iceoryx2, ≥ 5× faster than UDP. `iceoryx2_samples` (the same
-    // samples and services without the runtime's lanes) splits the gap into
-    // what the payload size costs and what the runtime's code costs.
+/// Targets (figures, not assertions): the typed path's p99 within 10 % of
+/// bare iceoryx2, ≥ 5× faster than UDP. `iceoryx2_samples` (the same
+/// samples and services without the runtime's lanes) splits the gap into
+/// what the payload size costs and what the runtime's code costs.
+fn check_targets(results: &[Measured]) -> JsonMap {
+    let by = |k: PathKind| rtt_of(results, k);
     let mut targets = serde_json::Map::new();
     println!("\ntargets:");
     for (tp, iox, limit) in [
@@ -989,34 +1111,7 @@ fn ping_main(quick: bool) -> Result<()> {
             );
         }
     }
-    println!(
-        "iceoryx2 files left behind by the run (removed now): {}",
-        left.len()
-    );
-    for f in &left {
-        println!("  {f}");
-    }
-
-    let json = serde_json::json!({
-        "bench": "ipc_latency",
-        "quick": quick,
-        "paths": paths,
-        "ratios": ratios,
-        "ratio_basis": "path / telepass, round-trip percentiles",
-        "targets": targets,
-        "one_way": "echo receive time minus ping send stamp, CLOCK_MONOTONIC, ping→echo leg",
-        "failed": failed,
-        "iceoryx2_files_left": left,
-        "machine": common::machine(serde_json::json!({"ping_core": PING_CORE, "echo_core": ECHO_CORE, "ping_sched": &ping_rt})),
-        "date": common::utc_now(),
-    });
-    let out = dir.join("ipc_latency.json");
-    std::fs::write(&out, serde_json::to_string_pretty(&json)?)?;
-    println!("wrote {} and ipc_latency_<path>.hlog", out.display());
-    if !failed.is_empty() {
-        bail!("paths failed: {}", failed.join(", "));
-    }
-    Ok(())
+    targets
 }
 
 fn main() {

@@ -31,15 +31,12 @@
 //! RLIMIT_RTPRIO/MEMLOCK) for real figures; without them it still runs and
 //! says what was not applied.
 
-mod common;
-
 use std::cell::Cell;
 use std::path::Path;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime};
 
 use anyhow::{Context as _, Result, anyhow, bail};
-use common::{CtRound, Stress, UsHist};
 use iceoryx2::prelude::{Node, ipc};
 use protocol::{
     CommandSample, ControlCommand, ControlSample, FeedbackSample, Hop, Role, SERVICE_CONTROL,
@@ -57,10 +54,11 @@ use runtime::control::{Detached, Start};
 use runtime::mem::FnInbox;
 use runtime::port::Outbox;
 use runtime::process::loop_spec;
-use runtime::process_loop::{self, counter_names};
+use runtime::process_loop::{self, Work};
 use runtime::side::{Side, SidePorts};
 use serde_json::{Value, json};
 use teleop::MasterSide;
+use testkit::bench::{self, CtRound, Stress, UsHist};
 
 const PERIOD_NS: u64 = 1_000_000;
 const INTERVAL_US: u64 = PERIOD_NS / 1_000;
@@ -159,11 +157,11 @@ fn loop_round(
                 Some(rows_tx),
             )?;
             let mut timing = LoopRecorder::new("master")?;
-            let names = counter_names(&work);
+            let layout = work.counters();
             let (side, reader) = {
                 let mut hists: Vec<_> = timing.hists_mut().into_iter().collect();
                 hists.extend(process_loop::Work::hists_mut(&mut work));
-                record::live::live(&mut hists, names)?
+                record::live::live(&mut hists, layout)?
             };
             let writer = Writer::start(
                 WriterSpec {
@@ -301,20 +299,20 @@ fn system_round(
     // cyclictest runs the master's whole stretch (its own phase is its own).
     let lead = 5 * PERIOD_NS;
     let _ = rt::sleep_until_ns(start_at.saturating_sub(lead));
-    let args = common::cyclictest_args(
+    let args = bench::cyclictest_args(
         s.priority - 1,
         s.core,
         INTERVAL_US,
         &["-l", &(secs * 1000).to_string()],
         s.pm_qos,
     );
-    let ct = common::spawn_cyclictest(&args)?;
+    let ct = bench::spawn_cyclictest(&args)?;
     let status = run.wait().context("wait for telepass run")?;
-    let ct = common::finish_cyclictest(ct)?;
+    let ct = bench::finish_cyclictest(ct)?;
     if let Some(session) = &tmux {
         // The monitor leaves on the hangup and drops its node; clean the
         // namespace only once it is gone, or its files would stay behind.
-        let pid = common::cmd_out("tmux", &["display", "-p", "-t", session, "#{pane_pid}"]);
+        let pid = bench::cmd_out("tmux", &["display", "-p", "-t", session, "#{pane_pid}"]);
         let _ = std::process::Command::new("tmux")
             .args(["kill-session", "-t", session])
             .status();
@@ -355,7 +353,7 @@ fn path_json(name: &str, smp: &Sample) -> Value {
     let exec = smp
         .exec
         .as_ref()
-        .map(|e| common::pcts_json(&e.percentiles_us));
+        .map(|e| bench::pcts_json(&e.percentiles_us));
     json!({
         "tool": name,
         "wakeup_us": summary(&smp.us),
@@ -493,70 +491,137 @@ fn print_table(rows: &[(String, &UsHist, &UsHist)]) {
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let quick = args.iter().any(|a| a == "--quick");
-    let pm_qos = !args.iter().any(|a| a == "--no-pm-qos");
-    let secs = match args.iter().position(|a| a == "--secs") {
-        Some(i) => args
-            .get(i + 1)
-            .and_then(|v| v.parse::<u64>().ok())
-            .filter(|&v| v > 0)
-            .ok_or_else(|| anyhow!("--secs needs a positive whole number of seconds"))?,
-        None if quick => 3,
-        None => 20,
-    };
-    // The concurrent cases' total length (`--pair-secs`, default 60 s).
-    let pair_secs = match args.iter().position(|a| a == "--pair-secs") {
-        Some(i) => args
-            .get(i + 1)
-            .and_then(|v| v.parse::<u64>().ok())
-            .filter(|&v| v >= 3)
-            .ok_or_else(|| anyhow!("--pair-secs needs a whole number of seconds ≥ 3"))?,
-        None if quick => 3,
-        None => 60,
-    };
-    let only_case = args
-        .iter()
-        .position(|a| a == "--case")
-        .and_then(|i| args.get(i + 1).cloned());
-    // `--config FILE`: the system case runs `telepass run --config FILE`
-    // (default: the embedded paper preset); the loop cases use its values too.
-    let config_path = args
-        .iter()
-        .position(|a| a == "--config")
-        .and_then(|i| args.get(i + 1))
-        .map(std::path::PathBuf::from);
-    let exp = match &config_path {
+    let cli = Cli::parse(&args)?;
+    let exp = match &cli.config_path {
         Some(p) => config::Experiment::load(p).map_err(|e| anyhow!("{e}"))?,
         None => config::Experiment::embedded_default().context("embedded preset")?,
     };
-    let settings = Settings {
-        secs,
-        rounds: secs.clamp(1, 4),
-        pair_secs: pair_secs / pair_secs.div_ceil(5).clamp(3, 24),
-        pair_rounds: pair_secs.div_ceil(5).clamp(3, 24),
-        priority: exp.realtime.master_priority,
-        core: exp
-            .realtime
-            .master_core
-            .unwrap_or(common::online_cpus().saturating_sub(1)),
-        pm_qos,
-    };
-    let other_core = if settings.core == 0 { 1 } else { 0 };
-    let req = RtRequest {
-        core: Some(settings.core),
-        priority: Some(settings.priority),
-        mlockall: exp.realtime.mlockall,
-        prefault_stack_kib: exp.realtime.prefault_stack_kib,
-    };
-    let ticks_per_round = settings.secs * 1_000 / settings.rounds;
-    let have_ct = common::has_cmd("cyclictest");
-    let have_stress = common::has_cmd("stress-ng");
+    let settings = Settings::new(&exp, &cli);
+    let (have_ct, have_stress) = find_tools();
+    let pm_hold = hold_cpu_dma_latency(cli.pm_qos);
+    let mut bench = Bench::new(exp, settings, cli.config_path, have_ct, have_stress)?;
+    let only_case = cli.only_case.as_deref();
+
+    // ---- system: the real master beside cyclictest, at the same time; and
+    // reference: cyclictest beside cyclictest under the same protocol, the
+    // noise floor of any such comparison on this machine.
+    if only_case.is_none_or(|c| c == "system") {
+        bench.system_case()?;
+    }
+    // ---- monitor: the same system rounds, alternately with `telepass
+    // monitor` attached and without; the master's wake-up with vs without
+    // (each also against its cyclictest beside, the round's noise floor).
+    if only_case.is_none_or(|c| c == "monitor") {
+        bench.monitor_case()?;
+    }
+    if have_ct && only_case.is_none_or(|c| c == "reference" || c == "system") {
+        bench.reference_case()?;
+    }
+    // ---- the one loop on in-memory ports, alternated with cyclictest.
+    for case in &loop_cases(bench.other_core, bench.settings.core) {
+        if only_case.is_some_and(|c| c != case.name) {
+            continue;
+        }
+        bench.loop_case(case)?;
+    }
+    let pm_held = pm_hold.is_ok();
+    drop(pm_hold);
+    bench.write_summary(pm_held)
+}
+
+/// The command line.
+struct Cli {
+    pm_qos: bool,
+    secs: u64,
+    pair_secs: u64,
+    only_case: Option<String>,
+    config_path: Option<std::path::PathBuf>,
+}
+
+impl Cli {
+    fn parse(args: &[String]) -> Result<Self> {
+        let quick = args.iter().any(|a| a == "--quick");
+        let pm_qos = !args.iter().any(|a| a == "--no-pm-qos");
+        let secs = match args.iter().position(|a| a == "--secs") {
+            Some(i) => args
+                .get(i + 1)
+                .and_then(|v| v.parse::<u64>().ok())
+                .filter(|&v| v > 0)
+                .ok_or_else(|| anyhow!("--secs needs a positive whole number of seconds"))?,
+            None if quick => 3,
+            None => 20,
+        };
+        // The concurrent cases' total length (`--pair-secs`, default 60 s).
+        let pair_secs = match args.iter().position(|a| a == "--pair-secs") {
+            Some(i) => args
+                .get(i + 1)
+                .and_then(|v| v.parse::<u64>().ok())
+                .filter(|&v| v >= 3)
+                .ok_or_else(|| anyhow!("--pair-secs needs a whole number of seconds ≥ 3"))?,
+            None if quick => 3,
+            None => 60,
+        };
+        let only_case = args
+            .iter()
+            .position(|a| a == "--case")
+            .and_then(|i| args.get(i + 1).cloned());
+        // `--config FILE`: the system case runs `telepass run --config FILE`
+        // (default: the embedded paper preset); the loop cases use its values too.
+        let config_path = args
+            .iter()
+            .position(|a| a == "--config")
+            .and_then(|i| args.get(i + 1))
+            .map(std::path::PathBuf::from);
+        Ok(Self {
+            pm_qos,
+            secs,
+            pair_secs,
+            only_case,
+            config_path,
+        })
+    }
+}
+
+impl Settings {
+    fn new(exp: &config::Experiment, cli: &Cli) -> Self {
+        let (secs, pair_secs) = (cli.secs, cli.pair_secs);
+        Self {
+            secs,
+            rounds: secs.clamp(1, 4),
+            pair_secs: pair_secs / pair_secs.div_ceil(5).clamp(3, 24),
+            pair_rounds: pair_secs.div_ceil(5).clamp(3, 24),
+            priority: exp.realtime.master_priority,
+            core: exp
+                .realtime
+                .master_core
+                .unwrap_or(bench::online_cpus().saturating_sub(1)),
+            pm_qos: cli.pm_qos,
+        }
+    }
+
+    /// cyclictest at `priority` on the loop's core, 1 kHz, run for `length`.
+    fn ct_args(&self, priority: u8, length: &[&str]) -> Vec<String> {
+        bench::cyclictest_args(priority, self.core, INTERVAL_US, length, self.pm_qos)
+    }
+}
+
+/// Whether cyclictest and stress-ng are installed (says how to get them
+/// when not).
+fn find_tools() -> (bool, bool) {
+    let have_ct = bench::has_cmd("cyclictest");
+    let have_stress = bench::has_cmd("stress-ng");
     if !have_ct || !have_stress {
         println!(
             "loop_jitter: cyclictest or stress-ng not found; install with `apt-get install rt-tests stress-ng` \
              (Debian/Ubuntu). Measuring what can be measured without them."
         );
     }
+    (have_ct, have_stress)
+}
+
+/// `/dev/cpu_dma_latency` held at 0 µs for the whole run (unless
+/// `--no-pm-qos`); says why when it is not.
+fn hold_cpu_dma_latency(pm_qos: bool) -> Result<CpuDmaLatency, String> {
     let pm_hold = if pm_qos {
         CpuDmaLatency::hold(0)
     } else {
@@ -565,204 +630,13 @@ fn main() -> Result<()> {
     if let Err(why) = &pm_hold {
         println!("loop_jitter: cpu_dma_latency not held: {why}");
     }
-    let out_dir = common::out_dir()?;
-    let scratch = tempfile::Builder::new()
-        .prefix("telepass-loop-jitter-")
-        .tempdir()?;
-    let bench_start = SystemTime::now();
-    let t0 = Instant::now();
-    let mut cases_json = serde_json::Map::new();
-    let mut table: Vec<(String, UsHist, UsHist)> = Vec::new();
-    let mut applied_json = Value::Null;
+    pm_hold
+}
 
-    // ---- system: the real master beside cyclictest, at the same time; and
-    // reference: cyclictest beside cyclictest under the same protocol, the
-    // noise floor of any such comparison on this machine.
-    if only_case.as_deref().is_none_or(|c| c == "system") {
-        println!(
-            "\n== system: `telepass run` ({}, ptdpc) with cyclictest -p {} -a {} beside the \
-             master (SCHED_FIFO {}, core {}); {} rounds of {} s, each with fresh grid phases",
-            exp.origin,
-            settings.priority - 1,
-            settings.core,
-            settings.priority,
-            settings.core,
-            settings.pair_rounds,
-            settings.pair_secs,
-        );
-        if !have_ct {
-            cases_json.insert(
-                "system".into(),
-                json!({"skipped": "cyclictest not installed"}),
-            );
-        } else {
-            let bin = common::telepass_binary()?;
-            let mut pairs = Vec::new();
-            let mut rounds = Vec::new();
-            let mut realtime = Value::Null;
-            for round in 0..settings.pair_rounds {
-                let (tp, ct, master) = system_round(
-                    &bin,
-                    config_path.as_deref(),
-                    &settings,
-                    settings.pair_secs,
-                    round,
-                    scratch.path(),
-                    false,
-                )?;
-                print_table(&[(format!("  round {round}"), &tp.us, &ct.us)]);
-                rounds.push(json!({
-                    "round": round,
-                    "telepass": path_json("telepass master", &tp),
-                    "cyclictest": path_json("cyclictest", &ct),
-                    "ratios": ratios(&tp.us, &ct.us),
-                }));
-                realtime = serde_json::to_value(&master.realtime)?;
-                pairs.push((tp.us, ct.us));
-            }
-            let mut v = pair_json(
-                &pairs,
-                ("telepass", "cyclictest"),
-                &out_dir,
-                "system",
-                bench_start,
-            )?;
-            v["load"] = json!("a full telepass run (shim, slave, master)");
-            v["cyclictest_cmd"] = json!(format!(
-                "cyclictest {}",
-                common::cyclictest_args(
-                    settings.priority - 1,
-                    settings.core,
-                    INTERVAL_US,
-                    &["-l", "N"],
-                    pm_qos
-                )
-                .join(" ")
-            ));
-            v["master_realtime"] = realtime;
-            v["rounds"] = json!(rounds);
-            cases_json.insert("system".into(), v);
-            let (a, b) = pooled(&pairs);
-            table.push(("system".into(), a, b));
-        }
-    }
-    // ---- monitor: the same system rounds, alternately with `telepass
-    // monitor` attached and without; the master's wake-up with vs without
-    // (each also against its cyclictest beside, the round's noise floor).
-    if only_case.as_deref().is_none_or(|c| c == "monitor") {
-        println!(
-            "\n== monitor: system rounds alternately with and without `telepass monitor` \
-             (tmux 80×24, 250 ms, unpinned) attached; {} rounds of {} s",
-            2 * settings.pair_rounds,
-            settings.pair_secs,
-        );
-        if !have_ct || !common::has_cmd("tmux") {
-            cases_json.insert(
-                "monitor".into(),
-                json!({"skipped": "cyclictest or tmux not installed"}),
-            );
-        } else {
-            let bin = common::telepass_binary()?;
-            let (mut with, mut without) = (Vec::new(), Vec::new());
-            for round in 0..2 * settings.pair_rounds {
-                let attached = round % 2 == 1;
-                let (tp, ct, _) = system_round(
-                    &bin,
-                    config_path.as_deref(),
-                    &settings,
-                    settings.pair_secs,
-                    round,
-                    scratch.path(),
-                    attached,
-                )?;
-                let label = if attached { "with" } else { "without" };
-                print_table(&[(format!("  round {round} {label}"), &tp.us, &ct.us)]);
-                if attached {
-                    with.push((tp.us, ct.us));
-                } else {
-                    without.push((tp.us, ct.us));
-                }
-            }
-            let (mw, cw) = pooled(&with);
-            let (mo, co) = pooled(&without);
-            let masters: Vec<(UsHist, UsHist)> = with
-                .iter()
-                .zip(&without)
-                .map(|((a, _), (b, _))| (a.clone(), b.clone()))
-                .collect();
-            let v = json!({
-                "with_monitor": pair_json(&with, ("telepass", "cyclictest"), &out_dir, "monitor_with", bench_start)?,
-                "without_monitor": pair_json(&without, ("telepass", "cyclictest"), &out_dir, "monitor_without", bench_start)?,
-                "master_with_vs_without": {
-                    "ratios": ratios(&mw, &mo),
-                    "per_round_pair_ratio": {
-                        "p50": ratio_spread(&masters, "p50"),
-                        "p99": ratio_spread(&masters, "p99"),
-                    },
-                },
-                "cyclictest_with_vs_without": ratios(&cw, &co),
-            });
-            println!("  pooled, master with monitor / master without:");
-            print_table(&[
-                ("master w/wo".into(), &mw, &mo),
-                ("cyclictest w/wo".into(), &cw, &co),
-            ]);
-            cases_json.insert("monitor".into(), v);
-            table.push(("monitor: with".into(), mw, cw));
-            table.push(("monitor: without".into(), mo, co));
-        }
-    }
-    if have_ct
-        && only_case
-            .as_deref()
-            .is_none_or(|c| c == "reference" || c == "system")
-    {
-        println!(
-            "\n== reference: cyclictest -p {} beside cyclictest -p {} on core {}; {} rounds of {} s",
-            settings.priority,
-            settings.priority - 1,
-            settings.core,
-            settings.pair_rounds,
-            settings.pair_secs
-        );
-        let mut pairs = Vec::new();
-        for round in 0..settings.pair_rounds {
-            let loops = (settings.pair_secs * 1000).to_string();
-            let a = common::spawn_cyclictest(&common::cyclictest_args(
-                settings.priority,
-                settings.core,
-                INTERVAL_US,
-                &["-l", &loops],
-                pm_qos,
-            ))?;
-            // A fresh, arbitrary phase between the two grids each round.
-            std::thread::sleep(Duration::from_micros(137 + 331 * (round % 3) + 29 * round));
-            let b = common::spawn_cyclictest(&common::cyclictest_args(
-                settings.priority - 1,
-                settings.core,
-                INTERVAL_US,
-                &["-l", &loops],
-                pm_qos,
-            ))?;
-            let (a, b) = (common::finish_cyclictest(a)?, common::finish_cyclictest(b)?);
-            print_table(&[(format!("  round {round}"), &a.us, &b.us)]);
-            pairs.push((a.us, b.us));
-        }
-        let mut v = pair_json(
-            &pairs,
-            ("cyclictest_a", "cyclictest_b"),
-            &out_dir,
-            "reference",
-            bench_start,
-        )?;
-        v["load"] = json!("two cyclictests, same core, priorities as the system case");
-        cases_json.insert("reference".into(), v);
-        let (a, b) = pooled(&pairs);
-        table.push(("reference (c/c)".into(), a, b));
-    }
-
-    // ---- the one loop on in-memory ports, alternated with cyclictest.
-    let cases = [
+/// The loop cases: without load, and with stress-ng on the other or on the
+/// loop's core.
+fn loop_cases(other_core: usize, core: usize) -> [Case; 3] {
+    [
         Case {
             name: "idle",
             load: None,
@@ -775,20 +649,276 @@ fn main() -> Result<()> {
         },
         Case {
             name: "stress_same_core",
-            load: Some(settings.core),
+            load: Some(core),
             describe: "stress-ng --cpu 1 on the loop's core",
         },
-    ];
-    for case in &cases {
-        if only_case.as_ref().is_some_and(|c| c != case.name) {
-            continue;
+    ]
+}
+
+/// What every case runs with, and what the cases add up to.
+struct Bench {
+    exp: config::Experiment,
+    settings: Settings,
+    config_path: Option<std::path::PathBuf>,
+    other_core: usize,
+    /// The loop thread's real-time setup, as the master's.
+    req: RtRequest,
+    ticks_per_round: u64,
+    have_ct: bool,
+    have_stress: bool,
+    out_dir: std::path::PathBuf,
+    scratch: tempfile::TempDir,
+    bench_start: SystemTime,
+    t0: Instant,
+    cases_json: serde_json::Map<String, Value>,
+    /// The summary table's rows: case, telepass, cyclictest.
+    table: Vec<(String, UsHist, UsHist)>,
+    /// The first loop round's real-time setup, as applied.
+    applied_json: Value,
+}
+
+impl Bench {
+    fn new(
+        exp: config::Experiment,
+        settings: Settings,
+        config_path: Option<std::path::PathBuf>,
+        have_ct: bool,
+        have_stress: bool,
+    ) -> Result<Self> {
+        let other_core = if settings.core == 0 { 1 } else { 0 };
+        let req = RtRequest {
+            core: Some(settings.core),
+            priority: Some(settings.priority),
+            mlockall: exp.realtime.mlockall,
+            prefault_stack_kib: exp.realtime.prefault_stack_kib,
+        };
+        let ticks_per_round = settings.secs * 1_000 / settings.rounds;
+        let out_dir = bench::out_dir()?;
+        let scratch = tempfile::Builder::new()
+            .prefix("telepass-loop-jitter-")
+            .tempdir()?;
+        Ok(Self {
+            exp,
+            settings,
+            config_path,
+            other_core,
+            req,
+            ticks_per_round,
+            have_ct,
+            have_stress,
+            out_dir,
+            scratch,
+            bench_start: SystemTime::now(),
+            t0: Instant::now(),
+            cases_json: serde_json::Map::new(),
+            table: Vec::new(),
+            applied_json: Value::Null,
+        })
+    }
+
+    /// One `telepass run` of `pair_secs` with cyclictest beside its master;
+    /// `monitor`: with `telepass monitor` attached.
+    fn system_round(
+        &self,
+        bin: &Path,
+        round: u64,
+        monitor: bool,
+    ) -> Result<(Sample, Sample, ProcessResult)> {
+        system_round(
+            bin,
+            self.config_path.as_deref(),
+            &self.settings,
+            self.settings.pair_secs,
+            round,
+            self.scratch.path(),
+            monitor,
+        )
+    }
+
+    /// A concurrent case's figures ([`pair_json`], then `extra` in order)
+    /// under `case` in the JSON, and its pooled row `label` in the table.
+    fn add_pair_case(
+        &mut self,
+        case: &str,
+        names: (&str, &str),
+        pairs: &[(UsHist, UsHist)],
+        label: &str,
+        extra: Vec<(&str, Value)>,
+    ) -> Result<()> {
+        let mut v = pair_json(pairs, names, &self.out_dir, case, self.bench_start)?;
+        for (key, value) in extra {
+            v[key] = value;
         }
-        if case.load.is_some() && !have_stress {
-            cases_json.insert(
+        self.cases_json.insert(case.into(), v);
+        let (a, b) = pooled(pairs);
+        self.table.push((label.into(), a, b));
+        Ok(())
+    }
+
+    /// `system`: `telepass run` rounds, each with cyclictest beside the master.
+    fn system_case(&mut self) -> Result<()> {
+        let s = &self.settings;
+        println!(
+            "\n== system: `telepass run` ({}, ptdpc) with cyclictest -p {} -a {} beside the \
+             master (SCHED_FIFO {}, core {}); {} rounds of {} s, each with fresh grid phases",
+            self.exp.origin,
+            s.priority - 1,
+            s.core,
+            s.priority,
+            s.core,
+            s.pair_rounds,
+            s.pair_secs,
+        );
+        if !self.have_ct {
+            self.cases_json.insert(
+                "system".into(),
+                json!({"skipped": "cyclictest not installed"}),
+            );
+            return Ok(());
+        }
+        let bin = bench::telepass_binary()?;
+        let mut pairs = Vec::new();
+        let mut rounds = Vec::new();
+        let mut realtime = Value::Null;
+        for round in 0..self.settings.pair_rounds {
+            let (tp, ct, master) = self.system_round(&bin, round, false)?;
+            print_table(&[(format!("  round {round}"), &tp.us, &ct.us)]);
+            rounds.push(json!({
+                "round": round,
+                "telepass": path_json("telepass master", &tp),
+                "cyclictest": path_json("cyclictest", &ct),
+                "ratios": ratios(&tp.us, &ct.us),
+            }));
+            realtime = serde_json::to_value(&master.realtime)?;
+            pairs.push((tp.us, ct.us));
+        }
+        let s = &self.settings;
+        let cmd = format!(
+            "cyclictest {}",
+            s.ct_args(s.priority - 1, &["-l", "N"]).join(" ")
+        );
+        self.add_pair_case(
+            "system",
+            ("telepass", "cyclictest"),
+            &pairs,
+            "system",
+            vec![
+                ("load", json!("a full telepass run (shim, slave, master)")),
+                ("cyclictest_cmd", json!(cmd)),
+                ("master_realtime", realtime),
+                ("rounds", json!(rounds)),
+            ],
+        )
+    }
+
+    /// `monitor`: system rounds alternately without and with `telepass
+    /// monitor` attached.
+    fn monitor_case(&mut self) -> Result<()> {
+        println!(
+            "\n== monitor: system rounds alternately with and without `telepass monitor` \
+             (tmux 80×24, 250 ms, unpinned) attached; {} rounds of {} s",
+            2 * self.settings.pair_rounds,
+            self.settings.pair_secs,
+        );
+        if !self.have_ct || !bench::has_cmd("tmux") {
+            self.cases_json.insert(
+                "monitor".into(),
+                json!({"skipped": "cyclictest or tmux not installed"}),
+            );
+            return Ok(());
+        }
+        let bin = bench::telepass_binary()?;
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for round in 0..2 * self.settings.pair_rounds {
+            let attached = round % 2 == 1;
+            let (tp, ct, _) = self.system_round(&bin, round, attached)?;
+            let label = if attached { "with" } else { "without" };
+            print_table(&[(format!("  round {round} {label}"), &tp.us, &ct.us)]);
+            if attached {
+                with.push((tp.us, ct.us));
+            } else {
+                without.push((tp.us, ct.us));
+            }
+        }
+        self.add_monitor_case(&with, &without)
+    }
+
+    /// The monitor case's JSON (with, without, the master with vs without,
+    /// cyclictest with vs without) and its two table rows.
+    fn add_monitor_case(
+        &mut self,
+        with: &[(UsHist, UsHist)],
+        without: &[(UsHist, UsHist)],
+    ) -> Result<()> {
+        let (mw, cw) = pooled(with);
+        let (mo, co) = pooled(without);
+        let masters: Vec<(UsHist, UsHist)> = with
+            .iter()
+            .zip(without)
+            .map(|((a, _), (b, _))| (a.clone(), b.clone()))
+            .collect();
+        let (out_dir, bench_start) = (&self.out_dir, self.bench_start);
+        let v = json!({
+            "with_monitor": pair_json(with, ("telepass", "cyclictest"), out_dir, "monitor_with", bench_start)?,
+            "without_monitor": pair_json(without, ("telepass", "cyclictest"), out_dir, "monitor_without", bench_start)?,
+            "master_with_vs_without": {
+                "ratios": ratios(&mw, &mo),
+                "per_round_pair_ratio": {
+                    "p50": ratio_spread(&masters, "p50"),
+                    "p99": ratio_spread(&masters, "p99"),
+                },
+            },
+            "cyclictest_with_vs_without": ratios(&cw, &co),
+        });
+        println!("  pooled, master with monitor / master without:");
+        print_table(&[
+            ("master w/wo".into(), &mw, &mo),
+            ("cyclictest w/wo".into(), &cw, &co),
+        ]);
+        self.cases_json.insert("monitor".into(), v);
+        self.table.push(("monitor: with".into(), mw, cw));
+        self.table.push(("monitor: without".into(), mo, co));
+        Ok(())
+    }
+
+    /// `reference`: cyclictest beside cyclictest, as in the system case.
+    fn reference_case(&mut self) -> Result<()> {
+        let s = &self.settings;
+        println!(
+            "\n== reference: cyclictest -p {} beside cyclictest -p {} on core {}; {} rounds of {} s",
+            s.priority,
+            s.priority - 1,
+            s.core,
+            s.pair_rounds,
+            s.pair_secs
+        );
+        let mut pairs = Vec::new();
+        for round in 0..s.pair_rounds {
+            let (a, b) = reference_round(s, round)?;
+            print_table(&[(format!("  round {round}"), &a.us, &b.us)]);
+            pairs.push((a.us, b.us));
+        }
+        self.add_pair_case(
+            "reference",
+            ("cyclictest_a", "cyclictest_b"),
+            &pairs,
+            "reference (c/c)",
+            vec![(
+                "load",
+                json!("two cyclictests, same core, priorities as the system case"),
+            )],
+        )
+    }
+
+    /// A loop case: the one loop and cyclictest in alternate rounds, under
+    /// the case's load.
+    fn loop_case(&mut self, case: &Case) -> Result<()> {
+        if case.load.is_some() && !self.have_stress {
+            self.cases_json.insert(
                 case.name.into(),
                 json!({"skipped": "stress-ng not installed"}),
             );
-            continue;
+            return Ok(());
         }
         println!(
             "\n== {} (the one loop, in-memory ports; {})",
@@ -796,121 +926,180 @@ fn main() -> Result<()> {
         );
         let _stress = match case.load {
             Some(cpu) => {
-                let s = Stress::start(cpu, settings.secs * 2 + 30)?;
+                let s = Stress::start(cpu, self.settings.secs * 2 + 30)?;
                 std::thread::sleep(Duration::from_millis(300));
                 Some(s)
             }
             None => None,
         };
-        let foreign = common::foreign_rt_threads();
+        let foreign = bench::foreign_rt_threads();
         if !foreign.is_empty() {
             println!(
                 "warning: other real-time threads compete with both loops: {}",
                 foreign.join(", ")
             );
         }
-        let (mut tp_all, mut ct_all) = (UsHist::new(), UsHist::new());
-        let mut exec_parts: Vec<HistDump> = Vec::new();
-        let mut missed = 0;
-        let mut tp_log = HlogWriter::new(
-            out_dir.join(format!("loop_jitter_{}_telepass.hlog", case.name)),
-            bench_start,
-        )?;
-        let mut ct_log = HlogWriter::new(
-            out_dir.join(format!("loop_jitter_{}_cyclictest.hlog", case.name)),
-            bench_start,
-        )?;
-        let mut rounds = Vec::new();
-        for round in 0..settings.rounds {
-            let r0 = t0.elapsed().as_secs_f64();
-            let (tp, applied) = loop_round(&exp, ticks_per_round, &req, scratch.path())?;
-            let r1 = t0.elapsed().as_secs_f64();
-            tp_log.write_interval(&tp.us.to_hdr("telepass")?, r0, r1 - r0, Some("telepass"))?;
-            if applied_json.is_null() {
-                for what in &applied.not_applied {
-                    println!("telepass: warning: not applied: {what}");
-                }
-                applied_json = serde_json::to_value(&applied)?;
-            }
-            let mut rj = json!({"round": round, "telepass": path_json("telepass loop", &tp)});
-            if have_ct {
-                let r2 = t0.elapsed().as_secs_f64();
-                let args = common::cyclictest_args(
-                    settings.priority,
-                    settings.core,
-                    INTERVAL_US,
-                    &["-l", &ticks_per_round.to_string()],
-                    pm_qos,
-                );
-                let ct = common::finish_cyclictest(common::spawn_cyclictest(&args)?)?;
-                let r3 = t0.elapsed().as_secs_f64();
-                ct_log.write_interval(
-                    &ct.us.to_hdr("cyclictest")?,
-                    r2,
-                    r3 - r2,
-                    Some("cyclictest"),
-                )?;
-                ct_all.merge(&ct.us);
-                rj["cyclictest"] = path_json("cyclictest", &Sample::from_ct(ct));
-            }
-            tp_all.merge(&tp.us);
-            missed += tp.missed.unwrap_or(0);
-            exec_parts.extend(tp.exec);
-            rounds.push(rj);
+        let mut acc = LoopRounds::new(&self.out_dir, case.name, self.bench_start)?;
+        for round in 0..self.settings.rounds {
+            self.loop_case_round(round, &mut acc)?;
         }
-        tp_log.flush()?;
-        ct_log.flush()?;
-        let exec = HistDump::merge(&exec_parts.iter().collect::<Vec<_>>())?
-            .map(|d| common::pcts_json(&d.percentiles_us));
-        cases_json.insert(
-            case.name.into(),
-            json!({
-                "load": case.describe,
-                "load_cpu": case.load,
-                "paths": {
-                    "telepass": json!({"wakeup_us": tp_all.summary(), "cycles": tp_all.count(), "overruns": tp_all.late_ge(INTERVAL_US), "missed_deadlines": missed}),
-                    "cyclictest": json!({"wakeup_us": ct_all.summary(), "cycles": ct_all.count(), "overruns": ct_all.late_ge(INTERVAL_US)}),
-                },
-                "ratios": ratios(&tp_all, &ct_all),
-                "exec_time_us": exec,
-                "rounds": rounds,
-            }),
-        );
-        table.push((case.name.into(), tp_all, ct_all));
+        let (v, tp_all, ct_all) = acc.finish(case)?;
+        self.cases_json.insert(case.name.into(), v);
+        self.table.push((case.name.into(), tp_all, ct_all));
+        Ok(())
     }
-    let pm_held = pm_hold.is_ok();
-    drop(pm_hold);
 
-    println!(
-        "\nsummary (wake-up latency, telepass / cyclictest; overruns: wake-ups ≥ 1 period late):"
-    );
-    let rows: Vec<(String, &UsHist, &UsHist)> =
-        table.iter().map(|(n, a, b)| (n.clone(), a, b)).collect();
-    print_table(&rows);
-    let doc = json!({
-        "bench": "loop_jitter",
-        "date": common::utc_now(),
-        "machine": common::machine(json!({})),
-        "settings": {
-            "priority": settings.priority,
-            "core": settings.core,
-            "other_core": other_core,
-            "interval_us": INTERVAL_US,
-            "secs_per_tool_per_case": settings.secs,
-            "rounds": settings.rounds,
-            "cpu_dma_latency_held_0us": pm_held,
-        },
-        "tools": {"cyclictest": have_ct, "stress_ng": have_stress},
-        "realtime": applied_json,
-        "cases": Value::Object(cases_json),
-    });
-    let json_path = out_dir.join("loop_jitter.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)? + "\n")
-        .with_context(|| format!("write {}", json_path.display()))?;
-    println!(
-        "\nwrote {} (and .hlog files) in {:.0} s",
-        json_path.display(),
-        t0.elapsed().as_secs_f64()
-    );
-    Ok(())
+    /// One round of a loop case: the loop for `ticks_per_round` cycles,
+    /// then (when installed) cyclictest for as many.
+    fn loop_case_round(&mut self, round: u64, acc: &mut LoopRounds) -> Result<()> {
+        let t0 = self.t0;
+        let r0 = t0.elapsed().as_secs_f64();
+        let (tp, applied) = loop_round(
+            &self.exp,
+            self.ticks_per_round,
+            &self.req,
+            self.scratch.path(),
+        )?;
+        let r1 = t0.elapsed().as_secs_f64();
+        acc.tp_log
+            .write_interval(&tp.us.to_hdr("telepass")?, r0, r1 - r0, Some("telepass"))?;
+        if self.applied_json.is_null() {
+            for what in &applied.not_applied {
+                println!("telepass: warning: not applied: {what}");
+            }
+            self.applied_json = serde_json::to_value(&applied)?;
+        }
+        let mut rj = json!({"round": round, "telepass": path_json("telepass loop", &tp)});
+        if self.have_ct {
+            let r2 = t0.elapsed().as_secs_f64();
+            let s = &self.settings;
+            let args = s.ct_args(s.priority, &["-l", &self.ticks_per_round.to_string()]);
+            let ct = bench::finish_cyclictest(bench::spawn_cyclictest(&args)?)?;
+            let r3 = t0.elapsed().as_secs_f64();
+            acc.ct_log.write_interval(
+                &ct.us.to_hdr("cyclictest")?,
+                r2,
+                r3 - r2,
+                Some("cyclictest"),
+            )?;
+            acc.ct_all.merge(&ct.us);
+            rj["cyclictest"] = path_json("cyclictest", &Sample::from_ct(ct));
+        }
+        acc.tp_all.merge(&tp.us);
+        acc.missed += tp.missed.unwrap_or(0);
+        acc.exec_parts.extend(tp.exec);
+        acc.rounds.push(rj);
+        Ok(())
+    }
+
+    /// The summary table and `loop_jitter.json`.
+    fn write_summary(self, pm_held: bool) -> Result<()> {
+        println!(
+            "\nsummary (wake-up latency, telepass / cyclictest; overruns: wake-ups ≥ 1 period late):"
+        );
+        let rows: Vec<(String, &UsHist, &UsHist)> = self
+            .table
+            .iter()
+            .map(|(n, a, b)| (n.clone(), a, b))
+            .collect();
+        print_table(&rows);
+        let settings = &self.settings;
+        let doc = json!({
+            "bench": "loop_jitter",
+            "date": bench::utc_now(),
+            "machine": bench::machine(json!({})),
+            "settings": {
+                "priority": settings.priority,
+                "core": settings.core,
+                "other_core": self.other_core,
+                "interval_us": INTERVAL_US,
+                "secs_per_tool_per_case": settings.secs,
+                "rounds": settings.rounds,
+                "cpu_dma_latency_held_0us": pm_held,
+            },
+            "tools": {"cyclictest": self.have_ct, "stress_ng": self.have_stress},
+            "realtime": self.applied_json,
+            "cases": Value::Object(self.cases_json),
+        });
+        let json_path = self.out_dir.join("loop_jitter.json");
+        std::fs::write(&json_path, serde_json::to_string_pretty(&doc)? + "\n")
+            .with_context(|| format!("write {}", json_path.display()))?;
+        println!(
+            "\nwrote {} (and .hlog files) in {:.0} s",
+            json_path.display(),
+            self.t0.elapsed().as_secs_f64()
+        );
+        Ok(())
+    }
+}
+
+/// cyclictest at the loop's priority beside another one below it on the
+/// same core, started a fresh, arbitrary phase apart.
+fn reference_round(s: &Settings, round: u64) -> Result<(CtRound, CtRound)> {
+    let loops = (s.pair_secs * 1000).to_string();
+    let a = bench::spawn_cyclictest(&s.ct_args(s.priority, &["-l", &loops]))?;
+    // A fresh, arbitrary phase between the two grids each round.
+    std::thread::sleep(Duration::from_micros(137 + 331 * (round % 3) + 29 * round));
+    let b = bench::spawn_cyclictest(&s.ct_args(s.priority - 1, &["-l", &loops]))?;
+    Ok((bench::finish_cyclictest(a)?, bench::finish_cyclictest(b)?))
+}
+
+/// A loop case's rounds added up: both tools pooled, the loop's execution
+/// times and skipped deadlines, one `.hlog` interval per round per tool,
+/// each round's JSON.
+struct LoopRounds {
+    tp_all: UsHist,
+    ct_all: UsHist,
+    exec_parts: Vec<HistDump>,
+    missed: u64,
+    tp_log: HlogWriter,
+    ct_log: HlogWriter,
+    rounds: Vec<Value>,
+}
+
+impl LoopRounds {
+    fn new(out_dir: &Path, case: &str, bench_start: SystemTime) -> Result<Self> {
+        let (tp_all, ct_all) = (UsHist::new(), UsHist::new());
+        let exec_parts: Vec<HistDump> = Vec::new();
+        let missed = 0;
+        let tp_log = HlogWriter::new(
+            out_dir.join(format!("loop_jitter_{case}_telepass.hlog")),
+            bench_start,
+        )?;
+        let ct_log = HlogWriter::new(
+            out_dir.join(format!("loop_jitter_{case}_cyclictest.hlog")),
+            bench_start,
+        )?;
+        Ok(Self {
+            tp_all,
+            ct_all,
+            exec_parts,
+            missed,
+            tp_log,
+            ct_log,
+            rounds: Vec::new(),
+        })
+    }
+
+    /// Flushes the `.hlog`s; returns the case's JSON and both pooled
+    /// histograms.
+    fn finish(mut self, case: &Case) -> Result<(Value, UsHist, UsHist)> {
+        self.tp_log.flush()?;
+        self.ct_log.flush()?;
+        let exec = HistDump::merge(&self.exec_parts.iter().collect::<Vec<_>>())?
+            .map(|d| bench::pcts_json(&d.percentiles_us));
+        let (tp_all, ct_all, missed) = (&self.tp_all, &self.ct_all, self.missed);
+        let v = json!({
+            "load": case.describe,
+            "load_cpu": case.load,
+            "paths": {
+                "telepass": json!({"wakeup_us": tp_all.summary(), "cycles": tp_all.count(), "overruns": tp_all.late_ge(INTERVAL_US), "missed_deadlines": missed}),
+                "cyclictest": json!({"wakeup_us": ct_all.summary(), "cycles": ct_all.count(), "overruns": ct_all.late_ge(INTERVAL_US)}),
+            },
+            "ratios": ratios(tp_all, ct_all),
+            "exec_time_us": exec,
+            "rounds": self.rounds,
+        });
+        Ok((v, self.tp_all, self.ct_all))
+    }
 }

@@ -33,13 +33,11 @@
 //!   99 % acceptance band of the configured rate, p ± z·√(p(1−p)/n) (the
 //!   Wilson interval inverts that score test); both are in the JSON.
 //!
-//! Binary: `TELEPASS_BIN`, else `CARGO_BIN_EXE_telepass` when cargo sets it
-//! for benches, else `telepass` next to the bench executable's parent
-//! directory (`<target>/release/telepass`, which `cargo bench` builds), else
-//! `<manifest>/target/release/telepass`; if none exists it runs
+//! Binary (`testkit::bench::telepass_binary`): `TELEPASS_BIN`, else
+//! `telepass` next to the bench executable's parent directory
+//! (`<target>/release/telepass`, which `cargo bench` builds), else
+//! `<workspace>/target/release/telepass`; if none exists it runs
 //! `cargo build --release --bin telepass` and looks again.
-
-mod common;
 
 use std::fs::File;
 use std::path::Path;
@@ -55,6 +53,7 @@ use protocol::{
 };
 use rt::{HlogWriter, LatencyHistogram, Percentiles, RtRequest};
 use runtime::iox::{Pub, Sub, publish};
+use testkit::bench;
 
 /// The master's 1 kHz command period.
 const PERIOD_NS: u64 = 1_000_000;
@@ -294,7 +293,7 @@ fn drive(ns: &str, rt_req: &RtRequest, send_ns: u64, drain_ns: u64, poll: u64) -
     let mut seen = vec![0u8; n];
     let mut m = Measured::new()?;
     let applied = rt::apply(rt_req);
-    m.bench_sched = common::describe_rt(&applied.policy, applied.priority, applied.core);
+    m.bench_sched = bench::describe_rt(&applied.policy, applied.priority, applied.core);
     m.bench_not_applied = applied.not_applied;
 
     // The shim beats `Ready` every 20 ms until it gets the start command;
@@ -407,7 +406,7 @@ fn read_shim(dir: &Path) -> Result<ShimView> {
     let rec = &r.realtime;
     let shim = r.shim.as_ref();
     Ok(ShimView {
-        sched: common::describe_rt(&rec.policy, rec.priority, rec.core),
+        sched: bench::describe_rt(&rec.policy, rec.priority, rec.core),
         not_applied: rec.not_applied.clone(),
         lost_by_model: shim.map(|s| s.forward.lost_by_model),
         delivered: shim.map(|s| s.forward.delivered),
@@ -464,7 +463,7 @@ fn run_profile(
     let exp = config::Experiment::parse(&text, &cfg_path.display().to_string(), &dir)
         .map_err(|e| anyhow!("{e}"))?;
     let r = &exp.realtime;
-    let cores = common::online_cpus();
+    let cores = bench::online_cpus();
     let rt_req = RtRequest {
         core: r.master_core.filter(|c| *c < cores),
         priority: Some(r.master_priority),
@@ -492,7 +491,7 @@ fn run_profile(
             .map_err(|_| anyhow!("driver thread panicked"))?
     });
     let exit = stop_shim(&mut child);
-    let files_left = common::cleanup_namespace(&ns);
+    let files_left = bench::cleanup_namespace(&ns);
     let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
     let m = match driven {
         Ok(m) => m,
@@ -565,8 +564,8 @@ fn f2(v: f64) -> String {
 fn main_inner(quick: bool) -> Result<()> {
     let send_ns: u64 = if quick { 2_000_000_000 } else { 8_000_000_000 };
     let poll = poll_ns().max(1_000);
-    let bin = common::telepass_binary()?;
-    let base_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("rt-config/deterministic.toml");
+    let bin = bench::telepass_binary()?;
+    let base_path = testkit::preset("deterministic");
     let base_toml = std::fs::read_to_string(&base_path)
         .with_context(|| format!("reading {}", base_path.display()))?;
     let work = std::env::temp_dir().join(format!("telepass-shimfid-{}", std::process::id()));
@@ -577,10 +576,61 @@ fn main_inner(quick: bool) -> Result<()> {
     );
     println!("binary: {}", bin.display());
 
+    let (outcomes, failed) = run_profiles(&bin, &base_toml, &work, send_ns, poll);
+    let _ = std::fs::remove_dir_all(&work);
+    let (bench_sched, shim_sched) = print_sched(&outcomes);
+
+    print_header();
+    let dir = bench::out_dir()?;
+    let start = SystemTime::now();
+    let report = report_profiles(&outcomes, &dir, start)?;
+    print_oddities(&outcomes);
+    let t = Targets::check(&report, !outcomes.is_empty(), poll);
+
+    let json = serde_json::json!({
+        "bench": "shim_fidelity",
+        "quick": quick,
+        "send_s_per_profile": send_ns as f64 * 1e-9,
+        "receiver_poll_us": poll / 1000,
+        "paths": report.paths,
+        "targets": {
+            "release_error_p99_under_50us": { "worst_p99_us": report.worst_rel_p99, "met": t.rel_met },
+            "delivered_error_p99_under_50us": { "worst_p99_us": report.worst_dlv_p99, "met": t.dlv_met },
+            "loss_within_ci99": { "met": t.loss_met },
+        },
+        "definitions": {
+            "error_us": "receiver arrival (poll stamp) − t_send_ns − requested_delay_ns",
+            "shim_error_us": "shim_tx_ns − t_send_ns − requested_delay_ns (release error)",
+            "release_lateness_us": "the shim's own histogram: shim_tx − scheduled release (its result file)",
+            "loss": "1 − distinct seqs received / sent; 99 % Wilson score interval",
+        },
+        "failed": failed,
+        "binary": bin.display().to_string(),
+        "machine": bench::machine(serde_json::json!({"bench_sched": &bench_sched, "shim_sched": &shim_sched})),
+        "date": bench::utc_now(),
+    });
+    let out = dir.join("shim_fidelity.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&json)? + "\n")?;
+    println!("wrote {} and shim_fidelity_<profile>.hlog", out.display());
+    if !failed.is_empty() {
+        bail!("profiles failed: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+/// Every profile in turn; a failed one is reported and named in the
+/// second list.
+fn run_profiles(
+    bin: &Path,
+    base_toml: &str,
+    work: &Path,
+    send_ns: u64,
+    poll: u64,
+) -> (Vec<Outcome>, Vec<&'static str>) {
     let mut outcomes = Vec::new();
     let mut failed = Vec::new();
     for (i, p) in profiles().iter().enumerate() {
-        match run_profile(&bin, &base_toml, p, i, &work, send_ns, poll) {
+        match run_profile(bin, base_toml, p, i, work, send_ns, poll) {
             Ok(o) => outcomes.push(o),
             Err(e) => {
                 eprintln!("{}: FAILED: {e:#}", p.name);
@@ -588,8 +638,12 @@ fn main_inner(quick: bool) -> Result<()> {
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&work);
+    (outcomes, failed)
+}
 
+/// Prints how the bench thread and the shim were scheduled (from the first
+/// outcome that says) and what was not applied; returns both descriptions.
+fn print_sched(outcomes: &[Outcome]) -> (String, String) {
     let bench_sched = outcomes
         .first()
         .map(|o| o.m.bench_sched.clone())
@@ -607,7 +661,10 @@ fn main_inner(quick: bool) -> Result<()> {
             println!("  shim not applied: {w}");
         }
     }
+    (bench_sched, shim_sched)
+}
 
+fn print_header() {
     println!(
         "\n{:<20} {:>6} | {:>7} {:>7} {:>8} | {:>7} {:>7} {:>8} | {:>7} {:>8} | {:>6} {:>7} {:>17} {:>4}",
         "profile (µs)",
@@ -625,97 +682,146 @@ fn main_inner(quick: bool) -> Result<()> {
         "99% CI (Wilson)",
         "in?"
     );
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/telepass-bench");
-    std::fs::create_dir_all(&dir)?;
-    let start = SystemTime::now();
-    let mut paths = serde_json::Map::new();
-    let mut worst_rel_p99 = 0.0_f64;
-    let mut worst_dlv_p99 = 0.0_f64;
-    let mut all_within = true;
-    for o in &outcomes {
+}
+
+/// The profiles' JSON entries and the worst figures over them.
+struct Report {
+    paths: serde_json::Map<String, serde_json::Value>,
+    worst_rel_p99: f64,
+    worst_dlv_p99: f64,
+    all_within: bool,
+}
+
+/// One table row, one JSON entry and one `.hlog` per profile.
+fn report_profiles(outcomes: &[Outcome], dir: &Path, start: SystemTime) -> Result<Report> {
+    let mut report = Report {
+        paths: serde_json::Map::new(),
+        worst_rel_p99: 0.0_f64,
+        worst_dlv_p99: 0.0_f64,
+        all_within: true,
+    };
+    for o in outcomes {
         let m = &o.m;
         let (d, r) = (m.delivered_err.summary_us(), m.shim_err.summary_us());
         let late = o.shim.as_ref().and_then(|s| s.lateness);
         let (loss, within) = loss_json(o);
-        all_within &= within;
-        worst_rel_p99 = worst_rel_p99.max(r.p99);
-        worst_dlv_p99 = worst_dlv_p99.max(d.p99);
-        let lo = loss["ci99_low"].as_f64().unwrap_or(f64::NAN);
-        let hi = loss["ci99_high"].as_f64().unwrap_or(f64::NAN);
-        let meas = loss["measured"].as_f64().unwrap_or(f64::NAN);
-        println!(
-            "{:<20} {:>6} | {:>7} {:>7} {:>8} | {:>7} {:>7} {:>8} | {:>7} {:>8} | {:>5.2}% {:>6.3}% [{:>6.3}%,{:>6.3}%] {:>4}",
-            o.profile.name,
-            m.distinct,
-            f2(d.p50),
-            f2(d.p99),
-            f2(d.max),
-            f2(r.p50),
-            f2(r.p99),
-            f2(r.max),
-            late.map_or("-".into(), |l| f2(l.p99)),
-            late.map_or("-".into(), |l| f2(l.max)),
-            o.profile.loss_p * 100.0,
-            meas * 100.0,
-            lo * 100.0,
-            hi * 100.0,
-            if within { "yes" } else { "NO" }
-        );
-        let shim_json = o.shim.as_ref().map(|s| {
-            serde_json::json!({
-                "sched": s.sched,
-                "not_applied": s.not_applied,
-                "received": s.received,
-                "delivered": s.delivered,
-                "delay_error_us": s.delay_error.as_ref().map(common::pcts_json),
-            })
-        });
-        paths.insert(
-            o.profile.name.into(),
-            serde_json::json!({
-                "link": o.profile.describe,
-                "samples": m.distinct,
-                "sent": m.sent,
-                "error_us": common::pcts_json(&d),
-                "shim_error_us": common::pcts_json(&r),
-                "release_lateness_us": late.as_ref().map(common::pcts_json),
-                "shim_to_receiver_us": common::pcts_json(&m.hop.summary_us()),
-                "send_to_shim_rx_us": common::pcts_json(&m.shim_rx_wait.summary_us()),
-                "send_lateness_us": common::pcts_json(&m.send_lateness.summary_us()),
-                "requested_delay_ms": m.requested_ms(),
-                "loss": loss,
-                "early_delivered": m.early_delivered,
-                "early_released": m.early_released,
-                "duplicates": m.duplicates,
-                "reordered": m.reordered,
-                "foreign": m.foreign,
-                "send_errors": m.send_errors,
-                "sends_late_over_1_period": m.sends_late,
-                "receive_errors": m.receive_errors,
-                "saturated": m.delivered_err.saturated() + m.shim_err.saturated(),
-                "shim": shim_json,
-                "shim_exit": o.shim_exit,
-                "iceoryx2_files_left": o.files_left,
-                "bench_sched": m.bench_sched,
-                "wall_s": m.wall_s,
-            }),
-        );
-        let mut w = HlogWriter::new(
-            dir.join(format!("shim_fidelity_{}.hlog", o.profile.name)),
-            start,
-        )?;
-        for h in [
-            &m.delivered_err,
-            &m.shim_err,
-            &m.hop,
-            &m.shim_rx_wait,
-            &m.send_lateness,
-        ] {
-            w.write_interval(h, 0.0, m.wall_s.max(0.0), Some(h.name()))?;
-        }
-        w.flush()?;
+        report.all_within &= within;
+        report.worst_rel_p99 = report.worst_rel_p99.max(r.p99);
+        report.worst_dlv_p99 = report.worst_dlv_p99.max(d.p99);
+        print_row(o, &d, &r, late, &loss, within);
+        report
+            .paths
+            .insert(o.profile.name.into(), profile_json(o, &d, &r, late, loss));
+        write_hlog(o, dir, start)?;
     }
-    for o in &outcomes {
+    Ok(report)
+}
+
+/// The profile's row of the table: delivered and release error, the shim's
+/// release lateness, configured and measured loss with its interval.
+fn print_row(
+    o: &Outcome,
+    d: &Percentiles,
+    r: &Percentiles,
+    late: Option<Percentiles>,
+    loss: &serde_json::Value,
+    within: bool,
+) {
+    let m = &o.m;
+    let lo = loss["ci99_low"].as_f64().unwrap_or(f64::NAN);
+    let hi = loss["ci99_high"].as_f64().unwrap_or(f64::NAN);
+    let meas = loss["measured"].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "{:<20} {:>6} | {:>7} {:>7} {:>8} | {:>7} {:>7} {:>8} | {:>7} {:>8} | {:>5.2}% {:>6.3}% [{:>6.3}%,{:>6.3}%] {:>4}",
+        o.profile.name,
+        m.distinct,
+        f2(d.p50),
+        f2(d.p99),
+        f2(d.max),
+        f2(r.p50),
+        f2(r.p99),
+        f2(r.max),
+        late.map_or("-".into(), |l| f2(l.p99)),
+        late.map_or("-".into(), |l| f2(l.max)),
+        o.profile.loss_p * 100.0,
+        meas * 100.0,
+        lo * 100.0,
+        hi * 100.0,
+        if within { "yes" } else { "NO" }
+    );
+}
+
+/// The profile's entry under `paths` in the JSON.
+fn profile_json(
+    o: &Outcome,
+    d: &Percentiles,
+    r: &Percentiles,
+    late: Option<Percentiles>,
+    loss: serde_json::Value,
+) -> serde_json::Value {
+    let m = &o.m;
+    let shim_json = o.shim.as_ref().map(|s| {
+        serde_json::json!({
+            "sched": s.sched,
+            "not_applied": s.not_applied,
+            "received": s.received,
+            "delivered": s.delivered,
+            "delay_error_us": s.delay_error.as_ref().map(bench::pcts_json),
+        })
+    });
+    serde_json::json!({
+        "link": o.profile.describe,
+        "samples": m.distinct,
+        "sent": m.sent,
+        "error_us": bench::pcts_json(d),
+        "shim_error_us": bench::pcts_json(r),
+        "release_lateness_us": late.as_ref().map(bench::pcts_json),
+        "shim_to_receiver_us": bench::pcts_json(&m.hop.summary_us()),
+        "send_to_shim_rx_us": bench::pcts_json(&m.shim_rx_wait.summary_us()),
+        "send_lateness_us": bench::pcts_json(&m.send_lateness.summary_us()),
+        "requested_delay_ms": m.requested_ms(),
+        "loss": loss,
+        "early_delivered": m.early_delivered,
+        "early_released": m.early_released,
+        "duplicates": m.duplicates,
+        "reordered": m.reordered,
+        "foreign": m.foreign,
+        "send_errors": m.send_errors,
+        "sends_late_over_1_period": m.sends_late,
+        "receive_errors": m.receive_errors,
+        "saturated": m.delivered_err.saturated() + m.shim_err.saturated(),
+        "shim": shim_json,
+        "shim_exit": o.shim_exit,
+        "iceoryx2_files_left": o.files_left,
+        "bench_sched": m.bench_sched,
+        "wall_s": m.wall_s,
+    })
+}
+
+/// `shim_fidelity_<profile>.hlog`: one interval per histogram.
+fn write_hlog(o: &Outcome, dir: &Path, start: SystemTime) -> Result<()> {
+    let m = &o.m;
+    let mut w = HlogWriter::new(
+        dir.join(format!("shim_fidelity_{}.hlog", o.profile.name)),
+        start,
+    )?;
+    for h in [
+        &m.delivered_err,
+        &m.shim_err,
+        &m.hop,
+        &m.shim_rx_wait,
+        &m.send_lateness,
+    ] {
+        w.write_interval(h, 0.0, m.wall_s.max(0.0), Some(h.name()))?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Profiles where something that should not happen did (early, duplicate
+/// or foreign samples, send or receive errors, iceoryx2 files left).
+fn print_oddities(outcomes: &[Outcome]) {
+    for o in outcomes {
         let m = &o.m;
         let odd = m.early_delivered
             + m.early_released
@@ -741,63 +847,50 @@ fn main_inner(quick: bool) -> Result<()> {
             }
         }
     }
+}
 
-    // Targets (figures, not assertions).
-    let rel_met = !outcomes.is_empty() && worst_rel_p99 < 50.0;
-    let dlv_met = !outcomes.is_empty() && worst_dlv_p99 < 50.0;
-    let loss_met = !outcomes.is_empty() && all_within;
-    println!(
-        "\ncolumns: dlv = receiver arrival − t_send − requested; rel = shim_tx − t_send − requested; \
-         late = the shim's own release-lateness histogram"
-    );
-    println!("targets:");
-    println!(
-        "  release error p99 < 50 µs (worst profile {worst_rel_p99:.1} µs) → {}",
-        if rel_met { "met" } else { "NOT met" }
-    );
-    println!(
-        "  (delivered error incl. the shim→slave hop and ≤ {} µs polling: worst p99 {worst_dlv_p99:.1} µs → {})",
-        poll / 1000,
-        if dlv_met {
-            "under 50 µs"
-        } else {
-            "over 50 µs"
+/// Targets (figures, not assertions), none met without an outcome.
+struct Targets {
+    rel_met: bool,
+    dlv_met: bool,
+    loss_met: bool,
+}
+
+impl Targets {
+    /// Checks and prints the targets; `any`: some profile ran.
+    fn check(report: &Report, any: bool, poll: u64) -> Self {
+        let (worst_rel_p99, worst_dlv_p99) = (report.worst_rel_p99, report.worst_dlv_p99);
+        let rel_met = any && worst_rel_p99 < 50.0;
+        let dlv_met = any && worst_dlv_p99 < 50.0;
+        let loss_met = any && report.all_within;
+        println!(
+            "\ncolumns: dlv = receiver arrival − t_send − requested; rel = shim_tx − t_send − requested; \
+             late = the shim's own release-lateness histogram"
+        );
+        println!("targets:");
+        println!(
+            "  release error p99 < 50 µs (worst profile {worst_rel_p99:.1} µs) → {}",
+            if rel_met { "met" } else { "NOT met" }
+        );
+        println!(
+            "  (delivered error incl. the shim→slave hop and ≤ {} µs polling: worst p99 {worst_dlv_p99:.1} µs → {})",
+            poll / 1000,
+            if dlv_met {
+                "under 50 µs"
+            } else {
+                "over 50 µs"
+            }
+        );
+        println!(
+            "  measured loss inside the 99 % Wilson interval for every profile → {}",
+            if loss_met { "met" } else { "NOT met" }
+        );
+        Self {
+            rel_met,
+            dlv_met,
+            loss_met,
         }
-    );
-    println!(
-        "  measured loss inside the 99 % Wilson interval for every profile → {}",
-        if loss_met { "met" } else { "NOT met" }
-    );
-
-    let json = serde_json::json!({
-        "bench": "shim_fidelity",
-        "quick": quick,
-        "send_s_per_profile": send_ns as f64 * 1e-9,
-        "receiver_poll_us": poll / 1000,
-        "paths": paths,
-        "targets": {
-            "release_error_p99_under_50us": { "worst_p99_us": worst_rel_p99, "met": rel_met },
-            "delivered_error_p99_under_50us": { "worst_p99_us": worst_dlv_p99, "met": dlv_met },
-            "loss_within_ci99": { "met": loss_met },
-        },
-        "definitions": {
-            "error_us": "receiver arrival (poll stamp) − t_send_ns − requested_delay_ns",
-            "shim_error_us": "shim_tx_ns − t_send_ns − requested_delay_ns (release error)",
-            "release_lateness_us": "the shim's own histogram: shim_tx − scheduled release (its result file)",
-            "loss": "1 − distinct seqs received / sent; 99 % Wilson score interval",
-        },
-        "failed": failed,
-        "binary": bin.display().to_string(),
-        "machine": common::machine(serde_json::json!({"bench_sched": &bench_sched, "shim_sched": &shim_sched})),
-        "date": common::utc_now(),
-    });
-    let out = dir.join("shim_fidelity.json");
-    std::fs::write(&out, serde_json::to_string_pretty(&json)? + "\n")?;
-    println!("wrote {} and shim_fidelity_<profile>.hlog", out.display());
-    if !failed.is_empty() {
-        bail!("profiles failed: {}", failed.join(", "));
     }
-    Ok(())
 }
 
 fn main() {

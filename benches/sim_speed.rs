@@ -86,7 +86,8 @@ fn main() {
         },
     ];
     let t = Instant::now();
-    let cells = run_sweep(&exp, &axes, &[PcMode::Ptdpc], &|| {}).expect("sweep runs");
+    let cells =
+        run_sweep::<teleop::Vehicle>(&exp, &axes, &[PcMode::Ptdpc], &|| {}).expect("sweep runs");
     let sweep_s = t.elapsed().as_secs_f64();
     let threads = rayon::current_num_threads();
     println!(
@@ -99,8 +100,7 @@ fn main() {
         "single_run": single,
         "sweep": { "grid": [n, n], "modes": ["ptdpc"], "cells": cells.len(), "wall_s": sweep_s, "threads": threads },
     });
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/telepass-bench");
-    if std::fs::create_dir_all(&dir).is_ok() {
+    if let Ok(dir) = testkit::bench::out_dir() {
         let _ = std::fs::write(
             dir.join("sim_speed.json"),
             serde_json::to_string_pretty(&json).unwrap_or_default(),

@@ -74,9 +74,9 @@ fn main() -> ExitCode {
         Command::Monitor(a) => cmd::monitor::run(a),
         Command::Replay(a) => cmd::replay::replay(a),
         Command::Plot(a) => cmd::replay::plot(a),
-        Command::Master(a) => cmd::process::run(cmd::process::Which::Master, a),
-        Command::Slave(a) => cmd::process::run(cmd::process::Which::Slave, a),
-        Command::Shim(a) => cmd::process::run(cmd::process::Which::Shim, a),
+        Command::Master(a) => cmd::process::run(protocol::Role::Master, a),
+        Command::Slave(a) => cmd::process::run(protocol::Role::Slave, a),
+        Command::Shim(a) => cmd::process::run(protocol::Role::Shim, a),
         Command::Bridge(a) => cmd::bridge::run(a),
         Command::NsInfo(a) => cmd::ns_info::run(a),
         Command::Deploy(c) => cmd::deploy::run(c),
@@ -86,8 +86,27 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// `e` and its causes as "outer: inner", leaving out a cause the message
+/// before it already ends with: our thiserror wrappers print their source
+/// *and* return it, so `{e:#}` would repeat it once per level.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    let mut last = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !last.ends_with(&text) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&text);
+        }
+        last = text;
+    }
+    out
 }

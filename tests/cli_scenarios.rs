@@ -4,37 +4,9 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn telepass(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telepass"))
-        .args(args)
-        .output()
-        .expect("run telepass")
-}
-
-fn preset(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("rt-config")
-        .join(format!("{name}.toml"))
-}
-
-/// A scratch folder, removed when the test ends.
-fn scratch(name: &str) -> tempfile::TempDir {
-    let prefix = format!("telepass-test-{}-{name}-", std::process::id());
-    tempfile::Builder::new().prefix(&prefix).tempdir().unwrap()
-}
-
-fn header(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap();
-    text.lines()
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect()
-}
+use testkit::{csv_header, preset, scratch, telepass};
 
 fn stderr_line(o: &Output) -> String {
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -124,7 +96,7 @@ fn sim_two_mass_pd_writes_its_own_columns_metrics_and_figures() {
         assert!(m["difference_growth"].as_f64().unwrap() <= 1.0, "{r}");
         assert!(m["energy_final_j"].as_f64().unwrap() < m["energy_initial_j"].as_f64().unwrap());
     }
-    let master = header(&out.join("off/master.csv"));
+    let master = csv_header(&out.join("off/master.csv"));
     for c in [
         "t_s",
         "x_master_m",
@@ -138,7 +110,7 @@ fn sim_two_mass_pd_writes_its_own_columns_metrics_and_figures() {
             "master.csv lacks {c}: {master:?}"
         );
     }
-    let slave = header(&out.join("tdpa/slave.csv"));
+    let slave = csv_header(&out.join("tdpa/slave.csv"));
     assert!(slave.iter().any(|h| h == "x_slave_m"), "{slave:?}");
     let rows = std::fs::read_to_string(out.join("tdpa/slave.csv")).unwrap();
     assert_eq!(rows.lines().count(), 1 + 30_000);
@@ -166,7 +138,7 @@ fn sim_wall_contact_and_a_two_mass_sweep() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("contact losses"));
-    let slave = header(&out.join("tdpa/slave.csv"));
+    let slave = csv_header(&out.join("tdpa/slave.csv"));
     for c in ["f_contact_n", "penetration_m", "x_cmd_m", "v_pc_m_s"] {
         assert!(slave.iter().any(|h| h == c), "slave.csv lacks {c}");
     }

@@ -3,31 +3,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn telepass(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telepass"))
-        .args(args)
-        .output()
-        .expect("run telepass")
-}
-
-/// A scratch folder, removed when the test ends.
-fn scratch(name: &str) -> tempfile::TempDir {
-    let prefix = format!("telepass-test-{}-{name}-", std::process::id());
-    tempfile::Builder::new().prefix(&prefix).tempdir().unwrap()
-}
-
-fn header(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap();
-    text.lines()
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect()
-}
+use testkit::{csv_header, scratch, telepass};
 
 #[test]
 fn sim_writes_report_csvs_and_plots() {
@@ -37,6 +13,8 @@ fn sim_writes_report_csvs_and_plots() {
     let o = telepass(&["sim", "--pc", "all", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout);
+    // The paper's reference columns (constants of crates/report); what the
+    // simulated figures must be is crates/sim/tests/paper_reproduction.rs.
     assert!(table.contains("3.45") && table.contains("2.96") && table.contains("0.04975"));
 
     let report: serde_json::Value =
@@ -45,6 +23,19 @@ fn sim_writes_report_csvs_and_plots() {
     let runs = report["runs"].as_array().unwrap();
     let pcs: Vec<&str> = runs.iter().map(|r| r["pc"].as_str().unwrap()).collect();
     assert_eq!(pcs, ["off", "ptdpc", "tdpa"]);
+    // The table's ratio columns are this run's figures, as in report.json.
+    let effort = |i: usize| runs[i]["human_effort_nms"].as_f64().unwrap();
+    let effort_row = table
+        .lines()
+        .find(|l| l.starts_with("human effort"))
+        .unwrap();
+    for (i, pc) in [(1, "ptdpc"), (2, "tdpa")] {
+        let ratio = format!("{:.3}", effort(i) / effort(0));
+        assert!(
+            effort_row.split_whitespace().any(|c| c == ratio),
+            "{pc}/off effort ratio {ratio} not in {effort_row:?}"
+        );
+    }
     for r in runs {
         for key in [
             "human_effort_nms",
@@ -59,7 +50,7 @@ fn sim_writes_report_csvs_and_plots() {
         assert!(r["channel_energy_j"].is_object());
         assert_eq!(r["simulated_s"], 40.0);
     }
-    let master = header(&out.join("ptdpc/master.csv"));
+    let master = csv_header(&out.join("ptdpc/master.csv"));
     for c in [
         "t_s",
         "x_hd_rad",
@@ -73,7 +64,7 @@ fn sim_writes_report_csvs_and_plots() {
     ] {
         assert!(master.iter().any(|h| h == c), "master.csv lacks {c}");
     }
-    let slave = header(&out.join("off/slave.csv"));
+    let slave = csv_header(&out.join("off/slave.csv"));
     for c in [
         "t_s",
         "x_d_rad",

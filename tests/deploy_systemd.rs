@@ -3,13 +3,15 @@
 //! what the config says (pinning, SCHED_FIFO, limits, `RemoveIPC=no`,
 //! restart, ordering, result and log folders) and pass `systemd-analyze
 //! verify`, run on the written files with the binary pointed at the real
-//! one. Where systemd-analyze is missing, the test says so and still checks
-//! the content. Bad input exits non-zero with one line naming it.
+//! one. systemd-analyze is required (`.ci/run` installs the `systemd`
+//! package): missing, it fails the test. `verify` loads the units offline
+//! and needs no running manager, so systemd not being PID 1 (CI containers,
+//! this VM) is no excuse: any non-zero exit, or any line about our units, is
+//! a failure. Bad input exits non-zero with one line naming it.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::{BIN, scratch, set, telepass};
+use testkit::{bin, scratch, set, telepass};
 
 use std::path::Path;
 use std::process::Command;
@@ -19,7 +21,7 @@ fn config(dir: &Path) -> std::path::PathBuf {
     let base = concat!(env!("CARGO_MANIFEST_DIR"), "/rt-config/rt-box.toml");
     let mut text = std::fs::read_to_string(base).unwrap();
     let q = |p: &Path| format!("\"{}\"", p.display());
-    text = set(&text, "deploy", "binary", &q(Path::new(BIN)));
+    text = set(&text, "deploy", "binary", &q(Path::new(bin())));
     text = set(&text, "deploy", "result_dir", &q(&dir.join("var-lib")));
     text = set(&text, "deploy", "log_dir", &q(&dir.join("var-log")));
     let path = dir.join("rt-box.toml");
@@ -64,20 +66,22 @@ fn has(text: &str, line: &str) {
     );
 }
 
-/// `systemd-analyze verify` on the units of one host; Err says why it could
-/// not run at all.
-fn verify(out: &Path, names: &[String]) -> Result<(), String> {
+/// `systemd-analyze verify` on the units of one host: passes, or fails the
+/// test with what it said.
+fn verify(out: &Path, names: &[String]) {
     let files: Vec<_> = names.iter().map(|n| out.join(n)).collect();
-    let o = match Command::new("systemd-analyze")
+    let o = Command::new("systemd-analyze")
         .arg("verify")
         .args(&files)
         // Units name each other; let them be found beside each other.
         .env("SYSTEMD_UNIT_PATH", format!("{}:", out.display()))
         .output()
-    {
-        Ok(o) => o,
-        Err(e) => return Err(format!("systemd-analyze: {e}")),
-    };
+        .unwrap_or_else(|e| {
+            panic!(
+                "systemd-analyze: {e}; it is required (Debian package `systemd`, which .ci/run \
+                 installs)"
+            )
+        });
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     // Anything said about our units is a finding, exit status or not.
     let ours: Vec<&str> = err
@@ -89,13 +93,15 @@ fn verify(out: &Path, names: &[String]) -> Result<(), String> {
         "systemd-analyze verify on {names:?}:\n{}",
         ours.join("\n")
     );
-    if !o.status.success() {
-        return Err(format!(
-            "systemd-analyze verify exited {} without naming our units: {err}",
-            o.status
-        ));
+    assert!(
+        o.status.success(),
+        "systemd-analyze verify on {names:?} exited {}: {err}",
+        o.status
+    );
+    if !err.trim().is_empty() {
+        // Said of units not ours (a system unit we are ordered after).
+        eprintln!("systemd-analyze verify on {names:?} passed, and said: {err}");
     }
-    Ok(())
 }
 
 #[test]
@@ -142,7 +148,7 @@ fn units_of_both_hosts_carry_the_config_and_pass_systemd_analyze_verify() {
         has(&t, &format!("StandardOutput=append:{}", log.display()));
         let exec = t.lines().find(|l| l.starts_with("ExecStart=")).unwrap();
         assert!(
-            exec.starts_with(&format!("ExecStart={BIN} {role} ")),
+            exec.starts_with(&format!("ExecStart={} {role} ", bin())),
             "{exec}"
         );
         let res = dir.join("var-lib").join(role);
@@ -172,10 +178,7 @@ fn units_of_both_hosts_carry_the_config_and_pass_systemd_analyze_verify() {
     }
 
     for (out, names) in [(&a, &names_a), (&b, &names_b)] {
-        match verify(out, names) {
-            Ok(()) => eprintln!("systemd-analyze verify: {names:?} passed"),
-            Err(why) => eprintln!("systemd-analyze verify could not run: {why}"),
-        }
+        verify(out, names);
     }
 }
 

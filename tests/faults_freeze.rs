@@ -4,8 +4,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use std::time::Duration;
 
@@ -31,7 +30,7 @@ fn frozen_shim_trips_the_master_watchdog_which_clears_after_sigcont() {
     let safe = watcher.wait_for(Role::Master, Duration::from_secs(5), |st| {
         ProcState::from_wire(st.state) == Some(ProcState::SafeState)
     });
-    let thawed_ns = mono_ns();
+    let thawed_ns = now_ns();
     signal(shim.pid, libc::SIGCONT);
     let thawed_s = (thawed_ns - start_at) as f64 * 1e-9;
     watcher.wait_for(Role::Master, Duration::from_secs(5), |st| {

@@ -10,14 +10,15 @@
 //!   flush before the kill are in its CSV and in the run's merged rows;
 //! - nothing of the namespace is left in /dev/shm or iceoryx2's root path.
 //!
-//! The kill moments are chosen so the outage must trip the watchdog whatever
-//! the restart latency (a restart is ≈ 0.2 s here); the reasoning is given in
-//! each test.
+//! The kill moments of the slave and the shim are chosen so the outage must
+//! trip the watchdog whatever the restart latency (a restart is ≈ 0.2 s
+//! here); the master's outage is its restart gap itself, so which slave
+//! steps must trip is judged from the master's sequence numbers. The
+//! reasoning is given in each test.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use std::path::{Path, PathBuf};
 
@@ -191,9 +192,19 @@ fn check_rows_kept(out: &Path, role: Role, kill_at_s: f64, restarted_s: f64, fau
 }
 
 /// The fault's safe-state entry for `side`, checked against the telemetry:
-/// entered within `bound_s` of the kill, left by `cleared_by_s`.
+/// entered within `bound_s` of the kill, left by `cleared_by_s`; and
+/// nothing tripped before the fault.
 fn check_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> f64 {
+    let dur = check_fault_safe_state(k, side, bound_s, cleared_by_s);
     let at_s = k.fault["at_s"].as_f64().unwrap();
+    let spans = watchdog_spans(&k.out.join(format!("ptdpc/{side}.csv")));
+    assert!(spans.iter().all(|(f, _)| *f >= at_s), "{spans:?}");
+    dur
+}
+
+/// As [`check_safe_state`], for a test that judges trips before the fault
+/// itself.
+fn check_fault_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> f64 {
     let entries = k.fault["safe_states"].as_array().unwrap();
     let s = entries
         .iter()
@@ -223,8 +234,6 @@ fn check_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> 
         span.1.is_some_and(|t| (t - to).abs() < 1e-9),
         "{side} CSV spans {spans:?}"
     );
-    // Nothing tripped before the fault.
-    assert!(spans.iter().all(|(f, _)| *f >= at_s), "{spans:?}");
     // The report's per-run list holds it too.
     let listed = k.report["runs"][0]["timing"]["safe_states"][side]
         .as_array()
@@ -351,13 +360,82 @@ fn killed_shim_is_restarted_and_both_watchdogs_trip_and_clear() {
     );
 }
 
+/// `deterministic.toml`'s `realtime.poll_offset_us`: the slave's steps
+/// fall this long after the master's deadlines.
+const POLL_OFFSET_S: f64 = 500e-6;
+
+/// The slave steps (index j, due at j·`slave_dt_s` + the poll offset on the
+/// run's clock) that surely, and that possibly, drained no command since
+/// the step before: judged from the sequence numbers the shim received from
+/// the master (seq s is the master's step s − 1, sent 1 ms apart; the kill
+/// is a gap in them, and so is each deadline a master missed) and the run's
+/// own timing maxima (how late after its step a command is sent, how late
+/// the shim releases it, how long the slave takes to drain it, how late the
+/// slave wakes). A step with nothing heard before it cannot trip, so a step
+/// is surely without a command only after the first command surely arrived.
+fn steps_without_commands(k: &Killed, delay_s: f64, slave_dt_s: f64) -> (Vec<u64>, Vec<u64>) {
+    let path = k.out.join("ptdpc/processes/shim-0.seq.json");
+    let seqs: record::seqfile::SeqFile =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let set = &seqs.rx(protocol::Hop::MasterToShim).unwrap().set;
+    let received: Vec<u64> = set.iter().collect();
+    let t = &k.report["runs"][0]["timing"];
+    let max_s = |v: &Value| v["max"].as_f64().unwrap() * 1e-6 * 1.001; // 0.1 % histograms
+    let sent_late = max_s(&t["master"]["wakeup_latency_us"]) + max_s(&t["master"]["exec_time_us"]);
+    let released_late = max_s(&t["shim"]["forward"]["delay_error_us"]);
+    let drained_late = max_s(&t["hops"]["shim_to_slave"]["latency_us"]);
+    let woke_late = max_s(&t["slave"]["wakeup_latency_us"]);
+    // When seq s reaches the slave, and when step j wakes: (earliest, latest).
+    let drained = |s: u64| {
+        let sent = (s - 1) as f64 * MASTER_DT_S;
+        (
+            sent + delay_s,
+            sent + sent_late + delay_s + released_late + drained_late,
+        )
+    };
+    let woke = |j: u64| {
+        let due = j as f64 * slave_dt_s + POLL_OFFSET_S;
+        (due, due + woke_late)
+    };
+    let first = drained(received[0]).1;
+    let (mut sure, mut possible) = (Vec::new(), Vec::new());
+    for j in 1..(5.0 / slave_dt_s).round() as u64 {
+        let (before, now) = (woke(j - 1), woke(j));
+        // Drained in (wake j − 1, wake j]: maybe, surely.
+        let maybe = |&s: &u64| {
+            let (lo, hi) = drained(s);
+            hi > before.0 && lo <= now.1
+        };
+        let surely = |&s: &u64| {
+            let (lo, hi) = drained(s);
+            lo > before.1 && hi <= now.0
+        };
+        if first <= before.0 && !received.iter().any(maybe) {
+            sure.push(j);
+        }
+        if !received.iter().any(surely) {
+            possible.push(j);
+        }
+    }
+    eprintln!(
+        "{}: master seqs received {:?}; slave steps surely without a command {sure:?}, \
+         possibly {possible:?}",
+        k.namespace, set.ranges
+    );
+    (sure, possible)
+}
+
 #[test]
 fn killed_master_is_restarted_and_the_slave_watchdog_trips_and_clears() {
     // The shim keeps delivering the commands already in the link, so the
-    // slave's outage is the master's restart gap (0.09-0.2 s measured here).
-    // With the slave at 50 Hz and a 0.015 s command timeout, any gap longer
-    // than two slave periods (0.04 s) holds a step without a command, which
-    // trips.
+    // slave's outage is the master's restart gap, shifted by the 0.1 s
+    // delay (0.09-0.2 s measured here). With the slave at 50 Hz and a
+    // 0.015 s command timeout, a step that drained no command since the
+    // previous one (its newest is then ≥ 0.02 s old) trips, and the first
+    // step with one clears it (recovery_samples = 1). Which steps those are
+    // follows from the master's sequence numbers, not from a minimum
+    // restart time.
+    let slave_dt_s = 0.02;
     let k = run_and_kill(
         "kmaster",
         Role::Master,
@@ -367,18 +445,71 @@ fn killed_master_is_restarted_and_the_slave_watchdog_trips_and_clears() {
             ("runtime", "command_timeout_s", "0.015"),
         ],
     );
-    let at_s = k.fault["at_s"].as_f64().unwrap();
-    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
-    assert!(
-        restarted - at_s > 0.04,
-        "restart gap {} s: too short for the slave to have to trip",
-        restarted - at_s
+    let (sure, possible) = steps_without_commands(&k, 0.1, slave_dt_s);
+    let (h, rows) = csv_rows(&k.out.join("ptdpc/slave.csv"));
+    let (t, wd, age) = (
+        col(&h, "t_s"),
+        col(&h, "watchdog"),
+        col(&h, "command_age_s"),
     );
-    // Bound: commands still in the link (0.1 s), then the step that used
-    // the last of them (≤ one period later) and the next one, where the
-    // 0.015 s timeout (shorter than a period) has run out.
-    let bound = 0.1 + 2.0 * 0.02 + SLACK_S;
-    check_safe_state(&k, "slave", bound, restarted + 0.1 + 0.02 + SLACK_S);
+    // Each row is its own cause: tripped exactly when its newest command is
+    // older than the timeout (−1: none yet, nothing to hold).
+    for r in &rows {
+        assert_eq!(
+            r[wd] != 0.0,
+            r[age] > 0.015,
+            "slave at {} s: watchdog {} with a command {} s old",
+            r[t],
+            r[wd],
+            r[age]
+        );
+    }
+    // And the ages follow from the master's sequence numbers: every step
+    // the slave ran (a late slave skips steps) that surely drained no
+    // command tripped, and only steps that possibly drained none did.
+    let step = |r: &Vec<f64>| (r[t] / slave_dt_s).round() as u64;
+    let ran: Vec<u64> = rows.iter().map(step).collect();
+    let tripped: Vec<u64> = rows.iter().filter(|r| r[wd] != 0.0).map(step).collect();
+    assert!(
+        sure.iter()
+            .filter(|j| ran.contains(j))
+            .all(|j| tripped.contains(j))
+            && tripped.iter().all(|j| possible.contains(j)),
+        "slave tripped at steps {tripped:?}; surely without a command {sure:?}, possibly \
+         {possible:?}"
+    );
+    match possible.last() {
+        Some(&last) if !tripped.is_empty() => {
+            // The report's entry is the same stretch, over by the first
+            // step after the last that could lack a command. (A master
+            // that missed deadlines before the kill may have tripped the
+            // slave then too: judged above, by its sequence numbers.)
+            let at_s = k.fault["at_s"].as_f64().unwrap();
+            let last_s = last as f64 * slave_dt_s;
+            check_fault_safe_state(
+                &k,
+                "slave",
+                last_s - at_s + 1e-9,
+                last_s + slave_dt_s + 1e-9,
+            );
+        }
+        _ => {
+            // A restart faster than a slave period: no step lacked a command.
+            assert!(
+                !k.fault["safe_states"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|s| s["side"] == "slave"),
+                "{}",
+                k.fault
+            );
+            eprintln!(
+                "{}: the restart left no slave step without a command",
+                k.namespace
+            );
+        }
+    }
     // The restarted master takes up the sequence where the grid is: the
     // shim's validator saw no backwards or duplicate command.
     let hop = &k.report["runs"][0]["timing"]["hops"]["master_to_shim"];

@@ -6,8 +6,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use std::path::Path;
 
@@ -66,10 +65,26 @@ fn concurrent_namespaces_never_see_each_other() {
                 "{namespace} {hop}: {h}"
             );
         }
-        // 2 s at 1 kHz on the master's hops (less the cycles a loaded box
-        // skipped): one deployment's own count, not two.
-        let sent = hops["master_to_shim"]["sent"].as_u64().unwrap();
-        assert!((1800..=2000).contains(&sent), "{namespace}: {sent}");
+        // One deployment's own count, not two: each side sends one sample
+        // per cycle of its own loop, and its cycles and counted missed
+        // deadlines make up its grid of 2 s (2000 points at 1 kHz, 10 at
+        // 5 Hz; the last may fall at the stop), however loaded the box.
+        let timing = &r["runs"][0]["timing"];
+        for (side, hop, grid) in [
+            ("master", "master_to_shim", 2000),
+            ("slave", "slave_to_shim", 10),
+        ] {
+            let n = |v: &serde_json::Value| v.as_u64().unwrap();
+            let (cycles, missed) = (
+                n(&timing[side]["cycles"]),
+                n(&timing[side]["missed_deadlines"]),
+            );
+            assert_eq!(n(&hops[hop]["sent"]), cycles, "{namespace} {hop}");
+            assert!(
+                (grid - 2..=grid).contains(&(cycles + missed)),
+                "{namespace} {side}: {cycles} + {missed} of {grid}"
+            );
+        }
         assert_eq!(leftovers(namespace), Vec::<std::path::PathBuf>::new());
     }
     // Commands first reach the slave one link delay after the start: at its

@@ -7,8 +7,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use protocol::{
     CommandSample, FeedbackSample, Role, SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE, ServiceQos,

@@ -13,8 +13,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use std::path::Path;
 use std::process::Command;
@@ -156,7 +155,8 @@ fn dashboard_follows_a_live_run_and_a_slave_restart() {
     let namespace = ns(name);
     let status_file = dir.join("monitor.exit");
     let shell = format!(
-        "{BIN} monitor --namespace {namespace} --interval 250ms; echo $? > {}",
+        "{} monitor --namespace {namespace} --interval 250ms; echo $? > {}",
+        bin(),
         status_file.display()
     );
     let tmux = Tmux::start(&format!("telepass-{namespace}"), &shell);
@@ -244,7 +244,7 @@ fn a_monitor_whose_terminal_goes_away_exits() {
     let namespace = ns("monitor_hangup");
     let tmux = Tmux::start(
         &format!("telepass-{namespace}"),
-        &format!("exec {BIN} monitor --namespace {namespace}"),
+        &format!("exec {} monitor --namespace {namespace}", bin()),
     );
     tmux.wait_screen("the wait for the namespace", Duration::from_secs(10), |s| {
         s.contains("waiting for namespace")

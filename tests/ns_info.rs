@@ -4,8 +4,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::telepass;
+use testkit::telepass;
 
 use protocol::{CommandSample, ControlSample, FeedbackSample, StatusSample, WireLayout};
 

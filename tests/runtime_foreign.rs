@@ -5,8 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use iceoryx2::prelude::{NodeBuilder, ServiceName, ZeroCopySend, ipc};
 use protocol::Role;
@@ -34,16 +33,6 @@ unsafe impl ZeroCopySend for ForeignCommand {
     unsafe fn type_name() -> &'static str {
         "telepass::CommandSample::v1"
     }
-}
-
-fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid out-pointer, CLOCK_MONOTONIC exists.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 #[test]

@@ -3,8 +3,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 fn assert_percentiles(v: &serde_json::Value, what: &str) {
     for k in ["p50", "p99", "p999", "max"] {
@@ -12,6 +11,46 @@ fn assert_percentiles(v: &serde_json::Value, what: &str) {
     }
     assert!(v["count"].as_u64().unwrap() > 0, "{what} is empty: {v}");
     assert!(v["p50"].as_f64().unwrap() <= v["max"].as_f64().unwrap());
+}
+
+/// A loop's rate and period against its own grid of `period_us`: each
+/// wake is its deadline plus a wake-up latency in [0, L] (L the run's
+/// maximum), so the span of `cycles` wakes covers `cycles − 1` periods plus
+/// the missed deadlines, ± L; a period without a missed deadline lies in
+/// [T − L, T + L], and when those are more than half, so does the median.
+/// Histogram values are within 0.1 % (3 significant digits).
+fn check_grid_timing(name: &str, l: &serde_json::Value, period_us: f64) {
+    let cycles = l["cycles"].as_u64().unwrap() as f64;
+    let missed = l["missed_deadlines"].as_u64().unwrap() as f64;
+    let lat_us = l["wakeup_latency_us"]["max"].as_f64().unwrap();
+    let (t_s, lat_s) = (period_us * 1e-6, lat_us * 1e-6);
+    let rate = l["rate_hz"].as_f64().unwrap();
+    let (lo, hi) = (
+        (cycles - 1.0) / ((cycles - 1.0 + missed) * t_s + lat_s),
+        (cycles - 1.0) / ((cycles - 1.0) * t_s - lat_s),
+    );
+    assert!(
+        (lo * 0.999..=hi * 1.001).contains(&rate),
+        "{name} rate {rate} Hz outside {lo}..{hi} ({cycles} cycles, {missed} missed, L {lat_us} µs)"
+    );
+    let p = &l["period_us"];
+    assert_eq!(
+        p["count"].as_u64().unwrap() as f64,
+        cycles - 1.0,
+        "{name}: {p}"
+    );
+    let min = p["min"].as_f64().unwrap();
+    assert!(
+        min >= (period_us - lat_us) * 0.999,
+        "{name} period {p}, L {lat_us} µs"
+    );
+    if 2.0 * missed < cycles - 1.0 {
+        let p50 = p["p50"].as_f64().unwrap();
+        assert!(
+            ((period_us - lat_us) * 0.999..=(period_us + lat_us) * 1.001).contains(&p50),
+            "{name} period p50 {p50} µs, L {lat_us} µs"
+        );
+    }
 }
 
 #[test]
@@ -51,24 +90,21 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
     let master = &t["master"];
     // Every 1 ms grid point of the 3 s run is a cycle or a counted missed
     // deadline; how many are missed depends on the machine's load, so the
-    // rate check is loose and the accounting exact.
+    // rate and the period are judged against the run's own misses and
+    // wake-up latencies, not against a fixed window.
     let cycles = master["cycles"].as_u64().unwrap();
     let missed = master["missed_deadlines"].as_u64().unwrap();
     assert!(
         (2998..=3000).contains(&(cycles + missed)),
         "master {cycles} + {missed}"
     );
-    let rate = master["rate_hz"].as_f64().unwrap();
-    assert!((850.0..=1001.0).contains(&rate), "master rate {rate}");
     let slave = &t["slave"];
     let steps = slave["cycles"].as_u64().unwrap();
-    let missed = slave["missed_deadlines"].as_u64().unwrap();
+    let missed_steps = slave["missed_deadlines"].as_u64().unwrap();
     assert!(
-        (14..=15).contains(&(steps + missed)),
-        "slave {steps} + {missed}"
+        (14..=15).contains(&(steps + missed_steps)),
+        "slave {steps} + {missed_steps}"
     );
-    let rate = slave["rate_hz"].as_f64().unwrap();
-    assert!((4.0..=5.01).contains(&rate), "slave rate {rate}");
     for (name, l) in [("master", master), ("slave", slave)] {
         assert!(l["missed_deadlines"].as_u64().is_some());
         assert_percentiles(
@@ -78,9 +114,8 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
         assert_percentiles(&l["exec_time_us"], &format!("{name}.exec_time_us"));
         assert_percentiles(&l["period_us"], &format!("{name}.period_us"));
     }
-    // A 1 kHz period is 1000 µs at the median.
-    let p50 = master["period_us"]["p50"].as_f64().unwrap();
-    assert!((p50 - 1000.0).abs() < 50.0, "master period p50 {p50}");
+    check_grid_timing("master", master, 1000.0);
+    check_grid_timing("slave", slave, 200_000.0);
 
     for hop in [
         "master_to_shim",
@@ -99,18 +134,43 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
     let m2s = &t["hops"]["master_to_shim"];
     assert_eq!(m2s["sent"].as_u64().unwrap(), cycles);
     assert_eq!(m2s["delivered"], m2s["sent"]);
-    // With a constant 0.1 s delay the shim releases all but the last 0.1 s.
-    let s2s = t["hops"]["shim_to_slave"]["sent"].as_u64().unwrap();
+    // The shim's link (constant 0.1 s, no loss): each command it took is
+    // released to the slave or still in the delay line at the stop.
+    let fwd = &run["link"]["forward"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    assert_eq!(n(&fwd["sent"]), cycles, "{fwd}");
+    for k in ["lost_by_model", "dropped_late", "superseded", "overflow"] {
+        assert_eq!(n(&fwd[k]), 0, "{k}: {fwd}");
+    }
+    assert_eq!(n(&fwd["delivered"]) + n(&fwd["in_flight"]), cycles, "{fwd}");
+    let s2s = n(&t["hops"]["shim_to_slave"]["sent"]);
+    assert_eq!(s2s, n(&fwd["delivered"]));
+    // In flight: the commands sent in the last 0.1 s (the grid's 100 less
+    // any the master missed there), and at most those sent in the shim's
+    // last wake-up gap before it.
+    let shim_gap_ms = (t["shim"]["period_us"]["max"].as_f64().unwrap()
+        + t["shim"]["release_lateness_us"]["max"].as_f64().unwrap())
+        / 1000.0;
+    let in_flight = n(&fwd["in_flight"]);
     assert!(
-        (cycles - 110..=cycles - 90).contains(&s2s),
-        "{s2s} of {cycles}"
+        in_flight + missed >= 100 && in_flight <= 101 + shim_gap_ms.ceil() as u64,
+        "{in_flight} in flight, {missed} missed, shim gap {shim_gap_ms} ms"
     );
     assert_percentiles(&t["shim"]["delay_error_us"], "shim.delay_error_us");
-    // Commands reach the slave about 0.1 s after they were sent.
-    let e2e = t["e2e"]["command_us"]["p50"].as_f64().unwrap();
+    // A command is used at the first slave step after the shim released it
+    // (0.1 s + the shim's delay error after it was sent), before the next
+    // command (one master period and execution later) was released: so
+    // 0.1 s ≤ e2e < 0.1 s + delay error + master period + execution, each
+    // the run's own maximum (histograms: 0.1 % relative precision).
+    let e2e = &t["e2e"]["command_us"];
+    let us = |v: &serde_json::Value| v.as_f64().unwrap();
+    let upper = 100_000.0
+        + us(&t["shim"]["forward"]["delay_error_us"]["max"])
+        + us(&master["period_us"]["max"])
+        + us(&master["exec_time_us"]["max"]);
     assert!(
-        (100_000.0..101_500.0).contains(&e2e),
-        "command e2e {e2e} µs"
+        us(&e2e["min"]) >= 100_000.0 * 0.999 && us(&e2e["max"]) <= upper * 1.001,
+        "command e2e {e2e}, bound {upper} µs"
     );
 
     for role in ["master", "slave", "shim"] {

@@ -5,8 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 /// `telepass run` of a preset for `duration` with one mode; its report.
 fn run_preset(
@@ -16,7 +15,7 @@ fn run_preset(
     extra: &[&str],
 ) -> (Scratch, serde_json::Value) {
     let dir = scratch(name);
-    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/rt-config/").to_string() + name + ".toml";
+    let config = preset(name).display().to_string();
     let out = dir.join("out");
     let mut args = vec![
         "run",

@@ -13,8 +13,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 const TOLERANCE: f64 = 0.05;
 

@@ -5,8 +5,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod runtime_util;
-use runtime_util::*;
+use testkit::*;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -15,7 +14,7 @@ use std::time::{Duration, Instant};
 const SOAK_TOML: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/rt-config/soak.toml");
 
 fn soak(out: &Path, namespace: &str, duration: &str, interval: &str) -> Child {
-    Command::new(BIN)
+    Command::new(bin())
         .args(["soak", "--config", SOAK_TOML, "--duration", duration])
         .args(["--interval", interval, "--namespace", namespace])
         .arg("--out")
@@ -75,46 +74,84 @@ fn short_soak_holds_every_invariant() {
     let v = read_json(&out.join("soak.json"));
     assert_eq!(v["complete"], true);
     assert_eq!(v["invariants_held"], true, "{}", v["violations"]);
-    for hop in [
+    // Per hop, by sequence number: every sample sent before the in-flight
+    // window is delivered or dropped with a cause; nothing arrives that was
+    // not sent (or that the model lost), twice, or unrecorded.
+    let n = |h: &serde_json::Value, k: &str| {
+        h[k].as_u64()
+            .unwrap_or_else(|| panic!("{k} is not a count in {h}"))
+    };
+    let hops = [
         "master_to_shim",
         "shim_to_slave",
         "slave_to_shim",
         "shim_to_master",
+    ];
+    let ends = ["forward", "backward"];
+    let accounts = hops
+        .iter()
+        .map(|hop| (*hop, &v["hops"][hop]))
+        .chain(ends.iter().map(|e| (*e, &v["end_to_end"][e])));
+    for (name, h) in accounts {
+        assert_eq!(h["held"], true, "{name}: {h}");
+        for key in ["unexplained_loss", "phantom", "duplicates", "unrecorded"] {
+            assert_eq!(n(h, key), 0, "{name}.{key}: {h}");
+        }
+        assert_eq!(
+            n(h, "sent"),
+            n(h, "delivered") + n(h, "dropped_by_model") + n(h, "dropped_by_policy"),
+            "{name}: {h}"
+        );
+        assert!(n(h, "in_flight_at_stop") > 0, "{name}: {h}");
+    }
+    // The IPC legs lose nothing and keep order.
+    for hop in ["master_to_shim", "slave_to_shim"] {
+        let h = &v["hops"][hop];
+        for key in ["dropped_by_model", "dropped_by_policy", "reordered"] {
+            assert_eq!(n(h, key), 0, "{hop}.{key}: {h}");
+        }
+        assert_eq!(h["reorder_allowed"], false, "{hop}: {h}");
+    }
+    // The link legs (deliver_all, no relay): the model drops some, the
+    // policy none, the 4096-sample line never overflows (at most 0.25 s of
+    // 1 kHz commands are in it), and overtaking is allowed.
+    for hop in ["shim_to_slave", "shim_to_master"] {
+        let h = &v["hops"][hop];
+        assert!(n(h, "dropped_by_model") > 0, "{hop}: {h}");
+        assert_eq!(n(h, "dropped_by_policy"), 0, "{hop}: {h}");
+        assert_eq!(n(h, "overflow"), 0, "{hop}: {h}");
+        assert_eq!(h["reorder_policy"], "deliver_all", "{hop}: {h}");
+        assert_eq!(h["reorder_allowed"], true, "{hop}: {h}");
+    }
+    // End to end, the same deliveries and losses as the link leg alone:
+    // every sample the shim offered came from its sender.
+    for (end, hop) in [("forward", "shim_to_slave"), ("backward", "shim_to_master")] {
+        let (e, h) = (&v["end_to_end"][end], &v["hops"][hop]);
+        for key in ["delivered", "dropped_by_model"] {
+            assert_eq!(n(e, key), n(h, key), "{end}/{hop}.{key}");
+        }
+    }
+    // Each cycle of a side publishes one sample: checked or in flight, the
+    // sender's seqs are its cycles; and its cycles with the counted missed
+    // deadlines are its grid to the stop (45 s: 45 000 points at 1 kHz,
+    // 225 at 5 Hz; the last may fall at the stop), however loaded the box.
+    for (side, hop, grid) in [
+        ("master", "master_to_shim", 45_000),
+        ("slave", "slave_to_shim", 225),
     ] {
         let h = &v["hops"][hop];
-        for key in [
-            "sent",
-            "delivered",
-            "dropped_by_model",
-            "unexplained_loss",
-            "duplicates",
-            "reordered",
-        ] {
-            assert!(h[key].is_u64(), "{hop}.{key}: {h}");
-        }
-        assert_eq!(h["unexplained_loss"], 0, "{hop}: {h}");
-        assert_eq!(h["duplicates"], 0, "{hop}: {h}");
-        let n = |k: &str| h[k].as_u64().unwrap();
+        let cycles = n(&v["cycles"], side);
+        let missed = n(&v["missed_deadlines"], side);
         assert_eq!(
-            n("sent"),
-            n("delivered") + n("dropped_by_model") + n("dropped_by_policy"),
+            n(h, "sent") + n(h, "in_flight_at_stop"),
+            cycles,
             "{hop}: {h}"
         );
-    }
-    // The IPC legs lose nothing and keep order; the lossy link drops some.
-    for hop in ["master_to_shim", "slave_to_shim"] {
-        assert_eq!(v["hops"][hop]["dropped_by_model"], 0);
-        assert_eq!(v["hops"][hop]["reordered"], 0);
-    }
-    for hop in ["shim_to_slave", "shim_to_master"] {
         assert!(
-            v["hops"][hop]["dropped_by_model"].as_u64().unwrap() > 0,
-            "{hop}"
+            (grid - 2..=grid).contains(&(cycles + missed)),
+            "{side}: {cycles} cycles + {missed} missed of {grid}"
         );
     }
-    // 45 s at 1 kHz, less the in-flight window (≈ 1.25 s) and missed cycles.
-    let sent = v["hops"]["master_to_shim"]["sent"].as_u64().unwrap();
-    assert!((30_000..45_000).contains(&sent), "{sent}");
     for role in ["master", "slave", "shim"] {
         assert!(v["rss_kib_start"][role].as_u64().unwrap() > 0, "{role}");
         assert!(v["rss_kib_end"][role].as_u64().unwrap() > 0, "{role}");
@@ -130,7 +167,11 @@ fn short_soak_holds_every_invariant() {
     }
     assert!(v["rss_kib_start"]["max"].as_u64().unwrap() > 0);
     assert!(v["timing"]["master"]["wakeup_latency_us"]["p99"].is_f64());
-    assert!(v["minor_faults_steady_state"]["max"].is_u64());
+    // The loop threads run on locked, prefaulted memory: a page fault in
+    // the steady state is a bug whatever the link does.
+    for role in ["master", "slave", "shim", "max"] {
+        assert_eq!(v["minor_faults_steady_state"][role], 0, "{role}: {v}");
+    }
 }
 
 #[test]

@@ -1,29 +1,12 @@
 //! Argument pieces shared by the commands.
 
 use anyhow::{Context, Result, bail};
-use config::{Experiment, ScenarioKind};
+use config::Experiment;
 use ptdpc::PcMode;
 use report::ScenarioPlots;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use teleop::Scenario;
-
-/// A command's work for whichever scenario the config names. The CLI's
-/// dispatch (`teleop::dispatch` for the crates that need only
-/// `teleop::Scenario`): the commands also draw the scenario's figures.
-pub trait PerScenario {
-    type Output;
-    fn call<S: ScenarioPlots>(self) -> Self::Output;
-}
-
-/// Calls `f` with the scenario type of `kind`.
-pub fn per_scenario<F: PerScenario>(kind: ScenarioKind, f: F) -> F::Output {
-    match kind {
-        ScenarioKind::Vehicle => f.call::<teleop::Vehicle>(),
-        ScenarioKind::TwoMassPd => f.call::<teleop::TwoMassPd>(),
-        ScenarioKind::WallContact => f.call::<teleop::WallContact>(),
-    }
-}
 
 /// Loads `--config FILE`, or the embedded default preset (paper.toml).
 pub fn load_experiment(path: Option<&Path>) -> Result<Experiment> {
@@ -52,15 +35,46 @@ pub fn require_supervisable(exp: &Experiment, command: &str) -> Result<()> {
     Ok(())
 }
 
-/// `--pc off|ptdpc|tdpa|all`; absent: the preset's `experiment.pc` list.
-pub fn pc_modes(arg: Option<&str>, exp: &Experiment) -> Result<Vec<PcMode>> {
+/// `--pc off|ptdpc|tdpa|all` of the commands that run several modes: one
+/// mode (`PcMode`'s names), or `all` of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PcChoice {
+    One(PcMode),
+    All,
+}
+
+impl PcChoice {
+    /// Each mode, then `all`.
+    const VARIANTS: [PcChoice; PcMode::ALL.len() + 1] = {
+        let mut v = [PcChoice::All; PcMode::ALL.len() + 1];
+        let mut i = 0;
+        while i < PcMode::ALL.len() {
+            v[i] = PcChoice::One(PcMode::ALL[i]);
+            i += 1;
+        }
+        v
+    };
+}
+
+impl clap::ValueEnum for PcChoice {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::VARIANTS
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(match self {
+            PcChoice::One(m) => m.name(),
+            PcChoice::All => "all",
+        }))
+    }
+}
+
+/// The modes of `--pc`; absent: the preset's `experiment.pc` list.
+pub fn pc_modes(arg: Option<PcChoice>, exp: &Experiment) -> Vec<PcMode> {
     match arg {
-        None => Ok(exp.pc_modes.clone()),
-        Some("all") => Ok(PcMode::ALL.to_vec()),
-        Some(name) => match PcMode::from_name(name) {
-            Some(m) => Ok(vec![m]),
-            None => bail!("--pc {name:?}: expected off, ptdpc, tdpa or all"),
-        },
+        None => exp.pc_modes.clone(),
+        Some(PcChoice::All) => PcMode::ALL.to_vec(),
+        Some(PcChoice::One(m)) => vec![m],
     }
 }
 
@@ -142,30 +156,13 @@ pub fn run_summary<S: Scenario>(
             }
         });
     report::RunSummary {
-        pc: mode.name().to_string(),
+        pc: mode,
         vehicle,
         simulated_s,
         wall_s,
         timing,
         extra,
     }
-}
-
-/// The metrics table printed after `sim` and `run`: the vehicle's beside
-/// the paper's figures, any other scenario's own headline metrics.
-pub fn metrics_table<S: Scenario>(
-    summaries: &[report::RunSummary],
-    metrics: &[S::Metrics],
-) -> String {
-    if S::KIND == ScenarioKind::Vehicle {
-        return report::render_metrics_table(summaries);
-    }
-    let runs: Vec<(&str, Vec<(&str, f64)>)> = summaries
-        .iter()
-        .zip(metrics)
-        .map(|(r, m)| (r.pc.as_str(), S::headline(m)))
-        .collect();
-    report::render_named_table(&runs)
 }
 
 /// The telemetry of one run, `<out>/<pc>/{master,slave}.csv`, when the

@@ -2,7 +2,8 @@
 
 use super::common::load_experiment;
 use anyhow::{Context, Result, bail};
-use deploy::{Role, UnitSpec};
+use deploy::{UNIT_ROLES, UnitSpec};
+use protocol::Role;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -28,7 +29,7 @@ pub struct SystemdArgs {
     namespace: Option<String>,
     /// Passivity mode of the sides (default: the config's first).
     #[arg(long, value_name = "MODE")]
-    pc: Option<String>,
+    pc: Option<ptdpc::PcMode>,
     /// The bridge's listen endpoint(s), Zenoh syntax.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
@@ -45,25 +46,22 @@ pub fn run(cmd: DeployCommand) -> Result<ExitCode> {
     let roles = args
         .role
         .iter()
-        .map(|r| match Role::from_name(r) {
-            Some(role) => Ok(role),
-            None => bail!("--role {r:?}: expected master, slave, shim or bridge"),
-        })
+        .map(
+            |r| match Role::from_name(r).filter(|r| UNIT_ROLES.contains(r)) {
+                Some(role) => Ok(role),
+                None => bail!("--role {r:?}: expected master, slave, shim or bridge"),
+            },
+        )
         .collect::<Result<Vec<_>>>()?;
     for (flag, list) in [("--listen", &args.listen), ("--connect", &args.connect)] {
         for e in list {
             bridge::Endpoint::parse(flag, e)?;
         }
     }
-    let pc = match args.pc {
-        Some(p) if ptdpc::PcMode::from_name(&p).is_some() => p,
-        Some(p) => bail!("--pc {p:?}: expected off, ptdpc or tdpa"),
-        None => exp
-            .pc_modes
-            .first()
-            .map_or("ptdpc", |m| m.name())
-            .to_string(),
-    };
+    let pc = args
+        .pc
+        .or(exp.pc_modes.first().copied())
+        .unwrap_or(ptdpc::PcMode::Ptdpc);
     let namespace = args
         .namespace
         .unwrap_or_else(|| exp.runtime.namespace.clone());
@@ -71,7 +69,7 @@ pub fn run(cmd: DeployCommand) -> Result<ExitCode> {
         exp: &exp,
         config_path: &config_path,
         namespace: &namespace,
-        pc: &pc,
+        pc,
         roles: &roles,
         listen: &args.listen,
         connect: &args.connect,

@@ -2,42 +2,21 @@
 //! `telepass run`, or by hand (see `--start-now`).
 
 use super::common::load_experiment;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+use protocol::Role;
 use record::ProcessResult;
 use runtime::{ProcessOpts, RuntimeError};
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// Which process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Which {
-    Master,
-    Slave,
-    Shim,
-}
-
-impl Which {
-    fn role(self) -> protocol::Role {
-        match self {
-            Which::Master => protocol::Role::Master,
-            Which::Slave => protocol::Role::Slave,
-            Which::Shim => protocol::Role::Shim,
-        }
-    }
-
-    fn name(self) -> &'static str {
-        self.role().name()
-    }
-}
 
 #[derive(Debug, clap::Args)]
 pub struct ProcessArgs {
     /// Experiment TOML (default: the embedded paper.toml preset). Use the same one for all three.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Passivity mode: off, ptdpc or tdpa (default: the preset's first).
+    /// Passivity mode (default: the preset's first).
     #[arg(long, value_name = "MODE")]
-    pc: Option<String>,
+    pc: Option<ptdpc::PcMode>,
     /// iceoryx2 namespace (default: the preset's runtime.namespace).
     #[arg(long, value_name = "NS")]
     namespace: Option<String>,
@@ -69,27 +48,22 @@ pub struct ProcessArgs {
 
 /// Allocator pool for the loop's remaining small allocations (iceoryx2's
 /// one per loan): ≈ 2 MiB, pre-faulted, reserved before mlockall.
-fn reserve_pool(which: Which) {
+fn reserve_pool(role: Role) {
     if let Err(e) = crate::ALLOC.reserve(&rtalloc::PoolConfig::default()) {
-        eprintln!(
-            "{}: warning: allocator pool not reserved: {e}",
-            which.name()
-        );
+        eprintln!("{role}: warning: allocator pool not reserved: {e}");
     }
 }
 
-pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
-    reserve_pool(which);
+/// `role`: master, slave or shim (the subcommand).
+pub fn run(role: Role, args: ProcessArgs) -> Result<ExitCode> {
+    reserve_pool(role);
     let exp = load_experiment(args.config.as_deref())?;
-    let pc = match args.pc.as_deref() {
+    let pc = match args.pc {
         None => *exp
             .pc_modes
             .first()
             .context("the preset lists no pc mode")?,
-        Some(name) => match ptdpc::PcMode::from_name(name) {
-            Some(m) => m,
-            None => bail!("--pc {name:?}: expected off, ptdpc or tdpa"),
-        },
+        Some(m) => m,
     };
     let duration_s = match args.duration.as_deref() {
         Some(d) => supervise::parse_duration_s(d)?,
@@ -112,62 +86,44 @@ pub fn run(which: Which, args: ProcessArgs) -> Result<ExitCode> {
         start_now: args.start_now,
         duration_s,
         alloc: Some(&crate::ALLOC),
-        write_rows: exp.output.telemetry,
-        with_shim: exp.deploy.shim.has_shim(),
-        bridges: if exp.deploy.bridged { 2 } else { 0 },
         record: args.record,
         ..ProcessOpts::new(pc, namespace, result_dir)
     };
-    let outcome = match which {
-        Which::Shim => runtime::run_shim(&exp, &opts),
-        side => teleop::dispatch(
-            exp.scenario,
-            SideProcess {
-                exp: &exp,
-                opts: &opts,
-                role: side.role(),
-            },
-        ),
+    let outcome = match role {
+        Role::Shim => runtime::run_shim(&exp, &opts),
+        side => teleop::with_scenario!(exp.scenario, S => side_process::<S>(&exp, &opts, side)),
     };
     match outcome {
         Ok(r) => {
-            print_summary(which, &r, &opts);
+            print_summary(role, &r, &opts);
             Ok(ExitCode::SUCCESS)
         }
         Err(RuntimeError::Interrupted) => {
-            eprintln!("{}: stopped before the run started", which.name());
+            eprintln!("{role}: stopped before the run started");
             Ok(ExitCode::from(130))
         }
-        Err(e) => Err(e).with_context(|| format!("{} process", which.name())),
+        Err(e) => Err(e).with_context(|| format!("{role} process")),
     }
 }
 
-/// A master or slave process with the devices of the config's scenario:
-/// the runtime is generic over the device, the choice is made here.
-struct SideProcess<'a> {
-    exp: &'a config::Experiment,
-    opts: &'a ProcessOpts,
-    role: protocol::Role,
-}
-
-impl teleop::ScenarioFn for SideProcess<'_> {
-    type Output = Result<ProcessResult, RuntimeError>;
-    fn call<S: teleop::Scenario>(self) -> Self::Output {
-        let (exp, opts) = (self.exp, self.opts);
-        match self.role {
-            protocol::Role::Master => {
-                runtime::run_side(exp, opts, self.role, S::master(exp, opts.pc)?)
-            }
-            _ => runtime::run_side(exp, opts, self.role, S::slave(exp, opts.pc)?),
-        }
+/// A master or slave process with the devices of scenario `S`, the
+/// config's: the runtime is generic over the device, the choice is made here.
+fn side_process<S: teleop::Scenario>(
+    exp: &config::Experiment,
+    opts: &ProcessOpts,
+    role: Role,
+) -> Result<ProcessResult, RuntimeError> {
+    match role {
+        Role::Master => runtime::run_side(exp, opts, role, S::master(exp, opts.pc)?),
+        _ => runtime::run_side(exp, opts, role, S::slave(exp, opts.pc)?),
     }
 }
 
-fn print_summary(which: Which, r: &ProcessResult, opts: &ProcessOpts) {
+fn print_summary(role: Role, r: &ProcessResult, opts: &ProcessOpts) {
     let t = &r.loop_timing;
     println!(
         "{}: {} cycles at {:.1} Hz, {} missed, wake-up p99 {:.1} µs max {:.1} µs, stopped by {}",
-        which.name(),
+        role,
         t.cycles,
         t.rate_hz,
         t.missed_deadlines,
@@ -177,7 +133,7 @@ fn print_summary(which: Which, r: &ProcessResult, opts: &ProcessOpts) {
     );
     println!(
         "{}: results in {}",
-        which.name(),
-        record::result_path(&opts.result_dir, which.role(), opts.incarnation, "json").display()
+        role,
+        record::result_path(&opts.result_dir, role, opts.incarnation, "json").display()
     );
 }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
@@ -22,24 +22,9 @@ pub struct PlotArgs {
     out: PathBuf,
 }
 
-/// The recording, refused with one line if it is damaged.
-fn read(file: &std::path::Path) -> Result<record::recording::Recording> {
-    let rec = record::recording::read(file)?;
-    if let Some(d) = &rec.damage {
-        bail!(
-            "{}: damaged recording: {d}; {} messages on {} channels could be read \
-             (`mcap recover` rebuilds a file cut short)",
-            file.display(),
-            rec.messages.len(),
-            rec.channels.len()
-        );
-    }
-    Ok(rec)
-}
-
 pub fn replay(args: ReplayArgs) -> Result<ExitCode> {
-    let rec = read(&args.file)?;
-    let report = replay::replay_recording(&rec)?;
+    // A damaged recording is refused in one line (ReplayError::Damaged).
+    let report = replay::replay(&args.file)?.whole(&args.file)?;
     println!("{}", report.verdict());
     Ok(if report.first_divergence().is_some() {
         ExitCode::from(1)
@@ -49,31 +34,11 @@ pub fn replay(args: ReplayArgs) -> Result<ExitCode> {
 }
 
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
-    let rec = read(&args.file)?;
-    let parts = replay::parts::parts(&rec)?;
-    let exp = replay::parts::config(&rec)?;
-    let files = super::common::per_scenario(
+    let exp = replay::parts::read_config(&args.file)?;
+    let files = teleop::with_scenario!(
         exp.scenario,
-        Figures {
-            file: &args.file,
-            parts: &parts,
-            out: &args.out,
-        },
-    )?;
+        S => replay::plot_file::<S>(&args.file, &args.out)?
+    );
     println!("wrote {} figures to {}", files.len(), args.out.display());
     Ok(ExitCode::SUCCESS)
-}
-
-/// The figures of whichever scenario the recording's config names.
-struct Figures<'a> {
-    file: &'a std::path::Path,
-    parts: &'a [replay::parts::Part],
-    out: &'a std::path::Path,
-}
-
-impl super::common::PerScenario for Figures<'_> {
-    type Output = Result<Vec<PathBuf>>;
-    fn call<S: report::ScenarioPlots>(self) -> Self::Output {
-        Ok(replay::plot::plot::<S>(self.file, self.parts, self.out)?)
-    }
 }

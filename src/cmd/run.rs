@@ -4,8 +4,8 @@
 //! any process faults.
 
 use super::common::{
-    PerScenario, load_experiment, metrics_table, pc_modes, per_scenario, require_supervisable,
-    run_summary, write_plots, write_telemetry,
+    PcChoice, load_experiment, pc_modes, require_supervisable, run_summary, write_plots,
+    write_telemetry,
 };
 use anyhow::{Context, Result};
 use config::Experiment;
@@ -21,9 +21,9 @@ pub struct RunArgs {
     /// Experiment TOML (default: the embedded paper.toml preset).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Passivity mode(s): off, ptdpc, tdpa, or all (default: the preset's list, off then ptdpc).
+    /// Passivity mode, or all of them (default: the preset's list, off then ptdpc).
     #[arg(long, value_name = "MODE")]
-    pc: Option<String>,
+    pc: Option<PcChoice>,
     /// Run length per mode: seconds or with a unit, e.g. 40, 40s, 500ms, 10m, 1h (default: the preset's).
     #[arg(long, value_name = "D")]
     duration: Option<String>,
@@ -82,10 +82,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
             .with_overrides(&[("experiment.duration_s".into(), format!("{s}"))])
             .map_err(anyhow::Error::msg)?;
     }
-    let modes = pc_modes(args.pc.as_deref(), &exp)?;
+    let modes = pc_modes(args.pc, &exp);
     let namespace = args
         .namespace
         .unwrap_or_else(|| exp.runtime.namespace.clone());
+    // Before the output folder and the children: a start that cannot use
+    // iceoryx2's files says why once and leaves nothing behind.
+    protocol::preflight(&namespace)?;
     let out_dir = args.out.unwrap_or_else(|| exp.output.dir.clone());
     let out = OutputDir::create(&out_dir)
         .with_context(|| format!("creating output folder {}", out_dir.display()))?;
@@ -103,15 +106,10 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         live_interval_s: None,
         record: args.record.is_some(),
     };
-    let interrupted = per_scenario(
+    let record = args.record.as_deref();
+    let interrupted = teleop::with_scenario!(
         exp.scenario,
-        RealTime {
-            exp: &exp,
-            opts: &opts,
-            modes: &modes,
-            out: &out,
-            record: args.record.as_deref(),
-        },
+        S => run_all::<S>(&exp, &opts, &modes, &out, record)
     )?;
     let interrupted = interrupted || rt::signals::stop_requested();
     let final_dir = out.finish()?;
@@ -123,23 +121,8 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     })
 }
 
-/// The supervised runs of whichever scenario the config names; whether one
-/// was interrupted.
-struct RealTime<'a> {
-    exp: &'a Experiment,
-    opts: &'a SupervisorOpts,
-    modes: &'a [PcMode],
-    out: &'a OutputDir,
-    record: Option<&'a Path>,
-}
-
-impl PerScenario for RealTime<'_> {
-    type Output = Result<bool>;
-    fn call<S: ScenarioPlots>(self) -> Result<bool> {
-        run_all::<S>(self.exp, self.opts, self.modes, self.out, self.record)
-    }
-}
-
+/// The supervised runs of scenario `S`, the config's; whether one was
+/// interrupted.
 fn run_all<S: ScenarioPlots>(
     exp: &Experiment,
     opts: &SupervisorOpts,
@@ -174,7 +157,7 @@ fn run_all<S: ScenarioPlots>(
     };
     report::write_report_json(out.path("report.json"), &report)?;
     let metrics: Vec<S::Metrics> = runs.iter().map(|r| r.metrics).collect();
-    println!("{}", metrics_table::<S>(&report.runs, &metrics));
+    println!("{}", S::metrics_table(&report.runs, &metrics));
     for run in &runs {
         println!("timing, pc = {}:", run.mode.name());
         let rows: Vec<(&str, &rt::Percentiles)> =

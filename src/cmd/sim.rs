@@ -1,8 +1,7 @@
 //! `telepass sim`: the experiment in the lockstep simulator.
 
 use super::common::{
-    LazyProgress, PerScenario, load_experiment, metrics_table, pc_modes, per_scenario, run_summary,
-    write_plots, write_telemetry,
+    LazyProgress, PcChoice, load_experiment, pc_modes, run_summary, write_plots, write_telemetry,
 };
 use anyhow::{Context, Result};
 use config::Experiment;
@@ -16,9 +15,9 @@ pub struct SimArgs {
     /// Experiment TOML (default: the embedded paper.toml preset).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Passivity mode(s): off, ptdpc, tdpa, or all (default: the preset's list, off then ptdpc).
+    /// Passivity mode, or all of them (default: the preset's list, off then ptdpc).
     #[arg(long, value_name = "MODE")]
-    pc: Option<String>,
+    pc: Option<PcChoice>,
     /// Output folder for report.json, CSVs and plots (default: the preset's output.dir).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -65,37 +64,17 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
     if let Some(seed) = args.seed {
         exp.seed = seed;
     }
-    let modes = pc_modes(args.pc.as_deref(), &exp)?;
+    let modes = pc_modes(args.pc, &exp);
     let out_dir = args.out.unwrap_or_else(|| exp.output.dir.clone());
     let out = OutputDir::create(&out_dir)
         .with_context(|| format!("creating output folder {}", out_dir.display()))?;
-    per_scenario(
-        exp.scenario,
-        Simulate {
-            exp: &exp,
-            modes: &modes,
-            out: &out,
-        },
-    )?;
+    teleop::with_scenario!(exp.scenario, S => simulate_all::<S>(&exp, &modes, &out))?;
     let final_dir = out.finish()?;
     println!("wrote {}", final_dir.display());
     Ok(ExitCode::SUCCESS)
 }
 
-/// The runs of whichever scenario the config names.
-struct Simulate<'a> {
-    exp: &'a Experiment,
-    modes: &'a [PcMode],
-    out: &'a OutputDir,
-}
-
-impl PerScenario for Simulate<'_> {
-    type Output = Result<()>;
-    fn call<S: ScenarioPlots>(self) -> Result<()> {
-        simulate_all::<S>(self.exp, self.modes, self.out)
-    }
-}
-
+/// The runs of scenario `S`, the config's.
 fn simulate_all<S: ScenarioPlots>(
     exp: &Experiment,
     modes: &[PcMode],
@@ -124,6 +103,6 @@ fn simulate_all<S: ScenarioPlots>(
         extra: serde_json::Map::new(),
     };
     report::write_report_json(out.path("report.json"), &report)?;
-    println!("{}", metrics_table::<S>(&report.runs, &metrics));
+    println!("{}", S::metrics_table(&report.runs, &metrics));
     Ok(())
 }

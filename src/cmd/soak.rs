@@ -5,10 +5,12 @@
 //! the exit status is non-zero when any invariant broke.
 
 use super::common::load_experiment;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+use protocol::{Direction, Hop, Role};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use supervise::soak::{RSS_TOLERANCE_KIB, SoakOpts};
+use supervise::accounting::HopAccount;
+use supervise::soak::{PerRole, RSS_TOLERANCE_KIB, SoakOpts, SoakSummary};
 
 #[derive(Debug, clap::Args)]
 pub struct SoakArgs {
@@ -30,7 +32,7 @@ pub struct SoakArgs {
     namespace: Option<String>,
     /// Passivity mode (default: ptdpc if the preset lists it, else its first).
     #[arg(long, value_name = "MODE")]
-    pc: Option<String>,
+    pc: Option<ptdpc::PcMode>,
     /// Allowed growth of each process's resident set over the steady state.
     #[arg(long, value_name = "KIB", default_value_t = RSS_TOLERANCE_KIB)]
     rss_tolerance_kib: u64,
@@ -48,7 +50,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         None => exp.duration_s,
     };
     let interval_s = supervise::parse_duration_s(&args.interval)?;
-    let pc = match args.pc.as_deref() {
+    let pc = match args.pc {
         // PTDPC if the preset runs it (a stable loop over the long delays),
         // else the preset's first mode.
         None => *exp
@@ -57,10 +59,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
             .find(|m| **m == ptdpc::PcMode::Ptdpc)
             .or(exp.pc_modes.first())
             .context("the preset lists no pc mode")?,
-        Some(name) => match ptdpc::PcMode::from_name(name) {
-            Some(m) => m,
-            None => bail!("--pc {name:?}: expected off, ptdpc or tdpa"),
-        },
+        Some(m) => m,
     };
     let out = args.out.unwrap_or_else(|| exp.output.dir.join("soak"));
     let opts = SoakOpts {
@@ -77,6 +76,8 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         rss_tolerance_kib: args.rss_tolerance_kib,
         record: args.record.clone(),
     };
+    // Before anything is created or spawned (see `telepass run`).
+    protocol::preflight(&opts.namespace)?;
     println!(
         "soak: {} for {duration_s} s, pc = {}, namespace {}, results in {}",
         opts.config.display(),
@@ -88,7 +89,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         println!("{}", supervise::soak::progress_line(v));
     })
     .context("running the soak")?;
-    print_summary(&outcome.summary);
+    print_summary(&outcome);
     println!("wrote {}", out.join("soak.json").display());
     if let Some(r) = &args.record {
         println!("recorded {}", r.display());
@@ -102,8 +103,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
     })
 }
 
-fn print_summary(v: &serde_json::Value) {
-    let u = |x: &serde_json::Value| x.as_u64().unwrap_or(0);
+fn print_summary(s: &SoakSummary) {
     println!(
         "{:<16} {:>9} {:>9} {:>8} {:>7} {:>9} {:>11} {:>5} {:>9}",
         "hop",
@@ -116,49 +116,49 @@ fn print_summary(v: &serde_json::Value) {
         "dups",
         "reordered"
     );
-    let mut rows: Vec<(String, &serde_json::Value)> = Vec::new();
-    for hop in [
-        "master_to_shim",
-        "shim_to_slave",
-        "slave_to_shim",
-        "shim_to_master",
+    let mut rows: Vec<(String, &HopAccount)> = Vec::new();
+    for hop in Hop::THROUGH_SHIM {
+        if let Some(h) = s.hops.get(&hop) {
+            rows.push((hop.to_string(), &h.account));
+        }
+    }
+    for (d, h) in [
+        (Direction::Forward, &s.end_to_end.forward),
+        (Direction::Backward, &s.end_to_end.backward),
     ] {
-        rows.push((hop.to_string(), &v["hops"][hop]));
+        rows.push((format!("e2e {d}"), &h.account));
     }
-    for d in ["forward", "backward"] {
-        rows.push((format!("e2e {d}"), &v["end_to_end"][d]));
-    }
-    for (name, h) in rows {
+    for (name, a) in rows {
         println!(
             "{:<16} {:>9} {:>9} {:>8} {:>7} {:>9} {:>11} {:>5} {:>9}{}",
             name,
-            u(&h["sent"]),
-            u(&h["delivered"]),
-            u(&h["dropped_by_model"]),
-            u(&h["dropped_by_policy"]),
-            u(&h["in_flight_at_stop"]),
-            u(&h["unexplained_loss"]),
-            u(&h["duplicates"]),
-            u(&h["reordered"]),
-            if h["reorder_allowed"] == serde_json::Value::Bool(true) {
-                " (allowed)"
-            } else {
-                ""
-            }
+            a.sent,
+            a.delivered,
+            a.dropped_by_model,
+            a.dropped_by_policy,
+            a.in_flight_at_stop,
+            a.unexplained_loss,
+            a.duplicates,
+            a.reordered,
+            if a.reorder_allowed { " (allowed)" } else { "" }
         );
     }
-    for role in ["master", "slave", "shim"] {
+    // As JSON prints them: a figure or `null`.
+    let or_null = |v: Option<u64>| v.map_or("null".to_string(), |v| v.to_string());
+    for role in [Role::Master, Role::Slave, Role::Shim] {
+        let at = |p: &PerRole<Option<u64>>| p.get(role).copied().flatten();
         println!(
             "{role:<7} cycles {:>9}  missed {:>5}  RSS {} -> {} KiB  steady minor faults {}  steady allocs {}",
-            u(&v["cycles"][role]),
-            u(&v["missed_deadlines"][role]),
-            v["rss_kib_start"][role],
-            v["rss_kib_end"][role],
-            v["minor_faults_steady_state"][role],
-            v["steady_state_allocs"][role],
+            at(&s.cycles).unwrap_or(0),
+            at(&s.missed_deadlines.per).unwrap_or(0),
+            or_null(at(&s.rss_kib_start.per)),
+            or_null(at(&s.rss_kib_end.per)),
+            or_null(at(&s.minor_faults_steady_state.per)),
+            or_null(at(&s.steady_state_allocs)),
         );
     }
-    let t = &v["timing"];
+    // The timing section is the run report's own (JSON).
+    let t = &s.timing;
     for (name, p) in [
         ("master wake-up latency", &t["master"]["wakeup_latency_us"]),
         ("master exec time", &t["master"]["exec_time_us"]),
@@ -174,17 +174,11 @@ fn print_summary(v: &serde_json::Value) {
             p["max"].as_f64().unwrap_or(0.0),
         );
     }
-    if let Some(vs) = v["violations"].as_array() {
-        for x in vs {
-            println!("violation: {}", x.as_str().unwrap_or_default());
-        }
+    for x in &s.violations {
+        println!("violation: {x}");
     }
     println!(
         "invariants held: {}",
-        if v["invariants_held"] == serde_json::Value::Bool(true) {
-            "yes"
-        } else {
-            "NO"
-        }
+        if s.invariants_held { "yes" } else { "NO" }
     );
 }

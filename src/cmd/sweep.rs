@@ -1,11 +1,12 @@
 //! `telepass sweep`: stability/tracking grid, or `--perturb` robustness study.
 
-use super::common::{LazyProgress, load_experiment, pc_modes};
+use super::common::{LazyProgress, PcChoice, load_experiment, pc_modes};
 use anyhow::{Context, Result, bail};
 use ptdpc::PcMode;
 use report::OutputDir;
+use sim::ScenarioSweep;
 use sim::perturb::{PerturbSpec, run_perturb};
-use sim::sweep::{Axis, CellResult, default_gain_axis, heat_legend, parse_values, run_sweep};
+use sim::sweep::{Axis, CellResult, parse_values, run_sweep};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,9 +33,9 @@ pub struct SweepArgs {
     /// Extra axis over any config key, e.g. `--axis ptdpc.master.b=20,80,320`. Repeatable.
     #[arg(long = "axis", value_name = "KEY=VALUES")]
     axes: Vec<String>,
-    /// Modes to sweep (off, ptdpc, tdpa, or all; default all).
+    /// Mode to sweep, or all of them.
     #[arg(long, value_name = "MODE", default_value = "all")]
-    pc: String,
+    pc: PcChoice,
     /// Run length of each cell (s); default: the preset's duration.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -79,7 +80,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     if args.perturb {
         perturb(&args, &exp, &out)?;
     } else {
-        grid(&args, &exp, &out)?;
+        teleop::with_scenario!(exp.scenario, S => grid::<S>(&args, &exp, &out))?;
     }
     let final_dir = out.finish()?;
     println!("wrote {}", final_dir.display());
@@ -90,18 +91,18 @@ fn counter(label: &str, total: usize) -> (Mutex<(usize, LazyProgress)>, usize) {
     (Mutex::new((0, LazyProgress::new(label))), total.max(1))
 }
 
-fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<()> {
-    let modes = if args.pc == "all" {
-        PcMode::ALL.to_vec()
-    } else {
-        pc_modes(Some(&args.pc), exp)?
-    };
-    let (natural_key, gain_default, natural_label) = default_gain_axis(exp.scenario);
+/// The grid sweep of scenario `S`, the config's.
+fn grid<S: ScenarioSweep>(
+    args: &SweepArgs,
+    exp: &config::Experiment,
+    out: &OutputDir,
+) -> Result<()> {
+    let modes = pc_modes(Some(args.pc), exp);
     let (gain_key, gain_values, gain_label) = match &args.gain_key {
         None => (
-            natural_key.to_string(),
-            args.gains.as_deref().unwrap_or(gain_default),
-            natural_label.to_string(),
+            S::GAIN.key.to_string(),
+            args.gains.as_deref().unwrap_or(S::GAIN.values),
+            S::GAIN.label.to_string(),
         ),
         Some(key) => {
             let Some(values) = args.gains.as_deref() else {
@@ -149,31 +150,21 @@ fn grid(args: &SweepArgs, exp: &config::Experiment, out: &OutputDir) -> Result<(
         }
     };
     let started = std::time::Instant::now();
-    let results = run_sweep(exp, &axes, &modes, &tick)?;
+    let results = run_sweep::<S>(exp, &axes, &modes, &tick)?;
     if let Ok(mut p) = progress.lock() {
         p.1.finish();
     }
     let wall = started.elapsed().as_secs_f64();
     write_grid_csv(&out.path("sweep.csv"), &axes, &results)?;
     for mode in &modes {
-        heatmaps(out, exp, &axes, &results, mode.name(), &gain_label)?;
+        heatmaps::<S>(out, &axes, &results, *mode, &gain_label)?;
     }
-    print_grid_summary(
-        exp.scenario,
-        &axes,
-        &modes,
-        &results,
-        args.gain_key.as_deref(),
-    );
+    print_grid_summary::<S>(&axes, &modes, &results, args.gain_key.as_deref());
+    let runs = S::RUNS_PER_CELL;
     println!(
-        "{} cells × {} of {:.0} s each in {:.2} s wall",
+        "{} cells × {runs} run{} of {:.0} s each in {:.2} s wall",
         results.len(),
-        // The vehicle's cells run the preset and a step test; the others one run.
-        if exp.scenario == config::ScenarioKind::Vehicle {
-            "2 runs"
-        } else {
-            "1 run"
-        },
+        if runs == 1 { "" } else { "s" },
         exp.duration_s,
         wall
     );
@@ -215,12 +206,11 @@ fn write_grid_csv(path: &std::path::Path, axes: &[Axis], results: &[CellResult])
 /// One heat map per mode over the first two axes (extra axes: one map per
 /// combination is too many; the CSV holds them all, the map uses the first
 /// value of every extra axis).
-fn heatmaps(
+fn heatmaps<S: ScenarioSweep>(
     out: &OutputDir,
-    exp: &config::Experiment,
     axes: &[Axis],
     results: &[CellResult],
-    mode: &str,
+    mode: PcMode,
     gain_label: &str,
 ) -> Result<()> {
     let (xs, ys) = (&axes[0].values, &axes[1].values);
@@ -243,50 +233,30 @@ fn heatmaps(
             unstable[iy * xs.len() + ix] = !r.stable;
         }
     }
-    let title = match exp.scenario {
-        config::ScenarioKind::Vehicle => {
-            format!("{mode}: wheel tracking error ratio (X = unstable)")
-        }
-        other => format!("{other}, {mode}: {} (X = unstable)", heat_legend(other)),
-    };
     report::plot_heatmap_with_marks(
         out.path(format!("heatmap_{mode}.png")),
-        &title,
+        &S::heat_title(mode),
         "mean one-way delay (s)",
         xs,
         gain_label,
         ys,
         &cells,
-        heat_legend(exp.scenario),
+        S::HEAT_LEGEND,
         &unstable,
     )?;
     Ok(())
 }
 
-fn print_grid_summary(
-    kind: config::ScenarioKind,
+fn print_grid_summary<S: ScenarioSweep>(
     axes: &[Axis],
     modes: &[PcMode],
     results: &[CellResult],
     gain_key: Option<&str>,
 ) {
-    let (natural, criterion) = match kind {
-        config::ScenarioKind::Vehicle => (
-            "force-reflection gain",
-            "step test, residual ≤ 10 % of amplitude",
-        ),
-        config::ScenarioKind::TwoMassPd => (
-            "Kp",
-            "mode velocity envelope not growing from the 3rd to the 4th quarter, no saturation",
-        ),
-        config::ScenarioKind::WallContact => (
-            "wall stiffness",
-            "contact kept through the last 40 %, force std ≤ 10 % of its mean",
-        ),
-    };
     println!(
-        "highest stable {} per delay ({criterion}):",
-        gain_key.unwrap_or(natural)
+        "highest stable {} per delay ({}):",
+        gain_key.unwrap_or(S::GAIN.name),
+        S::CRITERION
     );
     print!("{:>10}", "delay_s");
     for m in modes {
@@ -298,7 +268,7 @@ fn print_grid_summary(
         for m in modes {
             let best = results
                 .iter()
-                .filter(|r| r.pc == m.name() && r.point[0].1 == *d && r.stable)
+                .filter(|r| r.pc == *m && r.point[0].1 == *d && r.stable)
                 .map(|r| r.point[1].1)
                 .fold(f64::NAN, f64::max);
             if best.is_nan() {
@@ -310,19 +280,16 @@ fn print_grid_summary(
         println!();
     }
     for m in modes {
-        let mine: Vec<&CellResult> = results.iter().filter(|r| r.pc == m.name()).collect();
+        let mine: Vec<&CellResult> = results.iter().filter(|r| r.pc == *m).collect();
         let stable = mine.iter().filter(|r| r.stable).count();
         let mut heat: Vec<f64> = mine.iter().map(|r| r.heat).collect();
         heat.sort_by(f64::total_cmp);
         let median = heat.get(heat.len() / 2).copied().unwrap_or(f64::NAN);
-        let what = match kind {
-            config::ScenarioKind::Vehicle => "tracking error ratio".to_string(),
-            other => heat_legend(other).to_string(),
-        };
         println!(
-            "{:>6}: {stable}/{} cells stable, median {what} {median:.3}",
+            "{:>6}: {stable}/{} cells stable, median {} {median:.3}",
             m.name(),
-            mine.len()
+            mine.len(),
+            S::HEAT_NAME
         );
     }
 }

@@ -20,7 +20,6 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
-pub const BIN: &str = env!("CARGO_BIN_EXE_telepass");
 /// The bridge port on either host.
 pub const PORT: u16 = 7447;
 
@@ -154,7 +153,7 @@ impl Host {
     /// Starts `telepass ARGS` on this host, stdout piped (stderr to `log`).
     pub fn spawn(&self, args: &[&str], log: &Path) -> Child {
         let err = std::fs::File::create(log).unwrap();
-        self.command(BIN, args)
+        self.command(testkit::bin(), args)
             .stdout(Stdio::piped())
             .stderr(err)
             .spawn()
@@ -371,7 +370,7 @@ pub fn bridged_config(dir: &Path, duration_s: f64, deploy: &str, extra: &str) ->
 
 /// `telepass account --json` of the result folders.
 pub fn account(config: &Path, dirs: &[&Path]) -> serde_json::Value {
-    let mut c = Command::new(BIN);
+    let mut c = Command::new(testkit::bin());
     c.args(["account", "--json", "--config", config.to_str().unwrap()]);
     for d in dirs {
         c.arg(d);

@@ -3,7 +3,6 @@
 //! modes of the PD-coupled teleoperator.
 
 use std::f64::consts::TAU;
-use std::fmt;
 
 use crate::complex::Complex;
 use crate::error::AnalysisError;
@@ -104,19 +103,10 @@ pub enum Mode {
     Sum,
 }
 
+// Both modes, difference first.
+names::names!(Mode { Difference => "difference", Sum => "sum" });
+
 impl Mode {
-    /// Both modes, difference first.
-    pub const ALL: [Mode; 2] = [Mode::Difference, Mode::Sum];
-
-    /// `"difference"` or `"sum"`.
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Difference => "difference",
-            Mode::Sum => "sum",
-        }
-    }
-
     /// Sign `epsilon` of the delayed term: `+1` difference, `-1` sum.
     #[must_use]
     pub fn sign(self) -> f64 {
@@ -124,12 +114,6 @@ impl Mode {
             Mode::Difference => 1.0,
             Mode::Sum => -1.0,
         }
-    }
-}
-
-impl fmt::Display for Mode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
     }
 }
 

@@ -21,6 +21,12 @@ pub enum BridgeError {
     Session(String),
     #[error("cannot create the iceoryx2 link: {0}")]
     Link(String),
+    #[error("cannot carry {service}: {reason}")]
+    Crossing { service: String, reason: String },
+    #[error("cannot set up the bridge's wake-ups: {0}")]
+    Wake(String),
+    #[error("cannot start a bridge thread: {0}")]
+    Thread(String),
     #[error(
         "another bridge ({node}) already carries namespace {namespace} on this host: run one per host"
     )]

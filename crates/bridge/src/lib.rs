@@ -18,11 +18,14 @@
 //! - [`log`]: iceoryx2's warnings as one-line bridge messages, a peer's
 //!   differing sample types as a plain type error.
 //! - [`spec`]: what one bridge carries and the checks of its arguments.
-//! - `run` (feature `link`, on by default): the loop: discovery,
-//!   propagation, status lines, stop on a signal. Without the feature the
-//!   crate keeps its argument checks and [`run()`] says how to get a build
-//!   that carries: the Zenoh family is a third of a cold build, and a user
-//!   who only simulates should not pay for it.
+//! - `run` (feature `link`, on by default): the process: its three threads
+//!   (Zenoh's receive thread publishing inbound frames, the data path
+//!   sending local samples when a publisher wakes it, discovery off the
+//!   data path), status lines, stop on a signal; `crossing`, `datapath`,
+//!   `discovery`, `carrier`, `wake`, `changes` and `status` are its pieces.
+//!   Without the feature the crate keeps its argument checks and [`run()`]
+//!   says how to get a build that carries: the Zenoh family is a third of a
+//!   cold build, and a user who only simulates should not pay for it.
 //!
 //! What only the namespace's services cross: the bridge's node lives under
 //! the namespace's iceoryx2 `global.prefix` (it sees no other namespace) and
@@ -40,6 +43,16 @@ macro_rules! say {
     }};
 }
 
+#[cfg(feature = "link")]
+mod carrier;
+#[cfg(feature = "link")]
+mod changes;
+#[cfg(feature = "link")]
+mod crossing;
+#[cfg(feature = "link")]
+mod datapath;
+#[cfg(feature = "link")]
+mod discovery;
 pub mod endpoint;
 #[cfg(feature = "link")]
 pub mod log;
@@ -47,15 +60,25 @@ pub mod log;
 pub mod run;
 pub mod spec;
 #[cfg(feature = "link")]
+mod status;
+#[cfg(feature = "link")]
+mod wake;
+#[cfg(feature = "link")]
 pub mod zconfig;
 
 mod error;
 
+#[cfg(feature = "link")]
+pub use crossing::{FrameQos, frame_qos};
 pub use endpoint::{Endpoint, Scheme};
 pub use error::BridgeError;
 #[cfg(feature = "link")]
 pub use run::run;
 pub use spec::{BridgeSpec, TlsFiles, required_services};
+/// The Zenoh the bridge runs on (`benches/bridge_latency.rs` measures it
+/// alone, with the same configuration).
+#[cfg(feature = "link")]
+pub use zenoh;
 
 /// Whether this build carries services (the `link` feature).
 pub const CARRIES: bool = cfg!(feature = "link");

@@ -10,6 +10,11 @@
 //!   session was lost;
 //! - a 4 s lease, so a dead peer is noticed within seconds rather than
 //!   Zenoh's default 10 s;
+//! - Zenoh's low-latency transport: each frame is written to the socket
+//!   from the thread that sends it instead of being handed to a writer
+//!   task, whose batching backs off on tokio's 1 ms timer (lower at
+//!   every percentile in `benches/bridge_latency.rs`, which runs Zenoh
+//!   alone on both); it has no priorities, so QoS is off;
 //! - with TLS files: `transport.link.tls` with the CA, this host's
 //!   certificate and key for both listening and connecting, and
 //!   `enable_mtls`: a peer without a certificate signed by the CA is refused
@@ -53,6 +58,9 @@ pub fn build(
             json!({ "period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0 }),
         ),
         ("transport/link/tx/lease", json!(4000)),
+        // No writer task; and no priorities, hence no QoS.
+        ("transport/unicast/lowlatency", json!(true)),
+        ("transport/unicast/qos/enabled", json!(false)),
     ];
     if let Some(t) = tls {
         let path = |p: &Path| json!(p.to_string_lossy());
@@ -101,6 +109,8 @@ mod tests {
         assert_eq!(get("scouting/gossip/enabled"), "false");
         assert!(get("connect/endpoints").contains("tcp/127.0.0.1:7447"));
         assert!(get("listen/endpoints").contains("tcp/127.0.0.1:0"));
+        assert_eq!(get("transport/unicast/lowlatency"), "true");
+        assert_eq!(get("transport/unicast/qos/enabled"), "false");
     }
 
     #[test]

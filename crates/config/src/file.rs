@@ -37,7 +37,7 @@ pub(crate) struct ExperimentSection {
     pub name: String,
     pub duration_s: f64,
     pub seed: u64,
-    pub pc: Vec<String>,
+    pub pc: Vec<ptdpc::PcMode>,
 }
 
 impl Default for ExperimentSection {
@@ -46,7 +46,7 @@ impl Default for ExperimentSection {
             name: "paper".into(),
             duration_s: 40.0,
             seed: 1,
-            pc: vec!["off".into(), "ptdpc".into()],
+            pc: vec![ptdpc::PcMode::Off, ptdpc::PcMode::Ptdpc],
         }
     }
 }
@@ -631,6 +631,13 @@ pub struct Deploy {
     pub log_dir: PathBuf,
 }
 
+impl Deploy {
+    /// The bridges a start waits for: one per host when bridged.
+    pub fn bridges(&self) -> usize {
+        if self.bridged { 2 } else { 0 }
+    }
+}
+
 impl Default for Deploy {
     fn default() -> Self {
         Self {
@@ -644,8 +651,7 @@ impl Default for Deploy {
 }
 
 /// Where the shim runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShimPlacement {
     /// On the master's host: the bridge carries `shim_to_slave` and `slave_to_shim`.
     WithMaster,
@@ -660,15 +666,13 @@ impl ShimPlacement {
     pub fn has_shim(self) -> bool {
         self != ShimPlacement::None
     }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ShimPlacement::WithMaster => "with_master",
-            ShimPlacement::WithSlave => "with_slave",
-            ShimPlacement::None => "none",
-        }
-    }
 }
+
+names::names!(ShimPlacement {
+    WithMaster => "with_master",
+    WithSlave => "with_slave",
+    None => "none",
+}, serde);
 
 /// `[bridge]` as written: TLS files (relative to the config's folder), the
 /// outbound poll period and the status line interval.

@@ -8,11 +8,8 @@
 //! as they are), while a force crossing the wire in `f_s_lbf` is converted
 //! to lbf and back, so that field keeps meaning lbf.
 
-use serde::{Deserialize, Serialize};
-
 /// `[scenario] kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ScenarioKind {
     /// The paper's haptic wheel and remote vehicle steering (the default).
     #[default]
@@ -23,28 +20,12 @@ pub enum ScenarioKind {
     WallContact,
 }
 
-impl ScenarioKind {
-    pub const ALL: [ScenarioKind; 3] = [
-        ScenarioKind::Vehicle,
-        ScenarioKind::TwoMassPd,
-        ScenarioKind::WallContact,
-    ];
-
-    /// The name as written in the config.
-    pub fn name(self) -> &'static str {
-        match self {
-            ScenarioKind::Vehicle => "vehicle",
-            ScenarioKind::TwoMassPd => "two_mass_pd",
-            ScenarioKind::WallContact => "wall_contact",
-        }
-    }
-}
-
-impl std::fmt::Display for ScenarioKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+// The names as written in the config.
+names::names!(ScenarioKind {
+    Vehicle => "vehicle",
+    TwoMassPd => "two_mass_pd",
+    WallContact => "wall_contact",
+}, serde);
 
 /// `[two_mass_pd]`: master and slave, each `m x'' + b x' = F`, with
 /// `F = Kp (x_remote(t-T) - x) + Kd (v_remote(t-T) - v)` (saturated at the

@@ -34,7 +34,7 @@ pub(crate) enum Node {
 use Kind::*;
 use Node::{Leaf, Optional};
 
-pub(crate) const PC_MODES: &[&str] = &["off", "ptdpc", "tdpa"];
+const PC_MODES: &[&str] = ptdpc::PcMode::NAMES;
 const WAVEFORMS: &[&str] = &["triangle", "sawtooth", "sine", "step", "trace"];
 const DELAYS: &[&str] = &["constant", "uniform", "normal", "trace"];
 const LOSSES: &[&str] = &["none", "bernoulli", "gilbert_elliott"];
@@ -44,8 +44,8 @@ const SLAVE_FORCE_UNITS: &[&str] = &["lbf", "newton"];
 const SLAVE_VELOCITY_UNITS: &[&str] = &["deg_s", "rad_s"];
 const OVERRUN_POLICIES: &[&str] = &["skip", "catch_up"];
 const RESTART_POLICIES: &[&str] = &["never", "on_failure"];
-const SCENARIOS: &[&str] = &["vehicle", "two_mass_pd", "wall_contact"];
-const SHIM_PLACEMENTS: &[&str] = &["with_master", "with_slave", "none"];
+const SCENARIOS: &[&str] = crate::ScenarioKind::NAMES;
+const SHIM_PLACEMENTS: &[&str] = crate::ShimPlacement::NAMES;
 
 const PRIORITY: Kind = Int { min: 1, max: 99 };
 const CORE: Kind = Int { min: 0, max: 4095 };
@@ -595,9 +595,7 @@ mod tests {
         all::<crate::RestartPolicy>(RESTART_POLICIES);
         all::<crate::ScenarioKind>(SCENARIOS);
         all::<crate::ShimPlacement>(SHIM_PLACEMENTS);
-        for m in PC_MODES {
-            assert!(ptdpc::PcMode::from_name(m).is_some());
-        }
+        all::<ptdpc::PcMode>(PC_MODES);
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use link::{DelayModel, LinkParams, LossModel, ReorderPolicy};
 use plant::{OperatorParams, ReferenceParams, RoadParams, SteeringParams, Waveform, WheelParams};
-use ptdpc::{MasterPcParams, PcMode, SlavePcParams};
+use ptdpc::{MasterPcParams, SlavePcParams};
 
 use crate::ctx::Ctx;
 use crate::error::{ConfigError, io_reason};
@@ -70,6 +70,8 @@ impl Ctx<'_> {
     }
 }
 
+/// The whole file, section by section in a fixed order (the first error
+/// found is the one reported, so the order is part of the behaviour).
 pub(crate) fn experiment(
     file: File,
     ctx: &Ctx<'_>,
@@ -82,14 +84,69 @@ pub(crate) fn experiment(
         return Err(ctx.invalid("experiment.name", "must not be empty"));
     }
     let duration_s = ctx.positive("experiment.duration_s", e.duration_s)?;
-    let pc_modes =
-        e.pc.iter()
-            .map(|m| {
-                PcMode::from_name(m)
-                    .ok_or_else(|| ctx.invalid("experiment.pc", format!("unknown mode \"{m}\"")))
-            })
-            .collect::<Result<Vec<_>>>()?;
+    // The schema has checked the names (`PcMode::NAMES`) with file:line.
+    let pc_modes = e.pc.clone();
+    let (master_hz, slave_hz) = rates(f, ctx)?;
+    let scenario = f.scenario.kind;
+    let two_mass_pd = two_mass_pd(f, ctx)?;
+    let wall_contact = wall_contact(f, ctx)?;
+    let operator = operator(f, ctx)?;
+    let reference = reference(f, ctx, base_dir)?;
+    let wheel = wheel(f, ctx)?;
+    let steering = steering(f, ctx, slave_hz)?;
+    let road = road(f, ctx)?;
+    let feedback_gain_nm_per_lbf = ctx.non_negative(
+        "coupling.feedback_gain_nm_per_lbf",
+        f.coupling.feedback_gain_nm_per_lbf,
+    )?;
+    let steering_ratio = ctx.positive("coupling.steering_ratio", f.coupling.steering_ratio)?;
+    let (master_pc, slave_pc, units) = passivity(f, ctx, feedback_gain_nm_per_lbf)?;
+    let link_forward = link_dir(&f.link.forward, "link.forward", ctx, base_dir)?;
+    let link_backward = link_dir(&f.link.backward, "link.backward", ctx, base_dir)?;
+    realtime(f, ctx, master_hz)?;
+    runtime(f, ctx)?;
+    if f.output.dir.as_os_str().is_empty() {
+        return Err(ctx.invalid("output.dir", "must not be empty"));
+    }
+    ctx.positive("output.flush_interval_s", f.output.flush_interval_s)?;
+    deploy_paths(f, ctx)?;
+    let bridge = bridge(&f.bridge, ctx, base_dir)?;
 
+    Ok(Experiment {
+        origin: ctx.origin.to_string(),
+        name: e.name.clone(),
+        scenario,
+        duration_s,
+        seed: e.seed,
+        pc_modes,
+        master_hz,
+        slave_hz,
+        operator,
+        reference,
+        wheel,
+        steering,
+        road,
+        feedback_gain_nm_per_lbf,
+        steering_ratio,
+        master_pc,
+        slave_pc,
+        units,
+        link_forward,
+        link_backward,
+        two_mass_pd,
+        wall_contact,
+        realtime: f.realtime.clone(),
+        runtime: f.runtime.clone(),
+        output: f.output.clone(),
+        deploy: f.deploy.clone(),
+        bridge,
+        provenance: Provenance { file, ..provenance },
+    })
+}
+
+/// `[rates]`, and the one-period rule of the scenarios that couple both
+/// sides every period.
+fn rates(f: &File, ctx: &Ctx<'_>) -> Result<(f64, f64)> {
     let master_hz = ctx.positive("rates.master_hz", f.rates.master_hz)?;
     let slave_hz = ctx.positive("rates.slave_hz", f.rates.slave_hz)?;
     if slave_hz > master_hz {
@@ -98,7 +155,6 @@ pub(crate) fn experiment(
             format!("must be <= rates.master_hz (got {slave_hz} > {master_hz})"),
         ));
     }
-
     let scenario = f.scenario.kind;
     // The PD coupling (two_mass_pd) and the contact loop (wall_contact)
     // act on both sides every period against the other side's state of
@@ -111,28 +167,31 @@ pub(crate) fn experiment(
             ),
         ));
     }
-    let two_mass_pd = two_mass_pd(f, ctx)?;
-    let wall_contact = wall_contact(f, ctx)?;
+    Ok((master_hz, slave_hz))
+}
 
+fn operator(f: &File, ctx: &Ctx<'_>) -> Result<OperatorParams> {
     let o = &f.operator;
-    let operator = OperatorParams {
+    Ok(OperatorParams {
         kp: ctx.non_negative("operator.kp", o.kp)?,
         ki: ctx.non_negative("operator.ki", o.ki)?,
         kd: ctx.non_negative("operator.kd", o.kd)?,
         torque_limit_nm: ctx.positive("operator.torque_limit_nm", o.torque_limit_nm)?,
         integral_limit_nm: ctx.non_negative("operator.integral_limit_nm", o.integral_limit_nm)?,
-    };
+    })
+}
 
-    let reference = reference(f, ctx, base_dir)?;
-
+fn wheel(f: &File, ctx: &Ctx<'_>) -> Result<WheelParams> {
     let w = &f.wheel;
-    let wheel = WheelParams {
+    Ok(WheelParams {
         inertia_kg_m2: ctx.positive("wheel.inertia_kg_m2", w.inertia_kg_m2)?,
         viscous_nm_s_rad: ctx.non_negative("wheel.viscous_nm_s_rad", w.viscous_nm_s_rad)?,
         motor_torque_limit_nm: ctx
             .positive("wheel.motor_torque_limit_nm", w.motor_torque_limit_nm)?,
-    };
+    })
+}
 
+fn steering(f: &File, ctx: &Ctx<'_>, slave_hz: f64) -> Result<SteeringParams> {
     let s = &f.steering;
     let steering = SteeringParams {
         limit_rad: ctx.positive("steering.limit_rad", s.limit_rad)?,
@@ -153,21 +212,25 @@ pub(crate) fn experiment(
             ),
         ));
     }
+    Ok(steering)
+}
 
+fn road(f: &File, ctx: &Ctx<'_>) -> Result<RoadParams> {
     let r = &f.road;
-    let road = RoadParams {
+    Ok(RoadParams {
         stiffness_lbf_rad: ctx.non_negative("road.stiffness_lbf_rad", r.stiffness_lbf_rad)?,
         damping_lbf_s_rad: ctx.non_negative("road.damping_lbf_s_rad", r.damping_lbf_s_rad)?,
         noise_lbf: ctx.non_negative("road.noise_lbf", r.noise_lbf)?,
         range_lbf: ctx.positive("road.range_lbf", r.range_lbf)?,
-    };
+    })
+}
 
-    let feedback_gain_nm_per_lbf = ctx.non_negative(
-        "coupling.feedback_gain_nm_per_lbf",
-        f.coupling.feedback_gain_nm_per_lbf,
-    )?;
-    let steering_ratio = ctx.positive("coupling.steering_ratio", f.coupling.steering_ratio)?;
-
+/// `[ptdpc.master]` and `[ptdpc.slave]`, and the units their observers read in.
+fn passivity(
+    f: &File,
+    ctx: &Ctx<'_>,
+    feedback_gain_nm_per_lbf: f64,
+) -> Result<(MasterPcParams, SlavePcParams, ObserverUnits)> {
     let m = &f.ptdpc.master;
     let master_pc = MasterPcParams {
         b: ctx.positive("ptdpc.master.b", m.b)?,
@@ -194,12 +257,13 @@ pub(crate) fn experiment(
         slave_force: sl.force_unit,
         slave_velocity: sl.velocity_unit,
     };
+    Ok((master_pc, slave_pc, units))
+}
 
-    let link_forward = link_dir(&f.link.forward, "link.forward", ctx, base_dir)?;
-    let link_backward = link_dir(&f.link.backward, "link.backward", ctx, base_dir)?;
-
-    let realtime = f.realtime.clone();
-    // Integer ranges (priorities 1..=99, cores) were checked by the schema.
+/// `[realtime]`: the cross-key rules (integer ranges, priorities 1..=99 and
+/// cores, were checked by the schema).
+fn realtime(f: &File, ctx: &Ctx<'_>, master_hz: f64) -> Result<()> {
+    let realtime = &f.realtime;
     let lowest = realtime
         .master_priority
         .min(realtime.slave_priority)
@@ -213,7 +277,6 @@ pub(crate) fn experiment(
             ),
         ));
     }
-
     let master_period_us = 1e6 / master_hz;
     if realtime.poll_offset_us as f64 >= master_period_us {
         return Err(ctx.invalid(
@@ -224,7 +287,11 @@ pub(crate) fn experiment(
             ),
         ));
     }
+    Ok(())
+}
 
+/// `[runtime]`: the namespace, timeouts and intervals.
+fn runtime(f: &File, ctx: &Ctx<'_>) -> Result<()> {
     let rt = &f.runtime;
     let ns = &rt.namespace;
     if !namespace_is_valid(ns) {
@@ -249,21 +316,18 @@ pub(crate) fn experiment(
         ));
     }
     ctx.positive("runtime.startup_timeout_s", rt.startup_timeout_s)?;
-    let runtime = rt.clone();
+    Ok(())
+}
 
-    if f.output.dir.as_os_str().is_empty() {
-        return Err(ctx.invalid("output.dir", "must not be empty"));
-    }
-    ctx.positive("output.flush_interval_s", f.output.flush_interval_s)?;
-    let output = f.output.clone();
-
-    let deploy = f.deploy.clone();
+/// `[deploy]`'s paths: systemd takes absolute paths only, and a unit file
+/// is one line per key.
+fn deploy_paths(f: &File, ctx: &Ctx<'_>) -> Result<()> {
+    let deploy = &f.deploy;
     for (key, path) in [
         ("deploy.binary", &deploy.binary),
         ("deploy.result_dir", &deploy.result_dir),
         ("deploy.log_dir", &deploy.log_dir),
     ] {
-        // systemd takes absolute paths only, and a unit file is one line per key.
         let text = path.to_string_lossy();
         if !path.is_absolute() || text.contains(['\n', '\r', ' ', '"', '\\']) {
             return Err(ctx.invalid(
@@ -272,38 +336,7 @@ pub(crate) fn experiment(
             ));
         }
     }
-    let bridge = bridge(&f.bridge, ctx, base_dir)?;
-
-    Ok(Experiment {
-        origin: ctx.origin.to_string(),
-        name: e.name.clone(),
-        scenario,
-        duration_s,
-        seed: e.seed,
-        pc_modes,
-        master_hz,
-        slave_hz,
-        operator,
-        reference,
-        wheel,
-        steering,
-        road,
-        feedback_gain_nm_per_lbf,
-        steering_ratio,
-        master_pc,
-        slave_pc,
-        units,
-        link_forward,
-        link_backward,
-        two_mass_pd,
-        wall_contact,
-        realtime,
-        runtime,
-        output,
-        deploy,
-        bridge,
-        provenance: Provenance { file, ..provenance },
-    })
+    Ok(())
 }
 
 fn two_mass_pd(f: &File, ctx: &Ctx<'_>) -> Result<TwoMassPdParams> {

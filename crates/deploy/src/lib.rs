@@ -6,13 +6,15 @@
 
 pub mod systemd;
 
-pub use systemd::{Role, UnitFile, UnitSpec, units};
+pub use systemd::{UNIT_ROLES, UnitFile, UnitSpec, unit_name, units};
 
 /// Errors of unit generation: each names the offending value.
 #[derive(Debug, thiserror::Error)]
 pub enum DeployError {
     #[error("--role {0}: the config has deploy.shim = \"none\": this deployment has no shim")]
     NoShim(&'static str),
+    #[error("--role {0}: not a unit of its own (systemd supervises the roles)")]
+    NoUnit(&'static str),
     #[error("--role bridge: give the bridge at least one --listen or --connect endpoint")]
     BridgeWithoutEndpoint,
     #[error("{what} {value:?}: {reason}")]

@@ -21,37 +21,24 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use config::Experiment;
+use protocol::Role;
 
 use crate::DeployError;
 
-/// A role that gets a unit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Role {
-    Bridge,
-    Shim,
-    Slave,
-    Master,
+/// The roles that get a unit, in start order (the supervisor has none:
+/// systemd supervises).
+pub const UNIT_ROLES: [Role; 4] = [Role::Bridge, Role::Shim, Role::Slave, Role::Master];
+
+/// Position in [`UNIT_ROLES`]: a unit starts after those before it.
+fn start_rank(role: Role) -> usize {
+    UNIT_ROLES
+        .iter()
+        .position(|r| *r == role)
+        .unwrap_or(UNIT_ROLES.len())
 }
 
-impl Role {
-    pub const ALL: [Role; 4] = [Role::Bridge, Role::Shim, Role::Slave, Role::Master];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Bridge => "bridge",
-            Role::Shim => "shim",
-            Role::Slave => "slave",
-            Role::Master => "master",
-        }
-    }
-
-    pub fn from_name(s: &str) -> Option<Role> {
-        Role::ALL.into_iter().find(|r| r.name() == s)
-    }
-
-    pub fn unit_name(self) -> String {
-        format!("telepass-{}.service", self.name())
-    }
+pub fn unit_name(role: Role) -> String {
+    format!("telepass-{role}.service")
 }
 
 /// What the units are written for.
@@ -62,7 +49,7 @@ pub struct UnitSpec<'a> {
     pub config_path: &'a Path,
     pub namespace: &'a str,
     /// Passivity mode of the sides.
-    pub pc: &'a str,
+    pub pc: ptdpc::PcMode,
     pub roles: &'a [Role],
     /// The bridge's endpoints (Zenoh syntax), as given to `telepass bridge`.
     pub listen: &'a [String],
@@ -101,15 +88,17 @@ pub fn units(spec: &UnitSpec<'_>) -> Result<Vec<UnitFile>, DeployError> {
     }
     check_arg("--config", &config)?;
     check_arg("--namespace", spec.namespace)?;
-    check_arg("--pc", spec.pc)?;
     for e in spec.listen.iter().chain(spec.connect) {
         check_arg("endpoint", e)?;
     }
     let mut roles = spec.roles.to_vec();
-    roles.sort();
+    roles.sort_by_key(|r| start_rank(*r));
     roles.dedup();
     let mut out = Vec::new();
     for &role in &roles {
+        if !UNIT_ROLES.contains(&role) {
+            return Err(DeployError::NoUnit(role.name()));
+        }
         if role == Role::Shim && !exp.deploy.shim.has_shim() {
             return Err(DeployError::NoShim(role.name()));
         }
@@ -117,7 +106,7 @@ pub fn units(spec: &UnitSpec<'_>) -> Result<Vec<UnitFile>, DeployError> {
             return Err(DeployError::BridgeWithoutEndpoint);
         }
         out.push(UnitFile {
-            name: role.unit_name(),
+            name: unit_name(role),
             text: unit(spec, role, &roles, &config),
         });
     }
@@ -136,7 +125,8 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
         Role::Slave => (r.slave_core, Some(r.slave_priority)),
         Role::Shim => (r.shim_core, Some(r.shim_priority)),
         // Not real-time: its own core setting, else the writer's, away from the loops.
-        Role::Bridge => (exp.bridge.core.or(r.writer_core), None),
+        // (`units` refuses the supervisor.)
+        Role::Bridge | Role::Supervisor => (exp.bridge.core.or(r.writer_core), None),
     };
     let mut t = String::new();
     let _ = writeln!(t, "# Written by `telepass deploy systemd` from {config}.");
@@ -145,7 +135,7 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
         Role::Master => "1 kHz master (wheel side)",
         Role::Slave => "5 Hz slave (vehicle side)",
         Role::Shim => "delay/loss shim",
-        Role::Bridge => "bridge to the other host (Zenoh)",
+        Role::Bridge | Role::Supervisor => "bridge to the other host (Zenoh)",
     };
     let _ = writeln!(
         t,
@@ -154,8 +144,8 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
     );
     let before: Vec<String> = roles
         .iter()
-        .filter(|&&o| o < role && o != role)
-        .map(|o| o.unit_name())
+        .filter(|&&o| start_rank(o) < start_rank(role))
+        .map(|o| unit_name(*o))
         .collect();
     if role == Role::Bridge {
         let _ = writeln!(t, "Wants=network-online.target");
@@ -239,7 +229,7 @@ mod tests {
             exp,
             config_path: Path::new("/etc/telepass/rt-box.toml"),
             namespace: "car",
-            pc: "ptdpc",
+            pc: ptdpc::PcMode::Ptdpc,
             roles,
             listen: &[],
             connect,

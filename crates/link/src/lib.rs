@@ -25,7 +25,8 @@ pub use error::LinkError;
 pub const FORWARD_STREAM: u64 = 1;
 pub const BACKWARD_STREAM: u64 = 2;
 
-pub use model::{DelayModel, LinkModel, LinkParams, LossModel, ReorderPolicy, Verdict};
+pub use link_model::LinkModel;
+pub use model::{DelayModel, LinkParams, LossModel, ReorderPolicy, Verdict};
 
 /// Seconds to nanoseconds, rounded to the nearest ns. Callers pass validated,
 /// finite, non-negative values; the `as` cast saturates on absurdly large ones.

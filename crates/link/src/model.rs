@@ -46,8 +46,7 @@ pub enum LossModel {
 }
 
 /// What to do with a sample that arrives after a newer one was released.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReorderPolicy {
     /// Release every sample when due, even out of order.
     DeliverAll,
@@ -58,16 +57,8 @@ pub enum ReorderPolicy {
     Fifo,
 }
 
-impl ReorderPolicy {
-    /// The config and JSON name: "deliver_all", "drop_late" or "fifo".
-    pub const fn name(self) -> &'static str {
-        match self {
-            ReorderPolicy::DeliverAll => "deliver_all",
-            ReorderPolicy::DropLate => "drop_late",
-            ReorderPolicy::Fifo => "fifo",
-        }
-    }
-}
+// The config and JSON names.
+names::names!(ReorderPolicy { DeliverAll => "deliver_all", DropLate => "drop_late", Fifo => "fifo" }, serde);
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkParams {
@@ -90,5 +81,3 @@ pub enum Verdict {
     /// Lost by the loss model.
     Lost,
 }
-
-pub use crate::link_model::LinkModel;

@@ -57,12 +57,7 @@ impl Proc {
             None => "waiting".into(),
             Some(_) if now_ns.saturating_sub(self.heard_ns) > SILENT_NS => "silent".into(),
             Some(s) => match ProcState::from_wire(s.state) {
-                Some(ProcState::Starting) => "starting".into(),
-                Some(ProcState::Ready) => "ready".into(),
-                Some(ProcState::Running) => "running".into(),
-                Some(ProcState::SafeState) => "safe_state".into(),
-                Some(ProcState::Stopping) => "stopping".into(),
-                Some(ProcState::Done) => "done".into(),
+                Some(st) => st.name().into(),
                 None => format!("state {}", s.state),
             },
         }
@@ -222,35 +217,8 @@ impl Deployment {
     /// held in flight, and the receiver's IPC latency p50/p99 (µs).
     pub fn hop(&self, hop: Hop) -> HopView {
         let (from, to) = self.hop_ends(hop);
-        let id = hop.to_wire();
-        let sent = from.and_then(|s| {
-            if s.tx0_hop == id {
-                Some(s.tx0_sent)
-            } else if s.tx1_hop == id {
-                Some(s.tx1_sent)
-            } else {
-                None
-            }
-        });
-        let rx = to.and_then(|s| {
-            if s.rx0_hop == id {
-                Some((
-                    s.rx0_received,
-                    s.rx0_rejected,
-                    s.rx0_latency_p50_us,
-                    s.rx0_latency_p99_us,
-                ))
-            } else if s.rx1_hop == id {
-                Some((
-                    s.rx1_received,
-                    s.rx1_rejected,
-                    s.rx1_latency_p50_us,
-                    s.rx1_latency_p99_us,
-                ))
-            } else {
-                None
-            }
-        });
+        let sent = from.and_then(|s| s.sent(hop));
+        let rx = to.and_then(|s| s.received(hop));
         // Through the link the shim's model decides: its losses and what it holds.
         let link = self.shim.stats.as_ref().and_then(|s| match hop {
             Hop::ShimToSlave => Some((s.fwd_lost, s.fwd_in_flight)),
@@ -261,17 +229,17 @@ impl Deployment {
         // included); the shim's inputs are plain IPC.
         let delay = match hop {
             Hop::ShimToSlave | Hop::ShimToMaster => to.map(|s| (s.e2e_p50_us, s.e2e_p99_us)),
-            _ => rx.map(|r| (r.2, r.3)),
+            _ => rx.map(|r| (r.latency_p50_us, r.latency_p99_us)),
         };
         HopView {
             hop,
             delay_p50_us: delay.map(|d| d.0),
             delay_p99_us: delay.map(|d| d.1),
             sent,
-            received: rx.map(|r| r.0),
-            rejected: rx.map(|r| r.1),
-            latency_p50_us: rx.map(|r| r.2),
-            latency_p99_us: rx.map(|r| r.3),
+            received: rx.map(|r| r.received),
+            rejected: rx.map(|r| r.rejected),
+            latency_p50_us: rx.map(|r| r.latency_p50_us),
+            latency_p99_us: rx.map(|r| r.latency_p99_us),
             lost_by_link: link.map(|l| l.0),
             in_flight: link.map(|l| l.1),
         }

@@ -16,10 +16,8 @@ use std::path::{Path, PathBuf};
 
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState, SemanticString, ipc};
 
-use crate::ipc::{ProtocolError, cleanup_dead_nodes, ipc_config, namespace_prefix};
-
-/// Where POSIX shared memory (iceoryx2's `shm_open`) appears on Linux.
-pub const SHM_DIR: &str = "/dev/shm";
+use crate::access::SHM_DIR;
+use crate::ipc::{ProtocolError, checked_config, cleanup_dead_nodes, ipc_config, namespace_prefix};
 
 /// How deep [`namespace_leftovers`] looks under iceoryx2's root path
 /// (`root/nodes/<node id>/<file>` is depth 3).
@@ -43,7 +41,9 @@ pub struct NamespaceCleanup {
 
 /// Nodes of `namespace` iceoryx2 still lists (alive, dead, inaccessible).
 pub fn listed_nodes(namespace: &str) -> Result<usize, ProtocolError> {
-    let config = ipc_config(namespace)?;
+    // Checked: a monitor asks this first, and should hear whose files are
+    // in its way rather than iceoryx2's bare permission error.
+    let config = checked_config(namespace)?;
     let mut n = 0;
     Node::<ipc::Service>::list(&config, |_: NodeState<ipc::Service>| {
         n += 1;

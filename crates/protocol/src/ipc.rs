@@ -33,6 +33,7 @@ use iceoryx2::prelude::{
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::service_name::ServiceNameError;
 
+use crate::access::{AccessError, SHM_DIR, check_access, env_root};
 use crate::services::service_name;
 
 /// Errors of the iceoryx2 helpers (setup-time only, never in a loop).
@@ -55,6 +56,9 @@ pub enum ProtocolError {
         name: String,
         source: ServiceNameError,
     },
+    /// The preflight found iceoryx2's files out of reach ([`check_access`]).
+    #[error(transparent)]
+    Access(#[from] AccessError),
     #[error("cannot create iceoryx2 node: {0}")]
     NodeCreation(#[from] NodeCreationFailure),
     #[error("cannot open or create service {name:?}: {source}")]
@@ -89,7 +93,8 @@ pub struct ServiceQos {
     /// Service maximum and each subscriber's buffer.
     pub buffer_size: usize,
     /// ≥ 2 so a restarted process (or a rogue-publisher test) can attach
-    /// while the old port is not yet cleaned up.
+    /// while the old port is not yet cleaned up; a bridge takes one more on
+    /// a service it receives from the other host (besides the link's own).
     pub max_publishers: usize,
     pub max_subscribers: usize,
     pub max_nodes: usize,
@@ -127,7 +132,7 @@ impl ServiceQos {
     pub const CONTROL: Self = Self {
         history_size: 1,
         buffer_size: 16,
-        max_publishers: 2,
+        max_publishers: 3,
         max_subscribers: 8,
         max_nodes: 16,
     };
@@ -172,7 +177,9 @@ pub fn namespace_prefix(namespace: &str) -> Result<String, ProtocolError> {
 
 /// iceoryx2's built-in default config (not the global config file, so every
 /// process agrees) with `global.prefix` derived from `namespace`: shared
-/// memory and node files of two namespaces never collide.
+/// memory and node files of two namespaces never collide. The root path is
+/// iceoryx2's default unless `TELEPASS_IPC_ROOT` ([`crate::ROOT_ENV`]) names
+/// one (children inherit it, so a deployment agrees on it too).
 pub fn ipc_config(namespace: &str) -> Result<Config, ProtocolError> {
     let prefix = namespace_prefix(namespace)?;
     let file_name =
@@ -182,22 +189,66 @@ pub fn ipc_config(namespace: &str) -> Result<Config, ProtocolError> {
         })?;
     let mut config = Config::default();
     config.global.prefix = file_name;
+    if let Some(root) = env_root()? {
+        config.global.set_root_path(&root);
+    }
     Ok(config)
+}
+
+/// [`ipc_config`] after the [`check_access`] preflight: what every process
+/// uses before its first iceoryx2 call.
+pub(crate) fn checked_config(namespace: &str) -> Result<Config, ProtocolError> {
+    let config = ipc_config(namespace)?;
+    check_access(namespace, &config)?;
+    Ok(config)
+}
+
+/// The preflight alone: `Err` says which folder, segment or file of
+/// iceoryx2 this process may not use, whose it is, and what to do. `telepass
+/// run`/`soak` call it before they create or spawn anything (so the message
+/// appears once); [`make_node`] and [`cleanup_dead_nodes`] call it too.
+pub fn preflight(namespace: &str) -> Result<(), ProtocolError> {
+    checked_config(namespace).map(drop)
 }
 
 /// A node in `namespace` named `name`, with iceoryx2's signal handling
 /// disabled so the runtime's own SIGINT/SIGTERM handler decides.
 pub fn make_node(namespace: &str, name: &str) -> Result<Node<ipc::Service>, ProtocolError> {
-    let config = ipc_config(namespace)?;
+    let config = checked_config(namespace)?;
     let node_name = NodeName::new(name).map_err(|source| ProtocolError::InvalidNodeName {
         name: name.to_owned(),
         source,
     })?;
-    Ok(NodeBuilder::new()
+    let had_mgmt = has_mgmt_segment(&config);
+    let node = NodeBuilder::new()
         .name(&node_name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()?)
+        .create::<ipc::Service>();
+    node.map_err(|e| {
+        // iceoryx2 opens the management segment before it writes the node's
+        // files; a failure the preflight did not foresee must not leave it.
+        if !had_mgmt && has_mgmt_segment(&config) {
+            // SAFETY: the segment did not exist when this call began and no
+            // node of ours came to be; a sibling that opened it meanwhile
+            // keeps its mapping (iceoryx2 only restarts its node counter).
+            let _ =
+                unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&config) };
+        }
+        ProtocolError::NodeCreation(e)
+    })
+}
+
+/// Whether `/dev/shm` holds the namespace's management segment.
+fn has_mgmt_segment(config: &Config) -> bool {
+    let prefix = config.global.prefix.as_bytes();
+    std::fs::read_dir(SHM_DIR).is_ok_and(|list| {
+        list.flatten().any(|e| {
+            let n = e.file_name();
+            let n = std::os::unix::ffi::OsStrExt::as_bytes(n.as_os_str());
+            n.starts_with(prefix) && n.ends_with(b".global_mgmt")
+        })
+    })
 }
 
 /// Result of [`cleanup_dead_nodes`].
@@ -213,7 +264,7 @@ pub struct CleanupReport {
 /// Removes the stale resources of every dead node (crashed process) in
 /// `namespace`. Call it at process start, before creating the node.
 pub fn cleanup_dead_nodes(namespace: &str) -> Result<CleanupReport, ProtocolError> {
-    let config = ipc_config(namespace)?;
+    let config = checked_config(namespace)?;
     let mut report = CleanupReport::default();
     Node::<ipc::Service>::list(&config, |state| {
         if let NodeState::Dead(view) = state {

@@ -291,16 +291,18 @@ pub mod status_flags {
     pub const WATCHDOG_FIRED: u32 = 1 << 2;
 }
 
-/// Declares a `u32`-backed wire enum with a checked decoder.
+/// Declares a `u32`-backed wire enum with a checked decoder; its names (in
+/// JSON, logs and file names) come from the one [`names::names!`] table.
 macro_rules! wire_enum {
-    ($(#[doc = $d:literal])* $name:ident { $($(#[doc = $vd:literal])* $v:ident = $n:literal),+ $(,)? }) => {
+    ($(#[doc = $d:literal])* $name:ident {
+        $($(#[doc = $vd:literal])* $v:ident = $n:literal => $s:literal),+ $(,)?
+    }) => {
         $(#[doc = $d])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-        #[serde(rename_all = "snake_case")]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
         #[repr(u32)]
         pub enum $name { $($(#[doc = $vd])* $v = $n),+ }
+        names::names!($name { $($v => $s),+ }, serde);
         impl $name {
-            pub const ALL: &'static [$name] = &[$($name::$v),+];
             pub const fn to_wire(self) -> u32 { self as u32 }
             pub const fn from_wire(v: u32) -> Option<Self> {
                 match v { $($n => Some($name::$v),)+ _ => None }
@@ -310,46 +312,56 @@ macro_rules! wire_enum {
 }
 
 wire_enum! {
-    /// `pc_mode` on the wire (mirrors `ptdpc::PcMode`; the runtime maps between them).
-    WirePcMode { Off = 0, Ptdpc = 1, Tdpa = 2 }
+    /// `pc_mode` on the wire: `ptdpc::PcMode` as a `u32` (the one place they map).
+    WirePcMode { Off = 0 => "off", Ptdpc = 1 => "ptdpc", Tdpa = 2 => "tdpa" }
 }
-wire_enum! {
-    /// `StatusSample::role`.
-    Role { Master = 1, Slave = 2, Shim = 3, Supervisor = 4, Bridge = 5 }
-}
-impl Role {
-    /// Name in file names, logs and JSON ("master", "slave", "shim", "supervisor", "bridge").
-    pub const fn name(self) -> &'static str {
-        match self {
-            Role::Master => "master",
-            Role::Slave => "slave",
-            Role::Shim => "shim",
-            Role::Supervisor => "supervisor",
-            Role::Bridge => "bridge",
+impl From<ptdpc::PcMode> for WirePcMode {
+    fn from(m: ptdpc::PcMode) -> Self {
+        match m {
+            ptdpc::PcMode::Off => WirePcMode::Off,
+            ptdpc::PcMode::Ptdpc => WirePcMode::Ptdpc,
+            ptdpc::PcMode::Tdpa => WirePcMode::Tdpa,
         }
     }
-
-    /// The three loop processes, in their start order under `telepass run`.
-    pub const PROCESSES: [Role; 3] = [Role::Shim, Role::Slave, Role::Master];
-
-    pub fn from_name(name: &str) -> Option<Role> {
-        Role::ALL.iter().copied().find(|r| r.name() == name)
+}
+impl From<WirePcMode> for ptdpc::PcMode {
+    fn from(m: WirePcMode) -> Self {
+        match m {
+            WirePcMode::Off => ptdpc::PcMode::Off,
+            WirePcMode::Ptdpc => ptdpc::PcMode::Ptdpc,
+            WirePcMode::Tdpa => ptdpc::PcMode::Tdpa,
+        }
     }
 }
-
-impl core::fmt::Display for Role {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
+wire_enum! {
+    /// `StatusSample::role`; named in file names, logs and JSON.
+    Role {
+        Master = 1 => "master",
+        Slave = 2 => "slave",
+        Shim = 3 => "shim",
+        Supervisor = 4 => "supervisor",
+        Bridge = 5 => "bridge",
     }
+}
+impl Role {
+    /// The three loop processes, in their start order under `telepass run`.
+    pub const PROCESSES: [Role; 3] = [Role::Shim, Role::Slave, Role::Master];
 }
 
 wire_enum! {
     /// `StatusSample::state`.
-    ProcState { Starting = 0, Ready = 1, Running = 2, SafeState = 3, Stopping = 4, Done = 5 }
+    ProcState {
+        Starting = 0 => "starting",
+        Ready = 1 => "ready",
+        Running = 2 => "running",
+        SafeState = 3 => "safe_state",
+        Stopping = 4 => "stopping",
+        Done = 5 => "done",
+    }
 }
 wire_enum! {
     /// `ControlSample::command`.
-    ControlCommand { Start = 1, Stop = 2 }
+    ControlCommand { Start = 1 => "start", Stop = 2 => "stop" }
 }
 
 #[cfg(test)]
@@ -467,9 +479,14 @@ mod tests {
     #[test]
     fn wire_enums_round_trip_and_reject_unknown() {
         for m in WirePcMode::ALL {
-            assert_eq!(WirePcMode::from_wire(m.to_wire()), Some(*m));
+            assert_eq!(WirePcMode::from_wire(m.to_wire()), Some(m));
+            // The wire form and the mode are spelt alike.
+            assert_eq!(m.name(), ptdpc::PcMode::from(m).name());
         }
         assert_eq!(WirePcMode::from_wire(3), None);
+        for m in ptdpc::PcMode::ALL {
+            assert_eq!(ptdpc::PcMode::from(WirePcMode::from(m)), m);
+        }
         assert_eq!(Role::from_wire(0), None);
         assert_eq!(Role::from_wire(3), Some(Role::Shim));
         assert_eq!(ProcState::from_wire(5), Some(ProcState::Done));

@@ -17,11 +17,19 @@ pub fn service_name(namespace: &str, hop: &str) -> String {
     format!("{namespace}/{hop}")
 }
 
+/// The event service a bridge listens on for `service` (a full name from
+/// [`service_name`]). A bridge creates one for each service that crosses
+/// hosts; a publisher that finds it notifies it after each sample, so the
+/// bridge wakes at once instead of polling. Not under `{namespace}/`: no
+/// bridge carries it.
+pub fn bridge_wake_service(service: &str) -> String {
+    format!("bridge_wake/{service}")
+}
+
 /// One directed leg of the data path: four through the shim, or two
 /// straight from side to side when there is no shim (then the real network,
 /// or shared memory on one host, is the link).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Hop {
     MasterToShim,
     ShimToSlave,
@@ -31,15 +39,17 @@ pub enum Hop {
     SlaveToMaster,
 }
 
+// Short names in telemetry, logs, counters and JSON.
+names::names!(Hop {
+    MasterToShim => "master_to_shim",
+    ShimToSlave => "shim_to_slave",
+    SlaveToShim => "slave_to_shim",
+    ShimToMaster => "shim_to_master",
+    MasterToSlave => "master_to_slave",
+    SlaveToMaster => "slave_to_master",
+}, serde);
+
 impl Hop {
-    pub const ALL: [Hop; 6] = [
-        Hop::MasterToShim,
-        Hop::ShimToSlave,
-        Hop::SlaveToShim,
-        Hop::ShimToMaster,
-        Hop::MasterToSlave,
-        Hop::SlaveToMaster,
-    ];
     /// The hops of a deployment with a shim.
     pub const THROUGH_SHIM: [Hop; 4] = [
         Hop::MasterToShim,
@@ -66,18 +76,6 @@ impl Hop {
                 Hop::MasterToSlave,
                 Hop::SlaveToMaster,
             ]
-        }
-    }
-
-    /// Short name used in telemetry and logs.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Hop::MasterToShim => "master_to_shim",
-            Hop::ShimToSlave => "shim_to_slave",
-            Hop::SlaveToShim => "slave_to_shim",
-            Hop::ShimToMaster => "shim_to_master",
-            Hop::MasterToSlave => "master_to_slave",
-            Hop::SlaveToMaster => "slave_to_master",
         }
     }
 
@@ -113,10 +111,6 @@ impl Hop {
         }
     }
 
-    pub fn from_name(name: &str) -> Option<Hop> {
-        Hop::ALL.into_iter().find(|h| h.name() == name)
-    }
-
     /// The hop's id in `StatsSample` (1..=6; 0 means none).
     pub const fn to_wire(self) -> u32 {
         match self {
@@ -134,9 +128,24 @@ impl Hop {
     }
 }
 
-impl core::fmt::Display for Hop {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
+/// A direction of the shim's link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Direction {
+    /// Master → slave (commands).
+    Forward,
+    /// Slave → master (feedback).
+    Backward,
+}
+
+names::names!(Direction { Forward => "forward", Backward => "backward" }, serde);
+
+impl Direction {
+    /// The hop into the shim and the hop out of it.
+    pub const fn hops(self) -> (Hop, Hop) {
+        match self {
+            Direction::Forward => (Hop::MasterToShim, Hop::ShimToSlave),
+            Direction::Backward => (Hop::SlaveToShim, Hop::ShimToMaster),
+        }
     }
 }
 
@@ -166,5 +175,8 @@ mod tests {
             "run42/command/shim_to_slave"
         );
         assert_eq!(service_name("t", SERVICE_STATUS), "t/status");
+        // Outside the namespace's names, which are all a bridge carries.
+        let wake = bridge_wake_service(&service_name("t", SERVICE_STATUS));
+        assert!(!wake.starts_with("t/"), "{wake}");
     }
 }

@@ -63,29 +63,21 @@ pub use slave::{SlavePc, SlavePcInput, SlavePcOutput};
 #[cfg(test)]
 mod tests;
 
-/// Which passivity scheme acts on the channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which passivity scheme acts on the channel: the one mode type of the
+/// workspace (config, results, reports, flags). Its wire form is
+/// `protocol::WirePcMode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PcMode {
     Off,
     Ptdpc,
     Tdpa,
 }
 
-impl PcMode {
-    pub const ALL: [PcMode; 3] = [PcMode::Off, PcMode::Ptdpc, PcMode::Tdpa];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            PcMode::Off => "off",
-            PcMode::Ptdpc => "ptdpc",
-            PcMode::Tdpa => "tdpa",
-        }
-    }
-
-    pub fn from_name(s: &str) -> Option<Self> {
-        PcMode::ALL.into_iter().find(|m| m.name() == s)
-    }
-}
+names::names!(PcMode { Off => "off", Ptdpc => "ptdpc", Tdpa => "tdpa" });
+#[cfg(feature = "serde")]
+names::names!(@serde PcMode);
+#[cfg(feature = "clap")]
+names::names!(@clap PcMode);
 
 /// Master side (impedance causality: velocity in, force out).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -22,6 +22,10 @@ pub enum RecordError {
     Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: {reason}")]
     Recording { path: PathBuf, reason: String },
+    /// A file without the MCAP magic at its start (a process killed before
+    /// its recording's header reached the disk leaves one).
+    #[error("{0}: not an MCAP file (no MCAP magic at the start)")]
+    NotMcap(PathBuf),
     #[error("writer thread: {0}")]
     Thread(String),
 }

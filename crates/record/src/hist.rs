@@ -10,7 +10,6 @@ use rt::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
 use crate::RecordError;
-use crate::live::LiveSlot;
 
 /// Upper bounds of the histograms (values above saturate into the top bucket
 /// and are counted as `saturated`).
@@ -108,40 +107,6 @@ pub fn new_hist(name: &str, max_ns: u64) -> Result<LatencyHistogram, RecordError
     let mut h = LatencyHistogram::new(name, max_ns)?;
     h.reset();
     Ok(h)
-}
-
-/// A whole-run histogram, optionally mirrored into a live interval
-/// histogram (see [`crate::live`]). Recording never allocates.
-#[derive(Debug)]
-pub struct Hist {
-    cum: LatencyHistogram,
-    live: Option<LiveSlot>,
-}
-
-impl Hist {
-    pub fn new(name: &str, max_ns: u64) -> Result<Self, RecordError> {
-        Ok(Self {
-            cum: new_hist(name, max_ns)?,
-            live: None,
-        })
-    }
-
-    #[inline]
-    pub fn record(&mut self, value_ns: u64) {
-        self.cum.record(value_ns);
-        if let Some(l) = &self.live {
-            l.record(value_ns);
-        }
-    }
-
-    /// Everything recorded in the run.
-    pub fn cum(&self) -> &LatencyHistogram {
-        &self.cum
-    }
-
-    pub fn attach(&mut self, slot: LiveSlot) {
-        self.live = Some(slot);
-    }
 }
 
 #[cfg(test)]

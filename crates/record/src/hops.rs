@@ -5,7 +5,8 @@ use protocol::{Hop, RejectCounts};
 use serde::{Deserialize, Serialize};
 
 use crate::RecordError;
-use crate::hist::{Hist, HistDump, MAX_PERIOD_NS};
+use crate::hist::{HistDump, MAX_PERIOD_NS};
+use crate::live::Hist;
 use crate::seqmap::SeqMap;
 use rt::LatencyHistogram;
 

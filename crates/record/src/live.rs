@@ -19,12 +19,47 @@ use std::marker::PhantomData;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
+use protocol::{CounterName, Counters};
 use rt::LatencyHistogram;
 
 use crate::RecordError;
-use crate::hist::{Hist, new_hist};
+use crate::hist::new_hist;
 
 const CLOSED: usize = 2;
+
+/// A whole-run histogram, optionally mirrored into a live interval
+/// histogram (below). Recording never allocates.
+#[derive(Debug)]
+pub struct Hist {
+    cum: LatencyHistogram,
+    live: Option<LiveSlot>,
+}
+
+impl Hist {
+    pub fn new(name: &str, max_ns: u64) -> Result<Self, RecordError> {
+        Ok(Self {
+            cum: new_hist(name, max_ns)?,
+            live: None,
+        })
+    }
+
+    #[inline]
+    pub fn record(&mut self, value_ns: u64) {
+        self.cum.record(value_ns);
+        if let Some(l) = &self.live {
+            l.record(value_ns);
+        }
+    }
+
+    /// Everything recorded in the run.
+    pub fn cum(&self) -> &LatencyHistogram {
+        &self.cum
+    }
+
+    pub fn attach(&mut self, slot: LiveSlot) {
+        self.live = Some(slot);
+    }
+}
 
 pub(crate) struct Halves {
     halves: [Vec<UnsafeCell<LatencyHistogram>>; 2],
@@ -73,41 +108,56 @@ impl LiveSlot {
     }
 }
 
-/// Named counters the loop publishes, read by the writer.
+/// The counters the loop publishes, read by the writer: one atomic per
+/// counter of the [`Counters`] the process started with (its hops and link
+/// directions), in [`Counters::visit`] order.
 #[derive(Debug)]
 pub struct LiveCounters {
-    names: Vec<String>,
+    layout: Counters,
+    names: Vec<CounterName>,
     vals: Vec<AtomicU64>,
 }
 
 impl LiveCounters {
-    pub fn new(names: Vec<String>) -> Self {
+    /// `layout`: which hops and directions the process has (values unused).
+    pub fn new(layout: Counters) -> Self {
+        let mut names = Vec::new();
+        let mut c = layout;
+        c.visit(&mut |n, _| names.push(n));
         let vals = names.iter().map(|_| AtomicU64::new(0)).collect();
-        Self { names, vals }
-    }
-
-    #[inline]
-    pub fn set(&self, i: usize, v: u64) {
-        if let Some(a) = self.vals.get(i) {
-            a.store(v, Ordering::Relaxed);
+        Self {
+            layout,
+            names,
+            vals,
         }
     }
 
-    pub fn names(&self) -> &[String] {
-        &self.names
+    /// Stores `c`; a counter the layout lacks is dropped. Allocates nothing.
+    #[inline]
+    pub fn store(&self, c: &Counters) {
+        let mut c = *c;
+        let mut i = 0;
+        c.visit(&mut |n, v| {
+            if self.names.get(i) == Some(&n) {
+                if let Some(a) = self.vals.get(i) {
+                    a.store(*v, Ordering::Relaxed);
+                }
+                i += 1;
+            }
+        });
     }
 
-    /// (name, value) now.
-    pub fn snapshot(&self) -> impl Iterator<Item = (&str, u64)> {
-        self.names
-            .iter()
-            .zip(&self.vals)
-            .map(|(n, v)| (n.as_str(), v.load(Ordering::Relaxed)))
+    /// The counters now.
+    pub fn load(&self) -> Counters {
+        let mut c = self.layout;
+        let mut vals = self.vals.iter();
+        c.visit(&mut |_, v| *v = vals.next().map_or(0, |a| a.load(Ordering::Relaxed)));
+        c
     }
 
-    /// The value of counter `name` now.
-    pub fn get(&self, name: &str) -> Option<u64> {
-        self.snapshot().find(|(n, _)| *n == name).map(|(_, v)| v)
+    /// Loop cycles so far.
+    pub fn cycles(&self) -> u64 {
+        self.load().cycles
     }
 }
 
@@ -137,11 +187,11 @@ impl std::fmt::Debug for LiveReader {
     }
 }
 
-/// Attaches a live half pair to each of `hists` and creates the counters.
-/// Call from the loop thread, before the loop.
+/// Attaches a live half pair to each of `hists` and creates the counters
+/// of `layout`'s hops. Call from the loop thread, before the loop.
 pub fn live(
     hists: &mut [&mut Hist],
-    counter_names: Vec<String>,
+    layout: Counters,
 ) -> Result<(LiveSide, LiveReader), RecordError> {
     let half = || -> Result<Vec<UnsafeCell<LatencyHistogram>>, RecordError> {
         hists
@@ -161,7 +211,7 @@ pub fn live(
             _one_thread: PhantomData,
         });
     }
-    let counters = Arc::new(LiveCounters::new(counter_names));
+    let counters = Arc::new(LiveCounters::new(layout));
     Ok((
         LiveSide {
             halves: halves.clone(),
@@ -286,7 +336,7 @@ mod tests {
     fn every_record_lands_in_exactly_one_interval() {
         let mut a = Hist::new("t_a", MAX_LATENCY_NS).unwrap();
         let mut b = Hist::new("t_b", MAX_LATENCY_NS).unwrap();
-        let (side, mut reader) = live(&mut [&mut a, &mut b], vec!["n".into()]).unwrap();
+        let (side, mut reader) = live(&mut [&mut a, &mut b], Counters::default()).unwrap();
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let stop2 = stop.clone();
         let writer = std::thread::spawn(move || {
@@ -300,7 +350,7 @@ mod tests {
             }
             // The loop closed before `stop` was set.
             reader.take_last(&mut |id, h| counts[id] += h.count());
-            (counts, intervals, reader.counters.get("n"))
+            (counts, intervals, reader.counters.cycles())
         });
         let until = rt::now_ns() + 100_000_000;
         let mut n = 0u64;
@@ -310,7 +360,10 @@ mod tests {
             if n.is_multiple_of(3) {
                 b.record(50_000);
             }
-            side.counters.set(0, n);
+            side.counters.store(&Counters {
+                cycles: n,
+                ..Counters::default()
+            });
             side.tick();
         }
         side.close();
@@ -319,6 +372,6 @@ mod tests {
         assert!(intervals >= 3, "{intervals}");
         assert_eq!(counts, [n, n / 3]);
         assert_eq!(a.cum().count(), n);
-        assert_eq!(counter, Some(n));
+        assert_eq!(counter, n);
     }
 }

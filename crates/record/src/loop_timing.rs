@@ -6,7 +6,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::RecordError;
-use crate::hist::{Hist, HistDump, MAX_LATENCY_NS, MAX_PERIOD_NS};
+use crate::hist::{HistDump, MAX_LATENCY_NS, MAX_PERIOD_NS};
+use crate::live::Hist;
 use rt::LatencyHistogram;
 
 /// Per-cycle timing of a periodic loop (cyclictest's definitions).

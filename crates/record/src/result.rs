@@ -2,6 +2,7 @@
 //! (`<role>-<incarnation>.json`), read back by the supervisor.
 
 use protocol::Role;
+use ptdpc::PcMode;
 use serde::{Deserialize, Serialize};
 
 use crate::hist::HistDump;
@@ -40,8 +41,7 @@ pub struct WriterRt {
 }
 
 /// Why a loop ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StopReason {
     /// The run's duration was over.
     #[default]
@@ -52,15 +52,7 @@ pub enum StopReason {
     Control,
 }
 
-impl StopReason {
-    pub const fn name(self) -> &'static str {
-        match self {
-            StopReason::Duration => "duration",
-            StopReason::Signal => "signal",
-            StopReason::Control => "control",
-        }
-    }
-}
+names::names!(StopReason { Duration => "duration", Signal => "signal", Control => "control" }, serde);
 
 /// One direction of the shim's link.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -138,7 +130,7 @@ pub struct ProcessResult {
     pub pid: u32,
     pub incarnation: u32,
     pub run_id: u64,
-    pub pc: String,
+    pub pc: PcMode,
     pub namespace: String,
     /// The common timeline: CLOCK_MONOTONIC origin and length of the run.
     pub start_at_ns: u64,
@@ -181,5 +173,16 @@ pub struct ProcessResult {
     pub wall_start_unix_s: f64,
     /// The process's recording (`--record`), if it made one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub recording: Option<crate::writer::RecordingEnd>,
+    pub recording: Option<RecordingEnd>,
+}
+
+/// A finished recording.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecordingEnd {
+    pub path: std::path::PathBuf,
+    pub messages: u64,
+    /// Samples the taps refused (ring full): the recording is incomplete.
+    pub samples_dropped: u64,
+    /// Whether every sample and row made it in.
+    pub complete: bool,
 }

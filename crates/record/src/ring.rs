@@ -162,32 +162,68 @@ mod tests {
     }
 
     #[test]
-    fn two_threads_keep_order_and_lose_nothing_but_what_is_counted() {
+    fn two_threads_deliver_exactly_what_was_accepted_in_order() {
         let (mut p, mut c) = ring::<u64>(64);
         const N: u64 = 200_000;
         let producer = std::thread::spawn(move || {
-            for v in 1..=N {
-                p.push(v);
-            }
-            p.dropped()
+            // The producer's own verdict on every value.
+            let accepted: Vec<u64> = (1..=N).filter(|&v| p.push(v)).collect();
+            (accepted, p.dropped())
         });
-        let mut last = 0u64;
-        let mut seen = 0u64;
-        let mut ordered = true;
-        let mut take = |c: &mut Consumer<u64>| {
-            c.drain(|v| {
-                ordered &= *v > last;
-                last = *v;
-                seen += 1;
-            })
-        };
+        let mut got = Vec::with_capacity(N as usize);
         while !producer.is_finished() {
-            take(&mut c);
+            c.drain(|v| got.push(*v));
         }
         // Joined: every push happened before this drain.
-        let dropped = producer.join().unwrap_or(u64::MAX);
-        take(&mut c);
-        assert!(ordered);
-        assert_eq!(seen + dropped, N);
+        let (accepted, dropped) = producer.join().unwrap_or_default();
+        c.drain(|v| got.push(*v));
+        // What arrives is exactly what push accepted, oldest first: nothing
+        // refused shows up, nothing accepted is lost or repeated.
+        assert!(
+            got == accepted,
+            "{} received, {} accepted",
+            got.len(),
+            accepted.len()
+        );
+        // Every refusal is counted, once, on both ends.
+        assert_eq!(dropped, N - accepted.len() as u64);
+        assert_eq!(c.dropped(), dropped);
+        assert_eq!(c.pushed(), accepted.len() as u64);
+    }
+
+    #[test]
+    fn a_consumer_that_keeps_up_loses_nothing() {
+        // The producer never has more than a ring's worth outstanding: it
+        // pushes a full ring, then waits until the consumer has drained it.
+        let (mut p, mut c) = ring::<u64>(64);
+        let cap = p.capacity() as u64;
+        const BATCHES: u64 = 1000;
+        let (filled_tx, filled_rx) = std::sync::mpsc::sync_channel::<()>(0);
+        let (drained_tx, drained_rx) = std::sync::mpsc::sync_channel::<()>(0);
+        let producer = std::thread::spawn(move || {
+            let mut refused = 0u64;
+            for b in 0..BATCHES {
+                for v in b * cap + 1..=(b + 1) * cap {
+                    refused += u64::from(!p.push(v));
+                }
+                if filled_tx.send(()).is_err() || drained_rx.recv().is_err() {
+                    break;
+                }
+            }
+            (refused, p.dropped())
+        });
+        let mut got = Vec::new();
+        for _ in 0..BATCHES {
+            filled_rx.recv().unwrap_or_default();
+            assert_eq!(c.drain(|v| got.push(*v)) as u64, cap);
+            drained_tx.send(()).unwrap_or_default();
+        }
+        let (refused, dropped) = producer.join().unwrap_or((u64::MAX, u64::MAX));
+        assert_eq!((refused, dropped, c.dropped()), (0, 0, 0));
+        assert!(
+            got.iter().copied().eq(1..=BATCHES * cap),
+            "{} values",
+            got.len()
+        );
     }
 }

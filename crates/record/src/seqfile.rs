@@ -9,32 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::seqmap::{SeqDump, SeqSet};
 use crate::writer::LiveEnd;
 
-/// A direction of the link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Direction {
-    /// Master → slave (commands).
-    Forward,
-    /// Slave → master (feedback).
-    Backward,
-}
-
-impl Direction {
-    pub const fn name(self) -> &'static str {
-        match self {
-            Direction::Forward => "forward",
-            Direction::Backward => "backward",
-        }
-    }
-
-    /// The hop into the shim and the hop out of it.
-    pub const fn hops(self) -> (Hop, Hop) {
-        match self {
-            Direction::Forward => (Hop::MasterToShim, Hop::ShimToSlave),
-            Direction::Backward => (Hop::SlaveToShim, Hop::ShimToMaster),
-        }
-    }
-}
+pub use protocol::Direction;
 
 /// One direction of the shim's link, by sequence number.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

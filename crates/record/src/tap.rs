@@ -28,14 +28,8 @@ pub enum TapEnd {
     Received,
 }
 
-impl TapEnd {
-    pub const fn name(self) -> &'static str {
-        match self {
-            TapEnd::Sent => "sent",
-            TapEnd::Received => "received",
-        }
-    }
-}
+// In recording topics (`/<mode>/<hop>/sent`).
+names::names!(TapEnd { Sent => "sent", Received => "received" });
 
 /// The loop's end of a tap.
 pub type TapTx = Producer<SampleEvent>;

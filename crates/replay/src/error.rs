@@ -3,12 +3,19 @@
 
 use std::path::PathBuf;
 
+use record::recording::Ended;
+
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     #[error("{0}")]
     Record(#[from] record::RecordError),
     #[error("{path}: {what}")]
     Recording { path: PathBuf, what: String },
+    /// Cut short or damaged: exactness is not claimed for part of a run.
+    #[error("{path}: damaged recording: {}; {} messages on {} channels could be read \
+             (`mcap recover` rebuilds a file cut short)",
+            .read.damage.as_deref().unwrap_or("?"), .read.messages, .read.channels)]
+    Damaged { path: PathBuf, read: Ended },
     #[error("{path}: the attached config.toml does not load: {source}")]
     Config {
         path: PathBuf,

@@ -4,33 +4,55 @@
 //!   simulator's device, fed the samples its lane actually received at the
 //!   moments it received them (the link as it happened, not its model),
 //!   every telemetry row compared bit for bit ([`rerun`]).
-//! - [`plot`]: the paper's figures from a recording's rows.
+//! - [`plot_file`]: the paper's figures from a recording's rows.
 //!
-//! [`parts`] cuts a recording into what each process did.
+//! Both read the recording once, as a stream ([`record::recording::stream`]):
+//! [`parts`] says which part each channel belongs to, [`feed`] hands each
+//! message to its part's window ([`lane`]) as it passes, so what is held is
+//! a window of rows and samples, not the file (plot holds the decoded rows
+//! its figures are drawn from).
 
 mod error;
+pub mod feed;
+pub mod lane;
 pub mod parts;
 pub mod plot;
 pub mod rerun;
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 pub use error::ReplayError;
 pub use parts::Part;
 pub use rerun::{Divergence, PartResult};
 
-use record::recording::Recording;
+use record::recording::{Ended, stream};
 
 /// A replay's outcome, part by part.
 #[derive(Debug, Clone)]
 pub struct ReplayReport {
     pub parts: Vec<PartResult>,
-    /// The recording's damage (a killed process, a cut file), if any: the
-    /// replay covers what was readable.
-    pub damage: Option<String>,
+    /// What the stream read; its damage (a killed process, a cut file), if
+    /// any: the replay covers what was readable.
+    pub read: Ended,
+    /// The most rows and samples held at once, waiting for their inputs
+    /// (the window; it does not grow with the recording's length).
+    pub held_peak: usize,
 }
 
 impl ReplayReport {
+    /// This report, or [`ReplayError::Damaged`] if the recording is:
+    /// exactness is not claimed for part of a run.
+    pub fn whole(self, path: &Path) -> Result<Self, ReplayError> {
+        if self.read.damage.is_some() {
+            return Err(ReplayError::Damaged {
+                path: path.to_path_buf(),
+                read: self.read,
+            });
+        }
+        Ok(self)
+    }
+
     pub fn first_divergence(&self) -> Option<&PartResult> {
         self.parts.iter().find(|p| p.divergence.is_some())
     }
@@ -75,49 +97,29 @@ impl ReplayReport {
     }
 }
 
-/// Reads `path` and replays every side part in it.
+/// Streams `path` once and replays every side part in it. A damaged file
+/// gives the report of what was readable ([`ReplayReport::whole`] refuses
+/// it), or [`ReplayError::Damaged`] if that much could not be replayed.
 pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
-    let rec = record::recording::read(path)?;
-    replay_recording(&rec)
-}
-
-/// Replays a recording already read.
-pub fn replay_recording(rec: &Recording) -> Result<ReplayReport, ReplayError> {
-    let exp = parts::config(rec)?;
-    let parts = parts::parts(rec)?;
-    if parts.is_empty() {
-        return Err(ReplayError::Recording {
-            path: rec.path.clone(),
-            what: format!("no master or slave rows to replay ({})", rec.describe()),
-        });
-    }
-    if let Some(p) = parts.iter().find(|p| p.incomplete.is_some()) {
-        return Err(ReplayError::Recording {
-            path: rec.path.clone(),
-            what: format!(
-                "{} cannot be replayed exactly: {}",
-                p.label(),
-                p.incomplete.as_deref().unwrap_or_default()
-            ),
-        });
-    }
-    let mut out = Vec::new();
-    for p in &parts {
-        out.push(rerun::replay_part(&exp, p)?);
-    }
-    Ok(ReplayReport {
-        parts: out,
-        damage: rec.damage.clone(),
-    })
+    let mut feed = feed::Feed::new(path);
+    let read = stream(path, |item| -> Result<_, ReplayError> {
+        feed.item(item);
+        Ok(ControlFlow::Continue(()))
+    })?;
+    feed.finish(read)
 }
 
 /// `telepass plot`: the figures of every mode in the recording into `out`,
-/// drawn as scenario `S` (the one its config names: [`parts::config`]).
+/// drawn as scenario `S` (the one its config names: [`parts::read_config`]).
+/// A damaged recording is refused before anything is drawn.
 pub fn plot_file<S: report::ScenarioPlots>(
     path: &Path,
     out: &Path,
 ) -> Result<Vec<std::path::PathBuf>, ReplayError> {
-    let rec = record::recording::read(path)?;
-    let parts = parts::parts(&rec)?;
-    plot::plot::<S>(path, &parts, out)
+    let mut rows = plot::Rows::<S>::new(path);
+    let read = stream(path, |item| -> Result<_, ReplayError> {
+        rows.item(item);
+        Ok(ControlFlow::Continue(()))
+    })?;
+    plot::plot::<S>(path, &rows.finish(read)?, out)
 }

@@ -1,14 +1,22 @@
-//! A recording cut into what each side process did: its rows in step order
-//! and what its receiving lane saw, in the order the lane saw it.
+//! What each side process did, as a recording's channels name it: a part
+//! is one incarnation of one side in one mode — its rows channel and the
+//! lane it received on ([`route`]) — read as the stream passes, never
+//! collected.
 
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use protocol::{Hop, Role};
-use record::recording::{CONFIG_ATTACHMENT, META_END, Recording, rows_topic, sample_topic};
+use ptdpc::PcMode;
+use record::recording::{CONFIG_ATTACHMENT, Channel, Item, rows_topic, sample_topic, stream};
 use record::tap::TapEnd;
 use serde_json::Value;
 
 use crate::ReplayError;
+
+/// A part's identity: mode, side, incarnation.
+pub type Key = (PcMode, Role, u32);
 
 /// One sample as the side's lane received it.
 #[derive(Debug, Clone)]
@@ -19,18 +27,25 @@ pub struct Received {
 }
 
 /// One incarnation of one side in one mode.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Part {
-    pub mode: String,
+    pub mode: PcMode,
     pub role: Role,
     pub incarnation: u32,
-    pub rows: Vec<Value>,
-    pub received: Vec<Received>,
     /// From the process's `telepass.end` record, if it ended at all.
     pub incomplete: Option<String>,
 }
 
 impl Part {
+    pub fn new((mode, role, incarnation): Key, ends: &[BTreeMap<String, String>]) -> Self {
+        Part {
+            mode,
+            role,
+            incarnation,
+            incomplete: incomplete(ends, (mode, role, incarnation)),
+        }
+    }
+
     /// "slave (ptdpc, incarnation 0)".
     pub fn label(&self) -> String {
         format!(
@@ -49,96 +64,107 @@ pub fn input_hop(role: Role) -> Option<Hop> {
     }
 }
 
-fn bad(path: &Path, what: impl Into<String>) -> ReplayError {
+/// What a channel carries for a replay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Route {
+    /// The part's telemetry rows.
+    Rows(Key),
+    /// What the part's lane received.
+    Received(Key),
+}
+
+/// What channel `c` carries, if anything a replay or a plot reads. An error
+/// for a channel naming a passivity mode telepass does not run.
+pub fn route(path: &Path, c: &Channel) -> Result<Option<Route>, ReplayError> {
+    let role = c.meta("role").and_then(Role::from_name);
+    let inc = c.meta("incarnation").and_then(|i| i.parse::<u32>().ok());
+    let (Some(role), Some(inc)) = (role, inc) else {
+        return Ok(None);
+    };
+    let hop = input_hop(role);
+    if let Some(name) = c.meta("mode") {
+        // Every channel telepass records names a mode it runs.
+        let mode = PcMode::from_name(name).ok_or_else(|| {
+            bad(
+                path,
+                format!("channel {}: unknown passivity mode {name:?}", c.topic),
+            )
+        })?;
+        if hop.is_some() && c.topic == rows_topic(mode, role) {
+            return Ok(Some(Route::Rows((mode, role, inc))));
+        }
+    }
+    // A lane is its part's by the incarnation's own digits, and its mode
+    // is its topic's.
+    let Some(hop) = hop.filter(|_| c.meta("incarnation") == Some(inc.to_string().as_str())) else {
+        return Ok(None);
+    };
+    Ok(PcMode::ALL
+        .into_iter()
+        .find(|&m| c.topic == sample_topic(m, hop, TapEnd::Received))
+        .map(|m| Route::Received((m, role, inc))))
+}
+
+pub(crate) fn bad(path: &Path, what: impl Into<String>) -> ReplayError {
     ReplayError::Recording {
         path: path.to_path_buf(),
         what: what.into(),
     }
 }
 
-fn parse(path: &Path, data: &[u8], topic: &str) -> Result<Value, ReplayError> {
+pub(crate) fn parse(path: &Path, data: &[u8], topic: &str) -> Result<Value, ReplayError> {
     serde_json::from_slice(data)
         .map_err(|e| bad(path, format!("a message on {topic} is not JSON: {e}")))
 }
 
-/// The config the recording was made with.
-pub fn config(rec: &Recording) -> Result<config::Experiment, ReplayError> {
-    let a = rec
-        .attachment(CONFIG_ATTACHMENT)
-        .ok_or_else(|| bad(&rec.path, format!("no {CONFIG_ATTACHMENT} attachment")))?;
-    let text = std::str::from_utf8(&a.data)
-        .map_err(|_| bad(&rec.path, format!("{CONFIG_ATTACHMENT} is not UTF-8")))?;
-    let origin = format!("{}:{CONFIG_ATTACHMENT}", rec.path.display());
-    let base = rec.path.parent().unwrap_or(Path::new(""));
+/// Why the part `key` cannot be replayed exactly, from its process's
+/// `telepass.end` metadata (`ends`), if it says anything was dropped.
+pub fn incomplete(ends: &[BTreeMap<String, String>], (mode, role, inc): Key) -> Option<String> {
+    let end = ends.iter().find(|m| {
+        m.get("role").map(String::as_str) == Some(role.name())
+            && m.get("mode").map(String::as_str) == Some(mode.name())
+            && m.get("incarnation") == Some(&inc.to_string())
+    })?;
+    (end.get("complete").map(String::as_str) != Some("true")).then(|| {
+        format!(
+            "{} samples and {} rows were dropped while recording",
+            end.get("samples_dropped").map_or("?", String::as_str),
+            end.get("rows_dropped").map_or("?", String::as_str)
+        )
+    })
+}
+
+/// The config in the attachment `data` of the recording at `path`.
+pub fn config_from(path: &Path, data: &[u8]) -> Result<config::Experiment, ReplayError> {
+    let text = std::str::from_utf8(data)
+        .map_err(|_| bad(path, format!("{CONFIG_ATTACHMENT} is not UTF-8")))?;
+    let origin = format!("{}:{CONFIG_ATTACHMENT}", path.display());
+    let base = path.parent().unwrap_or(Path::new(""));
     config::Experiment::parse(text, &origin, base).map_err(|source| ReplayError::Config {
-        path: rec.path.clone(),
+        path: path.to_path_buf(),
         source: Box::new(source),
     })
 }
 
-/// Every side part of the recording, in the order their rows channels
-/// appear.
-pub fn parts(rec: &Recording) -> Result<Vec<Part>, ReplayError> {
-    let mut out = Vec::new();
-    for c in rec.channels.values() {
-        let (Some(role), Some(mode), Some(inc)) = (
-            c.meta("role").and_then(Role::from_name),
-            c.meta("mode"),
-            c.meta("incarnation").and_then(|i| i.parse::<u32>().ok()),
-        ) else {
-            continue;
-        };
-        let Some(hop) = input_hop(role) else {
-            continue;
-        };
-        if c.topic != rows_topic(mode, role) {
-            continue;
+/// The config the recording was made with: read up to its attachment (the
+/// first record a process writes), not through the file.
+pub fn read_config(path: &Path) -> Result<config::Experiment, ReplayError> {
+    let mut found = None;
+    let read = stream(path, |item| -> Result<_, ReplayError> {
+        if let Item::Attachment(a) = item
+            && a.name == CONFIG_ATTACHMENT
+        {
+            found = Some(config_from(path, a.data));
+            return Ok(ControlFlow::Break(()));
         }
-        let rows = rec
-            .messages
-            .iter()
-            .filter(|m| m.channel == c.id)
-            .map(|m| parse(&rec.path, &m.data, &c.topic))
-            .collect::<Result<Vec<_>, _>>()?;
-        let rx_topic = sample_topic(mode, hop, TapEnd::Received);
-        let mine = |id: u16| {
-            rec.channel(id).is_some_and(|rc| {
-                rc.topic == rx_topic
-                    && rc.meta("role") == Some(role.name())
-                    && rc.meta("incarnation") == Some(inc.to_string().as_str())
-            })
-        };
-        let mut received = Vec::new();
-        for m in rec.messages.iter().filter(|m| mine(m.channel)) {
-            let v = parse(&rec.path, &m.data, &rx_topic)?;
-            received.push(Received {
-                rx_ns: v["rx_ns"].as_u64().unwrap_or(m.log_time),
-                accepted: v["accepted"].as_bool().unwrap_or(false),
-                sample: v,
-            });
-        }
-        let end = rec.metadata_named(META_END).find(|m| {
-            m.get("role").map(String::as_str) == Some(role.name())
-                && m.get("mode").map(String::as_str) == Some(mode)
-                && m.get("incarnation") == Some(&inc.to_string())
-        });
-        let incomplete = end.and_then(|m| {
-            (m.get("complete").map(String::as_str) != Some("true")).then(|| {
-                format!(
-                    "{} samples and {} rows were dropped while recording",
-                    m.get("samples_dropped").map_or("?", String::as_str),
-                    m.get("rows_dropped").map_or("?", String::as_str)
-                )
-            })
-        });
-        out.push(Part {
-            mode: mode.to_string(),
-            role,
-            incarnation: inc,
-            rows,
-            received,
-            incomplete,
-        });
+        Ok(ControlFlow::Continue(()))
+    })?;
+    match found {
+        Some(exp) => exp,
+        None if read.damage.is_some() => Err(ReplayError::Damaged {
+            path: path.to_path_buf(),
+            read,
+        }),
+        None => Err(bad(path, format!("no {CONFIG_ATTACHMENT} attachment"))),
     }
-    Ok(out)
 }

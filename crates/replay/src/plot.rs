@@ -1,33 +1,153 @@
 //! The paper's figures (Fig. 8–12 per mode, and the error comparison) from
 //! a recording's rows, drawn by the same code as `telepass sim` and `run`.
+//! The rows are decoded into the scenario's row types as the recording
+//! streams past ([`Rows::item`]): what is held is the figures' input, a
+//! few hundred bytes a row, not the messages.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use protocol::Role;
+use ptdpc::PcMode;
+use record::recording::{Ended, Item};
 use report::ScenarioPlots;
 use serde::de::DeserializeOwned;
 
 use crate::ReplayError;
-use crate::parts::Part;
+use crate::parts::{self, Key, Part, Route};
 
-fn rows<R: DeserializeOwned>(parts: &[&Part]) -> Result<Vec<R>, ReplayError> {
-    // Incarnations in step order (a restart continues where the dead one stopped).
-    let mut all: Vec<(u64, R)> = Vec::new();
-    for p in parts {
-        for v in &p.rows {
-            let step = v["step"].as_u64().unwrap_or(0);
-            let r = serde_json::from_value(v.clone()).map_err(|e| {
-                ReplayError::Device(format!("{}: a row does not decode: {e}", p.label()))
-            })?;
-            all.push((step, r));
+/// One part's rows, tagged with their step.
+type Tagged<R> = Vec<(u64, R)>;
+
+/// Every side part's rows as the stream passed them, by rows channel.
+#[derive(Debug)]
+pub struct Rows<S: teleop::Scenario> {
+    path: PathBuf,
+    parts: BTreeMap<u16, Key>,
+    master: BTreeMap<u16, Tagged<S::MasterRow>>,
+    slave: BTreeMap<u16, Tagged<S::SlaveRow>>,
+    /// The first message that is not JSON (or a channel naming an unknown
+    /// mode), then the first row that does not decode: reported in that
+    /// order.
+    bad_message: Option<ReplayError>,
+    bad_row: Option<ReplayError>,
+}
+
+fn push<R: DeserializeOwned>(
+    to: &mut Tagged<R>,
+    v: serde_json::Value,
+    key: Key,
+) -> Result<(), ReplayError> {
+    let step = v["step"].as_u64().unwrap_or(0);
+    let r = serde_json::from_value(v).map_err(|e| {
+        let part = Part::new(key, &[]);
+        ReplayError::Device(format!("{}: a row does not decode: {e}", part.label()))
+    })?;
+    to.push((step, r));
+    Ok(())
+}
+
+impl<S: teleop::Scenario> Rows<S> {
+    pub fn new(path: &Path) -> Self {
+        Rows {
+            path: path.to_path_buf(),
+            parts: BTreeMap::new(),
+            master: BTreeMap::new(),
+            slave: BTreeMap::new(),
+            bad_message: None,
+            bad_row: None,
         }
     }
+
+    /// The next item of the stream.
+    pub fn item(&mut self, item: Item<'_>) {
+        match item {
+            Item::Channel(c) => match parts::route(&self.path, c) {
+                Ok(Some(Route::Rows(key))) => {
+                    self.parts.insert(c.id, key);
+                }
+                Ok(_) => {
+                    self.parts.remove(&c.id);
+                }
+                Err(e) => {
+                    self.bad_message.get_or_insert(e);
+                }
+            },
+            Item::Message { channel, message } => {
+                let Some(&key) = self.parts.get(&channel.id) else {
+                    return;
+                };
+                let v = match parts::parse(&self.path, message.data, &channel.topic) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        self.bad_message.get_or_insert(e);
+                        return;
+                    }
+                };
+                if self.bad_row.is_some() {
+                    return;
+                }
+                let r = match key.1 {
+                    Role::Master => push(self.master.entry(channel.id).or_default(), v, key),
+                    _ => push(self.slave.entry(channel.id).or_default(), v, key),
+                };
+                if let Err(e) = r {
+                    self.bad_row = Some(e);
+                }
+            }
+            Item::Attachment(_) | Item::Metadata { .. } => {}
+        }
+    }
+
+    /// The rows of every mode, in the order their parts' channels came:
+    /// (mode, master rows, slave rows), each side's incarnations in step
+    /// order (a restart continues where the dead one stopped).
+    pub fn finish(mut self, read: Ended) -> Result<Vec<ModeRows<S>>, ReplayError> {
+        if read.damage.is_some() {
+            return Err(ReplayError::Damaged {
+                path: self.path,
+                read,
+            });
+        }
+        if let Some(e) = self.bad_message.take().or(self.bad_row.take()) {
+            return Err(e);
+        }
+        let mut modes: Vec<PcMode> = Vec::new();
+        for k in self.parts.values() {
+            if !modes.contains(&k.0) {
+                modes.push(k.0);
+            }
+        }
+        let mut out = Vec::new();
+        for mode in modes {
+            let of = |role: Role| -> Vec<u16> {
+                let ids = self
+                    .parts
+                    .iter()
+                    .filter(|(_, k)| k.0 == mode && k.1 == role);
+                ids.map(|(id, _)| *id).collect()
+            };
+            let master = in_step_order(&mut self.master, &of(Role::Master));
+            let slave = in_step_order(&mut self.slave, &of(Role::Slave));
+            out.push((mode, master, slave));
+        }
+        Ok(out)
+    }
+}
+
+/// The rows of the parts `ids` (taken out of `rows`), stably sorted by step.
+fn in_step_order<R>(rows: &mut BTreeMap<u16, Tagged<R>>, ids: &[u16]) -> Vec<R> {
+    let mut all: Tagged<R> = Vec::new();
+    for id in ids {
+        all.extend(rows.remove(id).unwrap_or_default());
+    }
     all.sort_by_key(|(s, _)| *s);
-    Ok(all.into_iter().map(|(_, r)| r).collect())
+    all.into_iter().map(|(_, r)| r).collect()
 }
 
 /// One mode's rows: (mode, master rows, slave rows).
-type ModeRows<'a, S> = (
-    &'a str,
+pub type ModeRows<S> = (
+    PcMode,
     Vec<<S as teleop::Scenario>::MasterRow>,
     Vec<<S as teleop::Scenario>::SlaveRow>,
 );
@@ -36,22 +156,11 @@ type ModeRows<'a, S> = (
 /// figures (the recording's config names the scenario); returns the files.
 pub fn plot<S: ScenarioPlots>(
     path: &Path,
-    parts: &[Part],
+    runs: &[ModeRows<S>],
     out: &Path,
 ) -> Result<Vec<PathBuf>, ReplayError> {
-    let mut modes: Vec<&str> = parts.iter().map(|p| p.mode.as_str()).collect();
-    modes.dedup();
     let mut files = Vec::new();
-    let mut runs: Vec<ModeRows<'_, S>> = Vec::new();
-    for mode in modes {
-        let of = |role: protocol::Role| -> Vec<&Part> {
-            parts
-                .iter()
-                .filter(|p| p.mode == mode && p.role == role)
-                .collect()
-        };
-        let master: Vec<S::MasterRow> = rows(&of(protocol::Role::Master))?;
-        let slave: Vec<S::SlaveRow> = rows(&of(protocol::Role::Slave))?;
+    for (mode, master, slave) in runs {
         if master.is_empty() || slave.is_empty() {
             return Err(ReplayError::Recording {
                 path: path.to_path_buf(),
@@ -59,14 +168,13 @@ pub fn plot<S: ScenarioPlots>(
             });
         }
         files.extend(
-            S::plot_run(out, mode, &master, &slave)
+            S::plot_run(out, mode.name(), master, slave)
                 .map_err(|e| ReplayError::Report(Box::new(e), out.to_path_buf()))?,
         );
-        runs.push((mode, master, slave));
     }
     let series: Vec<report::RunRows<'_, S::MasterRow, S::SlaveRow>> = runs
         .iter()
-        .map(|(m, ma, sl)| (*m, ma.as_slice(), sl.as_slice()))
+        .map(|(m, ma, sl)| (m.name(), ma.as_slice(), sl.as_slice()))
         .collect();
     files.extend(
         S::plot_comparison(out, &series)

@@ -1,15 +1,15 @@
 //! One side re-run through the simulator's device: each recorded step gets
 //! the newest sample its lane accepted since the previous step (received
 //! after that step's wake, up to and including this one's), exactly as the
-//! loop hands it over, and the row the device computes is compared field by
-//! field, bit for bit, with the recorded one.
+//! loop hands it over ([`crate::lane`] finds it), and the row the device
+//! computes is compared field by field, bit for bit, with the recorded one.
 
 use protocol::Role;
 use runtime::codec::FromWire;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
-use teleop::{Device, Scenario, ScenarioFn};
+use teleop::{Device, Scenario};
 
 use crate::ReplayError;
 use crate::parts::Part;
@@ -63,37 +63,47 @@ fn diverging_fields(recorded: &Value, replayed: &Value) -> Vec<(String, Value, V
         .collect()
 }
 
-fn rerun<D>(mut dev: D, part: &Part, step_s: f64) -> Result<PartResult, ReplayError>
+/// One part's device, stepped row by row as the rows arrive.
+pub trait Step {
+    /// Runs recorded row `k` (loop step `step`) with `input`, the newest
+    /// sample the lane accepted since the previous row; how the computed
+    /// row differs from `recorded`, if it does.
+    fn step(
+        &mut self,
+        k: usize,
+        step: u64,
+        recorded: &Value,
+        input: Option<&Value>,
+    ) -> Result<Option<Divergence>, ReplayError>;
+}
+
+struct DeviceRun<D> {
+    dev: D,
+    label: String,
+    step_s: f64,
+    last_step: Option<u64>,
+}
+
+impl<D> Step for DeviceRun<D>
 where
     D: Device,
     D::In: FromWire,
     <D::In as FromWire>::Wire: DeserializeOwned,
     D::Row: Serialize,
 {
-    let mut next_rx = 0;
-    let mut last_step: Option<u64> = None;
-    for (k, recorded) in part.rows.iter().enumerate() {
-        let (Some(step), Some(wake)) = (recorded["step"].as_u64(), recorded["wake_ns"].as_u64())
-        else {
-            return Err(ReplayError::Device(format!(
-                "{}: row {k} has no step or wake_ns",
-                part.label()
-            )));
-        };
-        // The newest sample accepted since the previous step.
-        let mut newest = None;
-        while let Some(r) = part.received.get(next_rx).filter(|r| r.rx_ns <= wake) {
-            if r.accepted {
-                newest = Some(&r.sample);
-            }
-            next_rx += 1;
-        }
-        let input = match newest {
+    fn step(
+        &mut self,
+        k: usize,
+        step: u64,
+        recorded: &Value,
+        input: Option<&Value>,
+    ) -> Result<Option<Divergence>, ReplayError> {
+        let input = match input {
             Some(v) => Some(D::In::from_wire(
                 &serde_json::from_value(v.clone()).map_err(|e| {
                     ReplayError::Device(format!(
                         "{}: a received sample does not decode: {e}",
-                        part.label()
+                        self.label
                     ))
                 })?,
             )),
@@ -101,76 +111,59 @@ where
         };
         // As the loop counts them: the first step one period, then the
         // periods since the previous step (more after missed deadlines).
-        let dt_s = match last_step {
-            Some(l) => step.saturating_sub(l) as f64 * step_s,
-            None => step_s,
+        let dt_s = match self.last_step {
+            Some(l) => step.saturating_sub(l) as f64 * self.step_s,
+            None => self.step_s,
         };
-        last_step = Some(step);
-        let (row, _) = dev.step(step as f64 * step_s, dt_s, input.as_ref());
+        self.last_step = Some(step);
+        let t_s = step as f64 * self.step_s;
+        let (row, _) = self.dev.step(t_s, dt_s, input.as_ref());
         let replayed = serde_json::to_value(row).unwrap_or(Value::Null);
         let fields = diverging_fields(recorded, &replayed);
-        if !fields.is_empty() {
-            return Ok(PartResult {
-                part: part.clone(),
-                rows: k,
-                divergence: Some(Divergence {
-                    row: k,
-                    step,
-                    t_s: step as f64 * step_s,
-                    fields,
-                }),
-            });
-        }
+        Ok((!fields.is_empty()).then_some(Divergence {
+            row: k,
+            step,
+            t_s,
+            fields,
+        }))
     }
-    Ok(PartResult {
-        part: part.clone(),
-        rows: part.rows.len(),
-        divergence: None,
-    })
 }
 
-/// Replays one part with a fresh device built from the recording's config,
-/// as the process built it at its start.
-pub fn replay_part(exp: &config::Experiment, part: &Part) -> Result<PartResult, ReplayError> {
-    let pc = ptdpc::PcMode::from_name(&part.mode)
-        .ok_or_else(|| ReplayError::Device(format!("unknown passivity mode {:?}", part.mode)))?;
+/// A fresh device for `part`, built from the recording's config as the
+/// process built it at its start.
+pub fn runner(exp: &config::Experiment, part: &Part) -> Result<Box<dyn Step>, ReplayError> {
     let sched = runtime::process::schedule_for(part.role, exp)
         .map_err(|e| ReplayError::Device(e.to_string()))?;
     let step_s = sched.step_ns() as f64 * 1e-9;
-    teleop::dispatch(
-        exp.scenario,
-        Rerun {
-            exp,
-            pc,
-            part,
-            step_s,
-        },
-    )
+    teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s))
 }
 
-/// The part re-run with the devices of the scenario the config names.
-struct Rerun<'a> {
-    exp: &'a config::Experiment,
-    pc: ptdpc::PcMode,
-    part: &'a Part,
+/// The part's device of scenario `S`, the config's.
+fn build<S: Scenario>(
+    exp: &config::Experiment,
+    part: &Part,
     step_s: f64,
-}
-
-impl ScenarioFn for Rerun<'_> {
-    type Output = Result<PartResult, ReplayError>;
-    fn call<S: Scenario>(self) -> Self::Output {
-        let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
-        let Rerun {
-            exp,
-            pc,
-            part,
+) -> Result<Box<dyn Step>, ReplayError> {
+    fn boxed<D>(dev: D, label: String, step_s: f64) -> Box<dyn Step>
+    where
+        D: Device + 'static,
+        D::In: FromWire,
+        <D::In as FromWire>::Wire: DeserializeOwned,
+        D::Row: Serialize,
+    {
+        Box::new(DeviceRun {
+            dev,
+            label,
             step_s,
-        } = self;
-        match part.role {
-            Role::Master => rerun(S::master(exp, pc).map_err(dev_err)?, part, step_s),
-            Role::Slave => rerun(S::slave(exp, pc).map_err(dev_err)?, part, step_s),
-            r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
-        }
+            last_step: None,
+        })
+    }
+    let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
+    let (pc, label) = (part.mode, part.label());
+    match part.role {
+        Role::Master => Ok(boxed(S::master(exp, pc).map_err(dev_err)?, label, step_s)),
+        Role::Slave => Ok(boxed(S::slave(exp, pc).map_err(dev_err)?, label, step_s)),
+        r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
     }
 }
 

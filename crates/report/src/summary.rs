@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use ptdpc::PcMode;
 use serde::{Deserialize, Deserializer, Serialize};
 use serde_json::{Map, Value};
 
@@ -30,8 +31,7 @@ pub struct ChannelEnergy {
 /// report theirs under `"metrics"` (in `extra`).
 #[derive(Serialize, Deserialize, Clone, Debug)]
 pub struct RunSummary {
-    /// Passivity-control mode: "off", "ptdpc", "tdpa".
-    pub pc: String,
+    pub pc: PcMode,
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<VehicleSummary>,
     #[serde(deserialize_with = "f64_or_nan")]
@@ -102,7 +102,7 @@ pub fn read_report_json(path: impl AsRef<Path>) -> Result<Report, ReportError> {
 #[cfg(test)]
 pub(crate) fn sample_run(pc: &str, effort: f64, iae: f64) -> RunSummary {
     RunSummary {
-        pc: pc.to_owned(),
+        pc: PcMode::from_name(pc).expect("a mode name"),
         vehicle: Some(VehicleSummary {
             human_effort_nms: effort,
             iae_command_rad_s: iae,

@@ -1,6 +1,8 @@
 //! The metrics table printed after a run: our runs side by side with the
 //! figures the paper reports for its "turns at speed" test (Fig. 9, 12).
 
+use ptdpc::PcMode;
+
 use crate::RunSummary;
 use crate::summary::{ChannelEnergy, VehicleSummary};
 
@@ -141,11 +143,11 @@ fn opt(v: Option<f64>) -> String {
 /// paper's off / on figures and their ratio. "—" marks a figure the paper
 /// does not give or a ratio that cannot be formed.
 pub fn render_metrics_table(runs: &[RunSummary]) -> String {
-    let off = runs.iter().find(|r| r.pc == "off");
-    let others: Vec<&RunSummary> = runs.iter().filter(|r| r.pc != "off").collect();
+    let off = runs.iter().find(|r| r.pc == PcMode::Off);
+    let others: Vec<&RunSummary> = runs.iter().filter(|r| r.pc != PcMode::Off).collect();
 
     let mut header = vec!["metric".to_owned()];
-    header.extend(runs.iter().map(|r| r.pc.clone()));
+    header.extend(runs.iter().map(|r| r.pc.to_string()));
     if off.is_some() {
         header.extend(others.iter().map(|r| format!("{}/off", r.pc)));
     }
@@ -173,12 +175,12 @@ pub fn render_metrics_table(runs: &[RunSummary]) -> String {
 /// A scenario's own metrics, one row per `(label, value)` of each run
 /// (every run lists the same labels in the same order), a column per run,
 /// then each run's ratio to the "off" run when there is one.
-pub fn render_named_table(runs: &[(&str, Vec<(&str, f64)>)]) -> String {
-    let off = runs.iter().find(|(pc, _)| *pc == "off");
-    let others: Vec<&(&str, Vec<(&str, f64)>)> =
-        runs.iter().filter(|(pc, _)| *pc != "off").collect();
+pub fn render_named_table(runs: &[(PcMode, Vec<(&str, f64)>)]) -> String {
+    let off = runs.iter().find(|(pc, _)| *pc == PcMode::Off);
+    let others: Vec<&(PcMode, Vec<(&str, f64)>)> =
+        runs.iter().filter(|(pc, _)| *pc != PcMode::Off).collect();
     let mut header = vec!["metric".to_owned()];
-    header.extend(runs.iter().map(|(pc, _)| (*pc).to_owned()));
+    header.extend(runs.iter().map(|(pc, _)| pc.to_string()));
     if off.is_some() {
         header.extend(others.iter().map(|(pc, _)| format!("{pc}/off")));
     }
@@ -343,8 +345,8 @@ mod tests {
     #[test]
     fn named_table_lists_each_metric_with_ratios_to_off() {
         let t = render_named_table(&[
-            ("off", vec![("growth", 2.0), ("energy (J)", 1.0)]),
-            ("tdpa", vec![("growth", 0.5), ("energy (J)", 0.0)]),
+            (PcMode::Off, vec![("growth", 2.0), ("energy (J)", 1.0)]),
+            (PcMode::Tdpa, vec![("growth", 0.5), ("energy (J)", 0.0)]),
         ]);
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(cells(lines[0]), ["metric", "off", "tdpa", "tdpa/off"]);

@@ -2,7 +2,7 @@
 //! CLOCK_MONOTONIC in the processes and on a scripted clock in unit tests
 //! (overruns, late joins and watchdog timeouts without waiting for them).
 
-use crate::timer::{now_ns, sleep_until_ns};
+const NS_PER_S: u64 = 1_000_000_000;
 
 /// A monotonic nanosecond clock a loop can sleep on.
 pub trait Clock {
@@ -35,6 +35,49 @@ impl Clock for Monotonic {
     #[inline]
     fn sleep_until_ns(&mut self, t_ns: u64) -> bool {
         sleep_until_ns(t_ns).is_ok()
+    }
+}
+
+/// CLOCK_MONOTONIC now, in ns.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        // Cannot happen with a valid clock id and pointer; 0 keeps callers panic-free.
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(NS_PER_S)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+/// Sleep until the absolute CLOCK_MONOTONIC time `t_ns`, retrying on EINTR (a signal must not
+/// shorten a period). Returns at once if `t_ns` has passed.
+pub fn sleep_until_ns(t_ns: u64) -> Result<(), crate::RtError> {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / NS_PER_S) as libc::time_t,
+        tv_nsec: (t_ns % NS_PER_S) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; with TIMER_ABSTIME the remainder pointer is unused
+        // and may be null.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        match rc {
+            0 => return Ok(()),
+            libc::EINTR => continue,
+            errno => return Err(crate::RtError::Clock { errno }),
+        }
     }
 }
 
@@ -128,6 +171,22 @@ impl Clock for ManualClock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn now_is_monotonic_and_nonzero() {
+        let a = now_ns();
+        let b = now_ns();
+        assert!(a > 0);
+        assert!(b >= a);
+    }
+
+    #[test]
+    fn sleep_until_past_returns_ok() {
+        assert!(sleep_until_ns(0).is_ok());
+        let t = now_ns() + 100_000;
+        sleep_until_ns(t).unwrap();
+        assert!(now_ns() >= t);
+    }
 
     #[test]
     fn manual_clock_moves_on_sleep_and_reads() {

@@ -20,9 +20,9 @@ pub mod signals;
 pub mod timer;
 
 pub use check::{RtCheckItem, RtCheckReport, rt_check};
-pub use clock::{Clock, ManualClock, Monotonic};
+pub use clock::{Clock, ManualClock, Monotonic, now_ns, sleep_until_ns};
 pub use error::RtError;
 pub use hist::{HlogWriter, IntervalRecorder, LatencyHistogram, Percentiles, render_table};
 pub use pm_qos::CpuDmaLatency;
 pub use sched::{RtApplied, RtRequest, apply};
-pub use timer::{OverrunPolicy, PeriodicTimer, Tick, Wake, now_ns, sleep_until_ns};
+pub use timer::{OverrunPolicy, PeriodicTimer, Tick, Wake};

@@ -24,7 +24,12 @@ impl CpuDmaLatency {
             .read(true)
             .write(true)
             .open(PATH)
-            .map_err(|e| format!("{PATH}: {e}"))?;
+            .map_err(|e| match e.kind() {
+                std::io::ErrorKind::PermissionDenied => {
+                    format!("{PATH}: {e}; only root may hold it (the device is mode 0600)")
+                }
+                _ => format!("{PATH}: {e}"),
+            })?;
         let v = i32::try_from(us).map_err(|_| format!("{PATH}: {us} µs is out of range"))?;
         file.write_all(&v.to_ne_bytes())
             .map_err(|e| format!("{PATH}: write: {e}"))?;

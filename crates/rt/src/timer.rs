@@ -16,9 +16,7 @@
 //! `wait()` allocates nothing and makes no syscall but `clock_gettime` (vDSO) and
 //! `clock_nanosleep`.
 
-use crate::clock::{Clock, Monotonic};
-
-const NS_PER_S: u64 = 1_000_000_000;
+use crate::clock::{Clock, Monotonic, now_ns};
 
 /// What to do when one or more deadlines have already passed when [`PeriodicTimer::wait`] is
 /// called (the loop body overran, or the thread was preempted).
@@ -214,76 +212,11 @@ pub enum Wake {
     Early { target_ns: u64, woke_ns: u64 },
 }
 
-/// CLOCK_MONOTONIC now, in ns.
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    if rc != 0 {
-        // Cannot happen with a valid clock id and pointer; 0 keeps callers panic-free.
-        return 0;
-    }
-    (ts.tv_sec as u64)
-        .saturating_mul(NS_PER_S)
-        .saturating_add(ts.tv_nsec as u64)
-}
-
-/// Sleep until the absolute CLOCK_MONOTONIC time `t_ns`, retrying on EINTR (a signal must not
-/// shorten a period). Returns at once if `t_ns` has passed.
-pub fn sleep_until_ns(t_ns: u64) -> Result<(), crate::RtError> {
-    let ts = libc::timespec {
-        tv_sec: (t_ns / NS_PER_S) as libc::time_t,
-        tv_nsec: (t_ns % NS_PER_S) as libc::c_long,
-    };
-    loop {
-        // SAFETY: `ts` is a valid timespec; with TIMER_ABSTIME the remainder pointer is unused
-        // and may be null.
-        let rc = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                std::ptr::null_mut(),
-            )
-        };
-        match rc {
-            0 => return Ok(()),
-            libc::EINTR => continue,
-            errno => return Err(crate::RtError::Clock { errno }),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
-
-    fn spin_until(t_ns: u64) {
-        while now_ns() < t_ns {
-            std::hint::spin_loop();
-        }
-    }
-
-    #[test]
-    fn now_is_monotonic_and_nonzero() {
-        let a = now_ns();
-        let b = now_ns();
-        assert!(a > 0);
-        assert!(b >= a);
-    }
-
-    #[test]
-    fn sleep_until_past_returns_ok() {
-        assert!(sleep_until_ns(0).is_ok());
-        let t = now_ns() + 100_000;
-        sleep_until_ns(t).unwrap();
-        assert!(now_ns() >= t);
-    }
 
     #[test]
     fn two_hundred_ticks_on_grid() {
@@ -318,49 +251,76 @@ mod tests {
 
     #[test]
     fn skip_counts_overrun_and_reanchors_on_grid() {
-        // 10 ms period: the overrun ends mid-period, leaving 5 ms of slack before the fourth
-        // deadline so scheduler noise cannot change the count.
+        // On the scripted clock the overrun is exactly what the test says:
+        // no scheduler noise can add or hide a deadline.
+        use crate::clock::ManualClock;
         let period = 10 * MS;
-        let mut timer = PeriodicTimer::new(period, OverrunPolicy::Skip);
+        let mut c = ManualClock::new(0);
+        let mut timer = PeriodicTimer::start_at(period, period, OverrunPolicy::Skip);
         let t0 = timer.t0_ns();
-        let first = timer.wait();
-        let base_missed = first.missed;
-        // Overrun: spin 3.5 periods past this tick's deadline, covering 3 deadlines.
-        spin_until(first.deadline_ns + period * 7 / 2);
-        let tick = timer.wait();
+        let first = timer.wait_on(&mut c);
+        assert_eq!(
+            (first.deadline_ns, first.missed, first.woke_ns),
+            (t0, 0, t0)
+        );
+        // Overrun: the body runs 3.5 periods past this tick's deadline,
+        // covering the next 3 deadlines.
+        c.advance(period * 7 / 2);
+        let sleeps = c.sleeps();
+        let tick = timer.wait_on(&mut c);
         assert_eq!(tick.missed, 3);
         assert_eq!(tick.deadline_ns, first.deadline_ns + 4 * period);
-        assert_eq!((tick.deadline_ns - t0) % period, 0);
         assert_eq!(tick.grid_index, first.grid_index + 4);
         assert_eq!(tick.cycle, 1);
-        assert_eq!(timer.missed_total(), base_missed + 3);
+        // It slept to the re-anchored deadline, once, and woke on it.
+        assert_eq!(c.sleeps(), sleeps + 1);
+        assert_eq!(
+            (tick.woke_ns, tick.wakeup_latency_ns),
+            (tick.deadline_ns, 0)
+        );
+        assert_eq!(timer.missed_total(), 3);
+        // A body that ends exactly on a deadline has missed that deadline too.
+        c.advance(2 * period);
+        let on_edge = timer.wait_on(&mut c);
+        assert_eq!(on_edge.missed, 2);
+        assert_eq!(on_edge.deadline_ns, tick.deadline_ns + 3 * period);
+        assert_eq!(timer.missed_total(), 5);
         // The next deadline is in the future and still on the grid.
         let next = timer.next_deadline_ns();
-        assert!(next > now_ns());
+        assert!(next > c.peek_ns());
         assert_eq!((next - t0) % period, 0);
     }
 
     #[test]
     fn catch_up_returns_each_missed_deadline_late() {
+        use crate::clock::ManualClock;
         let period = 10 * MS;
-        let mut timer = PeriodicTimer::new(period, OverrunPolicy::CatchUp);
-        let first = timer.wait();
-        let spin_end = first.deadline_ns + period * 7 / 2;
-        spin_until(spin_end);
-        // The three deadlines covered by the overrun come back one per wait, in order, each
-        // late (woken after the overrun ended) and none counted as missed.
+        let mut c = ManualClock::new(0);
+        let mut timer = PeriodicTimer::start_at(period, period, OverrunPolicy::CatchUp);
+        let first = timer.wait_on(&mut c);
+        c.advance(period * 7 / 2);
+        let overrun_end = c.peek_ns();
+        let sleeps = c.sleeps();
+        // The three deadlines covered by the overrun come back one per wait,
+        // in order, at once (no sleep), each as late as the overrun made it
+        // and none counted as missed.
         for k in 1..=3u64 {
-            let tick = timer.wait();
+            let tick = timer.wait_on(&mut c);
             assert_eq!(tick.deadline_ns, first.deadline_ns + k * period);
             assert_eq!(tick.missed, 0);
-            assert!(tick.woke_ns >= spin_end);
-            assert!(tick.wakeup_latency_ns >= spin_end - tick.deadline_ns);
+            assert_eq!(tick.woke_ns, overrun_end);
+            assert_eq!(tick.wakeup_latency_ns, overrun_end - tick.deadline_ns);
         }
+        assert_eq!(c.sleeps(), sleeps, "a passed deadline needs no sleep");
         assert_eq!(timer.missed_total(), 0);
-        // Caught up: the fourth is back on the grid.
-        let tick = timer.wait();
+        // Caught up: the fourth is back on the grid, slept to and on time.
+        let tick = timer.wait_on(&mut c);
         assert_eq!(tick.deadline_ns, first.deadline_ns + 4 * period);
-        assert!(tick.woke_ns >= tick.deadline_ns);
+        assert_eq!(
+            (tick.woke_ns, tick.wakeup_latency_ns),
+            (tick.deadline_ns, 0)
+        );
+        assert_eq!(c.sleeps(), sleeps + 1);
     }
 
     #[test]

@@ -1,20 +1,21 @@
 //! When the bridges of a two-host deployment let a run start.
 //!
 //! A bridge that has just seen a process appear discovers (opens or
-//! re-offers services), and while it does it cannot propagate: inbound
-//! frames beyond the carrier's inbox (64) are lost. So the starter does
-//! not count a bridge as ready on its first `Ready` beat, as it once did,
-//! but waits until every bridge's newest beat is `Ready` and fresh, and has
-//! stayed so, with the other processes ready, for a hold time. A bridge
-//! says `Starting` before each discovery after a change; one that is
-//! discovering sends no beat at all, so its last one goes stale.
+//! re-offers services) and carries the new services only after that (its
+//! discovery runs beside its data path, which it no longer holds). So the
+//! starter does not count a bridge as ready on its first `Ready` beat, as
+//! it once did, but waits until every bridge's newest beat is `Ready` and
+//! fresh, and has stayed so, with the other processes ready, for a hold
+//! time: a bridge says `Starting` until nothing changed for 200 ms after
+//! the last discovery that changed what it carries; one that stopped
+//! beating goes stale.
 
 /// A bridge beats every 100 ms; a newer beat than this is expected.
 pub const FRESH_NS: u64 = 150_000_000;
 /// How long everything must have been ready before the start is issued:
 /// a bridge notices a process's new services at its next check (within
-/// 100 ms), then discovers (tens of ms, more under load), and its
-/// `Starting` beat crosses only after that.
+/// 100 ms), then discovers (tens of ms, more under load), and only then
+/// says `Starting` until it has settled.
 pub const HOLD_NS: u64 = 400_000_000;
 
 #[derive(Debug, Clone, Copy)]

@@ -101,10 +101,5 @@ impl ToWire for FeedbackOut {
 
 /// `ptdpc::PcMode` as carried in the samples' `pc_mode` field.
 pub fn wire_mode(mode: ptdpc::PcMode) -> u32 {
-    let w = match mode {
-        ptdpc::PcMode::Off => protocol::WirePcMode::Off,
-        ptdpc::PcMode::Ptdpc => protocol::WirePcMode::Ptdpc,
-        ptdpc::PcMode::Tdpa => protocol::WirePcMode::Tdpa,
-    };
-    w.to_wire()
+    protocol::WirePcMode::from(mode).to_wire()
 }

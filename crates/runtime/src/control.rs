@@ -12,7 +12,7 @@ use protocol::{
 };
 
 use crate::bridge_watch::BridgeWatch;
-use crate::iox::{Pub, Sub, publish};
+use crate::iox::{Pub, Sub, Wake, publish};
 use crate::{ProcessOpts, RuntimeError};
 use rt::signals;
 
@@ -50,6 +50,8 @@ pub trait Control {
 #[derive(Debug)]
 pub struct Ctl {
     status: Pub<StatusSample>,
+    /// A bridge's wake for `status`, so heartbeats cross at once.
+    status_wake: Wake,
     control: Sub<ControlSample>,
     role: Role,
     pid: u32,
@@ -69,6 +71,7 @@ impl Ctl {
     ) -> Result<Self, RuntimeError> {
         Ok(Self {
             status: open_publisher(node, namespace, SERVICE_STATUS, &ServiceQos::STATUS)?,
+            status_wake: Wake::open(node, namespace, SERVICE_STATUS),
             control: open_subscriber(node, namespace, SERVICE_CONTROL, &ServiceQos::CONTROL)?,
             role,
             pid: std::process::id(),
@@ -81,7 +84,7 @@ impl Ctl {
 
     fn publish_beat(&mut self, b: &Beat) -> bool {
         self.next_ns = b.t_ns.saturating_add(self.period_ns);
-        publish(
+        let sent = publish(
             &self.status,
             StatusSample {
                 t_ns: b.t_ns,
@@ -94,14 +97,18 @@ impl Ctl {
                 rejected: b.rejected,
                 run_id: self.run_id,
             },
-        )
+        );
+        if sent {
+            self.status_wake.notify();
+        }
+        sent
     }
 
     /// Announces readiness until a start command for this run arrives.
     ///
     /// With `opts.start_now` (no supervisor), it also watches the peers'
     /// heartbeats and, once the other roles are ready (the shim only when
-    /// the deployment has one, and `opts.bridges` bridges that carry every
+    /// the deployment has one, and `deploy.bridges()` bridges that carry every
     /// hop when it spans two hosts), issues the start
     /// command itself (`start_at` 50 ms ahead); the returned publisher holds
     /// it in the control service's history for peers that join later, so it
@@ -110,6 +117,7 @@ impl Ctl {
         &mut self,
         node: &Node<ipc::Service>,
         opts: &ProcessOpts,
+        deploy: &config::Deploy,
         timeout_s: f64,
     ) -> Result<(Start, Option<Pub<ControlSample>>), RuntimeError> {
         let default_duration_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
@@ -125,7 +133,7 @@ impl Ctl {
         };
         let mut seen = [false; 3];
         // Bridged: both hosts' bridges, settled after every process appeared.
-        let mut bridges = BridgeWatch::new(opts.bridges);
+        let mut bridges = BridgeWatch::new(deploy.bridges());
         let mut leader: Option<Pub<ControlSample>> = None;
         let began = rt::now_ns();
         loop {
@@ -184,7 +192,8 @@ impl Ctl {
                 }
                 let own = role_index(self.role.to_wire());
                 // Without a shim (`deploy.shim = "none"`) only the other side is awaited.
-                let awaited = |i: usize| Some(i) != own && (opts.with_shim || i != SHIM_INDEX);
+                let awaited =
+                    |i: usize| Some(i) != own && (deploy.shim.has_shim() || i != SHIM_INDEX);
                 let others = seen.iter().enumerate().all(|(i, s)| *s || !awaited(i));
                 let all = bridges.settled(others, now);
                 if all && leader.is_none() {
@@ -206,6 +215,9 @@ impl Ctl {
                             issued_ns: rt::now_ns(),
                         },
                     );
+                    // The far host's processes place the start 50 ms ahead:
+                    // the bridge sends it now, not at its next poll.
+                    Wake::open(node, &opts.namespace, SERVICE_CONTROL).notify();
                     leader = Some(p);
                 }
             }

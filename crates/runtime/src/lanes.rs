@@ -2,8 +2,8 @@
 //! (drain, count, validate, measure) and the one send path (publish,
 //! count, mark the sequence number), whatever the sample type and port.
 
-use protocol::{Hop, Limits, Validator, Wire};
-use record::hist::Hist;
+use protocol::{Hop, Limits, RxCounts, Validator, Wire};
+use record::Hist;
 use record::hops::{HopRx, HopTx, RxStats};
 use record::seqmap::SeqMap;
 use record::tap::{SampleEvent, TapEnd, TapRx, TapTx, tap};
@@ -109,6 +109,17 @@ impl<T: Wire, P: Inbox<T>> RxLane<T, P> {
 
     pub fn rejected(&self) -> u64 {
         self.validator.counts().total()
+    }
+
+    /// The lane's live counters.
+    #[inline]
+    pub fn counts(&self) -> RxCounts {
+        RxCounts {
+            received: self.stats.received,
+            duplicates: self.stats.seen.duplicates(),
+            reordered: self.stats.seen.reordered(),
+            rejected: self.rejected(),
+        }
     }
 
     pub fn connect(&mut self) {

@@ -27,21 +27,9 @@ pub struct ProcessOpts {
     /// The process's global allocator, to count allocations that reached the
     /// system allocator in the steady state.
     pub alloc: Option<&'static rtalloc::RtAlloc>,
-    /// Stream the telemetry rows to CSV (master and slave).
-    pub write_rows: bool,
     /// Live statistics (interval `.hlog`, `<role>-snapshot.json`) every this
     /// many seconds; `None`: the config's `runtime.hlog_interval_s`.
     pub live_interval_s: Option<f64>,
-    /// The deployment has a shim (`deploy.shim`): the sides publish and
-    /// subscribe the hops through it; without one they meet on
-    /// `command/master_to_slave` and `feedback/slave_to_master`, and the
-    /// start handshake does not wait for a shim.
-    pub with_shim: bool,
-    /// Bridges the start handshake waits for (`deploy.bridged`: one per
-    /// host, 2), each reporting `Ready` on `status` once it carries every
-    /// hop of the deployment and has settled, so the run never starts on a
-    /// half-open path nor into a bridge's discovery (`bridge_watch`).
-    pub bridges: usize,
     /// Record every sample sent and received, every row and the interval
     /// statistics into this MCAP file (implies the rows).
     pub record: Option<PathBuf>,
@@ -59,10 +47,7 @@ impl ProcessOpts {
             start_now: false,
             duration_s: 0.0,
             alloc: None,
-            write_rows: true,
             live_interval_s: None,
-            with_shim: true,
-            bridges: 0,
             record: None,
         }
     }

@@ -7,8 +7,8 @@
 
 use config::Experiment;
 use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role};
+use record::Hist;
 use record::files::{result_path, write_json_atomic};
-use record::hist::Hist;
 use record::live::live;
 use record::loop_timing::LoopRecorder;
 use record::recording::{Recorder, RecordingMeta};
@@ -25,7 +25,7 @@ use teleop::Device;
 use crate::codec::{FromWire, ToWire, wire_mode};
 use crate::control::{Beat, Control, Ctl, Start};
 use crate::iox::{self, IoxInbox, IoxOutbox};
-use crate::process_loop::{self, LoopEnd, LoopSpec, Schedule, Work, counter_names};
+use crate::process_loop::{self, LoopEnd, LoopSpec, Schedule, Work};
 use crate::shim::{LinkDirection, Shim};
 use crate::side::{Side, SidePorts};
 use crate::{ProcessOpts, RuntimeError};
@@ -60,7 +60,7 @@ fn recorder(
         RecordingMeta {
             role,
             incarnation: opts.incarnation,
-            mode: opts.pc.name().to_string(),
+            mode: opts.pc,
             namespace: opts.namespace.clone(),
             config_toml: exp.resolved_toml(),
         },
@@ -130,7 +130,7 @@ pub fn loop_spec(
 
 /// Runs a side process (`role` master or slave) over any device. The
 /// runtime knows no scenario: the caller picks the device (the CLI does,
-/// from the config's `[scenario] kind`, through `teleop::dispatch`).
+/// from the config's `[scenario] kind`, through `teleop::with_scenario!`).
 pub fn run_side<D>(
     exp: &Experiment,
     opts: &ProcessOpts,
@@ -143,7 +143,7 @@ where
     D::Out: ToWire,
     D::Row: Serialize + Send + teleop::Probes + 'static,
 {
-    let [m_rx, m_tx, s_rx, s_tx] = Hop::of_sides(opts.with_shim);
+    let [m_rx, m_tx, s_rx, s_tx] = Hop::of_sides(exp.deploy.shim.has_shim());
     let (rx_hop, tx_hop, own_hz, peer_hz, e2e) = match role {
         Role::Master => (m_rx, m_tx, exp.master_hz, exp.slave_hz, "feedback_e2e"),
         Role::Slave => (s_rx, s_tx, exp.slave_hz, exp.master_hz, "command_e2e"),
@@ -159,7 +159,7 @@ where
         tx_hop,
         tx_seq_capacity: SeqMap::capacity_for(opts.duration_s, own_hz),
     };
-    let with_rows = opts.write_rows || opts.record.is_some();
+    let with_rows = exp.output.telemetry || opts.record.is_some();
     let (producer, drain): (_, Option<Box<dyn RowDrain>>) = if with_rows {
         let (p, c) = ring::<StepRow<D::Row>>(ring_len(own_hz));
         let csv = result_path(&opts.result_dir, role, opts.incarnation, "csv");
@@ -213,7 +213,7 @@ type IoxShim = Shim<
 /// Runs the shim process.
 pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, RuntimeError> {
     let role = Role::Shim;
-    if !opts.with_shim {
+    if !exp.deploy.shim.has_shim() {
         return Err(RuntimeError::Other(
             "deploy.shim = \"none\": this deployment has no shim".into(),
         ));
@@ -374,11 +374,11 @@ impl Shell {
     ) -> Result<Ran, RuntimeError> {
         let role = self.role;
         let mut timing = LoopRecorder::new(role.name())?;
-        let names = counter_names(work);
+        let layout = work.counters();
         let (side, reader) = {
             let mut hists: Vec<&mut Hist> = timing.hists_mut().into_iter().collect();
             hists.extend(work.hists_mut());
-            live(&mut hists, names)?
+            live(&mut hists, layout)?
         };
         let r = &exp.realtime;
         let writer = Writer::start(
@@ -407,9 +407,12 @@ impl Shell {
         // After the writer exists: it must not inherit the loop's priority.
         let (mut realtime, _dma) = apply_rt(role, exp);
         self.ctl.flags = rt_flags(&realtime);
-        let (start, _leader) =
-            self.ctl
-                .wait_for_start(&self.node, opts, exp.runtime.startup_timeout_s)?;
+        let (start, _leader) = self.ctl.wait_for_start(
+            &self.node,
+            opts,
+            &exp.deploy,
+            exp.runtime.startup_timeout_s,
+        )?;
         let wall_start = wall_time_of(start.start_at_ns);
         writer.started(start.start_at_ns);
         let end = process_loop::run(
@@ -456,7 +459,7 @@ impl Ran {
             pid: std::process::id(),
             incarnation: opts.incarnation,
             run_id: self.start.run_id,
-            pc: opts.pc.name().into(),
+            pc: opts.pc,
             namespace: opts.namespace.clone(),
             start_at_ns: self.start.start_at_ns,
             duration_ns: self.start.duration_ns,
@@ -561,7 +564,7 @@ fn apply_rt(role: Role, exp: &Experiment) -> (RtRecord, Option<CpuDmaLatency>) {
         Err(_) => None,
     };
     for what in &not_applied {
-        eprintln!("{role}: warning: not applied: {what}");
+        eprintln!("{role}: warning: not applied: {what}; {}", effect(what));
     }
     let rec = RtRecord {
         requested_core: core,
@@ -579,6 +582,25 @@ fn apply_rt(role: Role, exp: &Experiment) -> (RtRecord, Option<CpuDmaLatency>) {
     (rec, dma)
 }
 
+/// What the loop loses when the setting `what` (an `RtApplied::not_applied`
+/// entry) is missing: the reason alone does not tell a user whether the run
+/// is still worth anything.
+fn effect(what: &str) -> &'static str {
+    if what.starts_with("SCHED_FIFO") {
+        "the loop runs time-shared (SCHED_OTHER): any busy process can delay its cycles"
+    } else if what.starts_with("mlockall") {
+        "memory stays pageable: a page fault can stall a cycle"
+    } else if what.starts_with("pin to core") {
+        "the loop may migrate between cores"
+    } else if what.starts_with("cpu_dma_latency") {
+        "idle CPUs may sleep deeply and wake the loop late"
+    } else if what.starts_with("stack prefault") {
+        "a deeper call than prefaulted may page-fault in the loop"
+    } else {
+        "timing may be worse than configured"
+    }
+}
+
 fn rt_flags(r: &RtRecord) -> u32 {
     let mut f = 0;
     if r.policy == "SCHED_FIFO" {
@@ -593,6 +615,20 @@ fn rt_flags(r: &RtRecord) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_real_time_warning_says_what_the_loop_loses() {
+        let fallback = effect("something new");
+        for what in [
+            "SCHED_FIFO 80: EPERM",
+            "mlockall: ENOMEM",
+            "pin to core 3: core not in this thread's allowed set",
+            "cpu_dma_latency 0 µs: /dev/cpu_dma_latency: denied",
+            "stack prefault 256 KiB: only 8 KiB",
+        ] {
+            assert_ne!(effect(what), fallback, "{what}");
+        }
+    }
 
     #[test]
     fn period_matches_the_simulator() {

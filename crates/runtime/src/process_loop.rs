@@ -24,9 +24,9 @@
 //! CLOCK_MONOTONIC and iceoryx2 in the processes and on a scripted clock in
 //! the unit tests. It allocates nothing and takes no lock.
 
-use protocol::ProcState;
-use record::hist::Hist;
-use record::live::{LiveCounters, LiveSide};
+use protocol::{Counters, ProcState};
+use record::Hist;
+use record::live::LiveSide;
 use record::loop_timing::LoopRecorder;
 use record::result::StopReason;
 use rt::{Clock, OverrunPolicy, PeriodicTimer, Wake};
@@ -106,18 +106,14 @@ pub trait Work {
     fn state(&self) -> ProcState;
     /// Samples rejected by validation so far, all inputs.
     fn rejected(&self) -> u64;
-    /// Names of the work's live counters, in [`Work::store_counters`] order.
-    fn counter_names(&self) -> Vec<String>;
-    /// Stores the work's counters from index `first` on.
-    fn store_counters(&self, c: &LiveCounters, first: usize);
+    /// The work's live counters now, per hop and link direction it has
+    /// (the loop fills in its own three). Allocates nothing.
+    fn counters(&self) -> Counters;
     /// Every histogram the work records into (for the live intervals).
     fn hists_mut(&mut self) -> Vec<&mut Hist>;
     /// Attaches every port to its peers (just before the first wake).
     fn connect(&mut self);
 }
-
-/// The loop's own live counters, ahead of the work's.
-pub const LOOP_COUNTERS: [&str; 3] = ["cycles", "missed_deadlines", "rejected"];
 
 /// How the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -254,11 +250,12 @@ pub fn run<C: Clock, K: Control, W: Work>(
             timing.on_done(woke_ns, clock.now_ns());
         }
         if let Some(l) = live {
-            let c = &l.counters;
-            c.set(0, timing.cycles());
-            c.set(1, timing.missed());
-            c.set(2, work.rejected());
-            work.store_counters(c, LOOP_COUNTERS.len());
+            l.counters.store(&Counters {
+                cycles: timing.cycles(),
+                missed_deadlines: timing.missed(),
+                rejected: work.rejected(),
+                ..work.counters()
+            });
         }
         if stopped_by == StopReason::Control {
             break;
@@ -271,13 +268,6 @@ pub fn run<C: Clock, K: Control, W: Work>(
         steady: steady.finish(),
         sleep_errors: timer.sleep_errors(),
     }
-}
-
-/// The live counter names of a loop running `work`.
-pub fn counter_names<W: Work>(work: &W) -> Vec<String> {
-    let mut v: Vec<String> = LOOP_COUNTERS.iter().map(|s| s.to_string()).collect();
-    v.extend(work.counter_names());
-    v
 }
 
 #[cfg(test)]

@@ -7,9 +7,9 @@
 //! spins the last stretch, so it leaves within about a microsecond).
 
 use link::{DelayLine, LinkModel, LinkParams, Verdict};
-use protocol::{ProcState, Wire};
-use record::hist::{Hist, HistDump, MAX_LATENCY_NS};
-use record::live::LiveCounters;
+use protocol::{Counters, LinkCounts, ProcState, Wire};
+use record::Hist;
+use record::hist::{HistDump, MAX_LATENCY_NS};
 use record::result::{LinkRecord, ShimRecord};
 use record::seqfile::{Direction, LinkSeq};
 use record::seqmap::{SeqMap, SeqSet};
@@ -174,12 +174,21 @@ impl<T: Wire, I: Inbox<T>, O: Outbox<T>> LinkDirection<T, I, O> {
         (seq, LinkRecord::from(stats))
     }
 
-    fn store_counters(&self, c: &LiveCounters, i: usize) {
+    /// This direction's hops and link, into `c`.
+    #[inline]
+    fn add_counters(&self, c: &mut Counters) {
         let l = &self.link;
-        c.set(i, l.offered.count());
-        c.set(i + 1, l.lost.count());
-        c.set(i + 2, l.overflow.count());
-        c.set(i + 3, l.line.len() as u64);
+        c.sent.insert(self.tx.stats.hop, self.tx.stats.sent);
+        c.received.insert(self.rx.stats.hop, self.rx.counts());
+        c.insert_link(
+            self.direction,
+            LinkCounts {
+                offered: l.offered.count(),
+                lost: l.lost.count(),
+                overflow: l.overflow.count(),
+                in_flight: l.line.len() as u64,
+            },
+        );
     }
 }
 
@@ -270,42 +279,12 @@ where
         self.forward.rx.rejected() + self.backward.rx.rejected()
     }
 
-    fn counter_names(&self) -> Vec<String> {
-        let mut v = Vec::new();
-        for d in [&self.forward.tx.stats.hop, &self.backward.tx.stats.hop] {
-            v.push(format!("{}_sent", d.name()));
-        }
-        for h in [self.forward.rx.stats.hop, self.backward.rx.stats.hop] {
-            for what in ["received", "duplicates", "reordered", "rejected"] {
-                v.push(format!("{}_{what}", h.name()));
-            }
-        }
-        for dir in [self.forward.direction, self.backward.direction] {
-            for what in ["offered", "lost", "overflow", "in_flight"] {
-                v.push(format!("{}_{what}", dir.name()));
-            }
-        }
-        v
-    }
-
     #[inline]
-    fn store_counters(&self, c: &LiveCounters, first: usize) {
-        let (f, b) = (&self.forward, &self.backward);
-        c.set(first, f.tx.stats.sent);
-        c.set(first + 1, b.tx.stats.sent);
-        let mut i = first + 2;
-        for (rx, rejected) in [
-            (&f.rx.stats, f.rx.rejected()),
-            (&b.rx.stats, b.rx.rejected()),
-        ] {
-            c.set(i, rx.received);
-            c.set(i + 1, rx.seen.duplicates());
-            c.set(i + 2, rx.seen.reordered());
-            c.set(i + 3, rejected);
-            i += 4;
-        }
-        f.store_counters(c, i);
-        b.store_counters(c, i + 4);
+    fn counters(&self) -> Counters {
+        let mut c = Counters::default();
+        self.forward.add_counters(&mut c);
+        self.backward.add_counters(&mut c);
+        c
     }
 
     fn hists_mut(&mut self) -> Vec<&mut Hist> {

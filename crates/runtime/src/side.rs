@@ -2,9 +2,9 @@
 //! sample from the peer, step the device on each cycle, publish its output,
 //! stream its telemetry row.
 
-use protocol::{Hop, ProcState, Wire};
-use record::hist::{Hist, HistDump, MAX_E2E_NS};
-use record::live::LiveCounters;
+use protocol::{Counters, Hop, ProcState, Wire};
+use record::Hist;
+use record::hist::{HistDump, MAX_E2E_NS};
 use record::ring::Producer;
 use record::tap::StepRow;
 use rt::Clock;
@@ -191,24 +191,12 @@ where
         self.rx.rejected()
     }
 
-    fn counter_names(&self) -> Vec<String> {
-        let (tx, rx) = (self.tx.stats.hop.name(), self.rx.stats.hop.name());
-        vec![
-            format!("{tx}_sent"),
-            format!("{rx}_received"),
-            format!("{rx}_duplicates"),
-            format!("{rx}_reordered"),
-            format!("{rx}_rejected"),
-        ]
-    }
-
     #[inline]
-    fn store_counters(&self, c: &LiveCounters, first: usize) {
-        c.set(first, self.tx.stats.sent);
-        c.set(first + 1, self.rx.stats.received);
-        c.set(first + 2, self.rx.stats.seen.duplicates());
-        c.set(first + 3, self.rx.stats.seen.reordered());
-        c.set(first + 4, self.rx.rejected());
+    fn counters(&self) -> Counters {
+        let mut c = Counters::default();
+        c.sent.insert(self.tx.stats.hop, self.tx.stats.sent);
+        c.received.insert(self.rx.stats.hop, self.rx.counts());
+        c
     }
 
     fn hists_mut(&mut self) -> Vec<&mut Hist> {

@@ -19,7 +19,7 @@ use runtime::codec::wire_mode;
 use runtime::control::{Beat, Control, Start};
 use runtime::mem::{FnInbox, channel};
 use runtime::process::loop_spec;
-use runtime::process_loop::{self, Work, counter_names};
+use runtime::process_loop::{self, Work};
 use runtime::shim::{LinkDirection, Shim};
 use runtime::side::{Side, SidePorts};
 use runtime::steady::SteadyCounts;
@@ -68,11 +68,11 @@ fn run<W: Work>(role: Role, mut work: W, secs: f64) -> (SteadyCounts, u64) {
     };
     let spec = loop_spec(role, &exp(), &opts).unwrap();
     let mut timing = LoopRecorder::new(role.name()).unwrap();
-    let names = counter_names(&work);
+    let layout = work.counters();
     let (side, _reader) = {
         let mut hists: Vec<_> = timing.hists_mut().into_iter().collect();
         hists.extend(work.hists_mut());
-        record::live::live(&mut hists, names).unwrap()
+        record::live::live(&mut hists, layout).unwrap()
     };
     let mut clock = ManualClock::new(T0 - 10_000_000)
         .with_latency(20_000)

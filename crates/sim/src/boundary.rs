@@ -41,16 +41,7 @@ pub enum PdMode {
     Sum,
 }
 
-impl PdMode {
-    pub const ALL: [PdMode; 2] = [PdMode::Difference, PdMode::Sum];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            PdMode::Difference => "difference",
-            PdMode::Sum => "sum",
-        }
-    }
-}
+names::names!(PdMode { Difference => "difference", Sum => "sum" });
 
 /// What one search found.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,3 +12,4 @@ pub mod perturb;
 pub mod sweep;
 
 pub use engine::{SimError, SimRun, simulate, simulate_as};
+pub use sweep::ScenarioSweep;

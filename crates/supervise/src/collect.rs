@@ -26,7 +26,7 @@ use crate::safe_state::{SafeState, safe_state_s, safe_state_spans};
 /// One entry of `faults` in report.json.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Fault {
-    pub pc: String,
+    pub pc: PcMode,
     pub process: Role,
     /// Incarnation that failed (0 = first start).
     pub incarnation: u32,
@@ -421,12 +421,12 @@ fn link_json(sh: &[&ProcessResult], m: &[&ProcessResult], s: &[&ProcessResult]) 
 /// still on at or after the fault (same rule as `safe_state_s`).
 fn annotate_safe_states<S: Scenario>(run: &mut ModeRun<S>, master_dt: f64, slave_dt: f64) {
     let master = safe_state_spans(
-        "master",
+        Role::Master,
         run.master.iter().map(|r| (r.t_s(), r.watchdog())),
         master_dt,
     );
     let slave = safe_state_spans(
-        "slave",
+        Role::Slave,
         run.slave.iter().map(|r| (r.t_s(), r.watchdog())),
         slave_dt,
     );

@@ -2,6 +2,7 @@
 //! feedback watchdog (feedback ramped to zero) and the slave's command
 //! watchdog (steering held, vehicle stopped), per side and per fault.
 
+use protocol::Role;
 use serde::Serialize;
 
 /// One stretch of a side's safe state, from its telemetry's `watchdog`
@@ -9,8 +10,8 @@ use serde::Serialize;
 /// slave's command watchdog (steering held, vehicle stopped).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SafeState {
-    /// "master" or "slave".
-    pub side: String,
+    /// The master or the slave.
+    pub side: Role,
     /// Run time of the first row with the watchdog set, s.
     pub from_s: f64,
     /// Run time of the first row after it with the watchdog clear; `None`:
@@ -28,7 +29,7 @@ pub struct SafeState {
 /// Every safe-state stretch in `rows` (`(t_s, watchdog)` in time order, one
 /// row per `dt_s`).
 pub fn safe_state_spans(
-    side: &str,
+    side: Role,
     rows: impl Iterator<Item = (f64, u8)>,
     dt_s: f64,
 ) -> Vec<SafeState> {
@@ -41,7 +42,7 @@ pub fn safe_state_spans(
             (None, true) => open = Some(t),
             (Some(from_s), false) => {
                 out.push(SafeState {
-                    side: side.into(),
+                    side,
                     from_s,
                     to_s: Some(t),
                     duration_s: t - from_s,
@@ -54,7 +55,7 @@ pub fn safe_state_spans(
     }
     if let (Some(from_s), Some(t1)) = (open, last_t) {
         out.push(SafeState {
-            side: side.into(),
+            side,
             from_s,
             to_s: None,
             duration_s: t1 + dt_s - from_s,
@@ -93,14 +94,14 @@ mod tests {
     #[test]
     fn spans_from_the_watchdog_column() {
         let rows = [(0.0, 0), (0.2, 1), (0.4, 1), (0.6, 0), (0.8, 1), (1.0, 1)];
-        let s = safe_state_spans("slave", rows.into_iter(), 0.2);
+        let s = safe_state_spans(Role::Slave, rows.into_iter(), 0.2);
         assert_eq!(s.len(), 2);
         assert_eq!((s[0].from_s, s[0].to_s), (0.2, Some(0.6)));
         assert!((s[0].duration_s - 0.4).abs() < 1e-12);
         // Still set on the last row: held to the end of that row.
         assert_eq!((s[1].from_s, s[1].to_s), (0.8, None));
         assert!((s[1].duration_s - 0.4).abs() < 1e-12);
-        assert!(safe_state_spans("m", [(0.0, 0)].into_iter(), 1e-3).is_empty());
+        assert!(safe_state_spans(Role::Master, [(0.0, 0)].into_iter(), 1e-3).is_empty());
     }
 
     #[test]

@@ -145,14 +145,67 @@ fn run_mode<S: Scenario>(
     control: &Pub<ControlSample>,
 ) -> Result<ModeRun<S>, SuperviseError> {
     let wall = std::time::Instant::now();
-    let spawn = |role: Role, incarnation: u32| -> Result<Child, SuperviseError> {
+    let spawner = Spawner {
+        opts,
+        mode,
+        run_id,
+        dir,
+    };
+    // Old heartbeats (a previous mode's children) must not count as ready.
+    while let Ok(Some(_)) = status.receive() {}
+
+    let mut procs = spawner.spawn_all()?;
+    if let Err(e) = wait_ready(exp, &mut procs, status) {
+        kill_all(&mut procs);
+        return Err(e);
+    }
+
+    let duration_ns = (opts.duration_s * 1e9).round() as u64;
+    let start_at_ns = publish_start(control, run_id, duration_ns);
+    let end_ns = start_at_ns + duration_ns;
+    let mut watch = Watch {
+        exp,
+        spawner: &spawner,
+        start_at_ns,
+        end_ns,
+        hard_end_ns: end_ns + ((exp.runtime.startup_timeout_s + 5.0) * 1e9) as u64,
+        faults: Vec::new(),
+        interrupted: false,
+        stop_sent_ns: None,
+    };
+    watch.until_all_exited(&mut procs, status, control);
+    let incarnations: Vec<(Role, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
+    collect::collect::<S>(
+        exp,
+        mode,
+        dir,
+        &incarnations,
+        watch.faults,
+        watch.interrupted,
+        wall.elapsed().as_secs_f64(),
+    )
+}
+
+/// How one mode's children are started.
+struct Spawner<'a> {
+    opts: &'a SupervisorOpts,
+    mode: PcMode,
+    run_id: u64,
+    dir: &'a Path,
+}
+
+impl Spawner<'_> {
+    /// Starts `role`'s `incarnation`, its stdout into
+    /// `<dir>/<role>-<incarnation>.log`.
+    fn spawn(&self, role: Role, incarnation: u32) -> Result<Child, SuperviseError> {
+        let (opts, dir) = (self.opts, self.dir);
         let log = dir.join(format!("{}-{incarnation}.log", role.name()));
         let out = std::fs::File::create(&log).map_err(|e| SuperviseError::io(&log, e))?;
         let mut cmd = Command::new(&opts.exe);
         cmd.arg(role.name())
-            .args(["--pc", mode.name()])
+            .args(["--pc", self.mode.name()])
             .args(["--namespace", &opts.namespace])
-            .args(["--run-id", &run_id.to_string()])
+            .args(["--run-id", &self.run_id.to_string()])
             .arg("--result-dir")
             .arg(dir)
             .args(["--incarnation", &incarnation.to_string()])
@@ -173,33 +226,35 @@ fn run_mode<S: Scenario>(
             role: role.name(),
             source,
         })
-    };
-    // Old heartbeats (a previous mode's children) must not count as ready.
-    while let Ok(Some(_)) = status.receive() {}
-
-    let mut procs = Vec::new();
-    for role in Role::PROCESSES {
-        let child = match spawn(role, 0) {
-            Ok(c) => c,
-            Err(e) => {
-                kill_all(&mut procs);
-                return Err(e);
-            }
-        };
-        procs.push(Proc {
-            role,
-            child: Some(child),
-            incarnation: 0,
-            restarts: 0,
-            ready: false,
-        });
-    }
-    if let Err(e) = wait_ready(exp, &mut procs, status) {
-        kill_all(&mut procs);
-        return Err(e);
     }
 
-    let duration_ns = (opts.duration_s * 1e9).round() as u64;
+    /// The first incarnation of every process, in [`Role::PROCESSES`]
+    /// order; when one cannot start, those already started are killed.
+    fn spawn_all(&self) -> Result<Vec<Proc>, SuperviseError> {
+        let mut procs = Vec::new();
+        for role in Role::PROCESSES {
+            let child = match self.spawn(role, 0) {
+                Ok(c) => c,
+                Err(e) => {
+                    kill_all(&mut procs);
+                    return Err(e);
+                }
+            };
+            procs.push(Proc {
+                role,
+                child: Some(child),
+                incarnation: 0,
+                restarts: 0,
+                ready: false,
+            });
+        }
+        Ok(procs)
+    }
+}
+
+/// Publishes the common start, [`START_LEAD_NS`] from now, and returns
+/// when it is.
+fn publish_start(control: &Pub<ControlSample>, run_id: u64, duration_ns: u64) -> u64 {
     let start_at_ns = rt::now_ns() + START_LEAD_NS;
     publish(
         control,
@@ -212,24 +267,58 @@ fn run_mode<S: Scenario>(
             issued_ns: rt::now_ns(),
         },
     );
-    let end_ns = start_at_ns + duration_ns;
-    // Children stop by themselves at the end; past this they are hung.
-    let hard_end_ns = end_ns + ((exp.runtime.startup_timeout_s + 5.0) * 1e9) as u64;
+    start_at_ns
+}
 
-    let mut faults: Vec<Fault> = Vec::new();
-    let mut interrupted = false;
-    let mut stop_sent_ns: Option<u64> = None;
-    loop {
-        // New subscribers (a restarted child) get the start command from the
-        // control history only when the publisher updates its connections.
-        let _ = control.update_connections();
-        while let Ok(Some(_)) = status.receive() {}
-        let now = rt::now_ns();
-        if signals::stop_requested() && stop_sent_ns.is_none() {
-            interrupted = true;
-            stop_sent_ns = Some(now);
-            forward_stop(&procs, control, run_id);
+/// One mode's children while the run goes: a failed exit becomes a
+/// [`Fault`] (and a restart, per `runtime.restart`), a signal is forwarded
+/// as a stop, children still running past their stop are killed.
+struct Watch<'a> {
+    exp: &'a Experiment,
+    spawner: &'a Spawner<'a>,
+    start_at_ns: u64,
+    end_ns: u64,
+    /// Children stop by themselves at the end; past this they are hung.
+    hard_end_ns: u64,
+    faults: Vec<Fault>,
+    interrupted: bool,
+    stop_sent_ns: Option<u64>,
+}
+
+impl Watch<'_> {
+    /// Watches until every child has exited (or the hung ones are killed).
+    fn until_all_exited(
+        &mut self,
+        procs: &mut [Proc],
+        status: &Sub<StatusSample>,
+        control: &Pub<ControlSample>,
+    ) {
+        loop {
+            // New subscribers (a restarted child) get the start command from the
+            // control history only when the publisher updates its connections.
+            let _ = control.update_connections();
+            while let Ok(Some(_)) = status.receive() {}
+            let now = rt::now_ns();
+            if signals::stop_requested() && self.stop_sent_ns.is_none() {
+                self.interrupted = true;
+                self.stop_sent_ns = Some(now);
+                forward_stop(procs, control, self.spawner.run_id);
+            }
+            if self.poll_children(procs, now) == 0 {
+                break;
+            }
+            let overdue = self.stop_sent_ns.is_some_and(|t| now > t + 5_000_000_000)
+                || now > self.hard_end_ns;
+            if overdue {
+                kill_hung(procs);
+                break;
+            }
+            wait_for_exit(procs, WATCH_MS);
         }
+    }
+
+    /// Reaps the children that exited; returns how many still run.
+    fn poll_children(&mut self, procs: &mut [Proc], now: u64) -> usize {
         let mut alive = 0;
         for p in procs.iter_mut() {
             let Some(child) = p.child.as_mut() else {
@@ -239,35 +328,8 @@ fn run_mode<S: Scenario>(
                 Ok(None) => alive += 1,
                 Ok(Some(st)) => {
                     p.child = None;
-                    if st.success() || interrupted {
-                        continue;
-                    }
-                    let at_s = now.saturating_sub(start_at_ns) as f64 * 1e-9;
-                    faults.push(Fault {
-                        pc: mode.name().into(),
-                        process: p.role,
-                        incarnation: p.incarnation,
-                        at_s,
-                        exit: describe_exit(&st),
-                        restarted_at_s: None,
-                        safe_state_s: 0.0,
-                        safe_states: Vec::new(),
-                        rows_kept: None,
-                        last_row_t_s: None,
-                    });
-                    let may_restart = exp.runtime.restart == RestartPolicy::OnFailure
-                        && p.restarts < exp.runtime.max_restarts
-                        && now + 500_000_000 < end_ns;
-                    if may_restart {
-                        p.restarts += 1;
-                        p.incarnation += 1;
-                        match spawn(p.role, p.incarnation) {
-                            Ok(c) => {
-                                p.child = Some(c);
-                                alive += 1;
-                            }
-                            Err(e) => eprintln!("run: could not restart {}: {e}", p.role),
-                        }
+                    if self.on_exit(p, &st, now) {
+                        alive += 1;
                     }
                 }
                 Err(e) => {
@@ -276,33 +338,59 @@ fn run_mode<S: Scenario>(
                 }
             }
         }
-        if alive == 0 {
-            break;
-        }
-        let overdue = stop_sent_ns.is_some_and(|t| now > t + 5_000_000_000) || now > hard_end_ns;
-        if overdue {
-            for p in procs.iter_mut() {
-                if let Some(c) = p.child.as_mut() {
-                    eprintln!("run: {} did not stop; killing it", p.role);
-                    let _ = c.kill();
-                    let _ = c.wait();
-                    p.child = None;
-                }
-            }
-            break;
-        }
-        wait_for_exit(&procs, WATCH_MS);
+        alive
     }
-    let incarnations: Vec<(Role, u32)> = procs.iter().map(|p| (p.role, p.incarnation)).collect();
-    collect::collect::<S>(
-        exp,
-        mode,
-        dir,
-        &incarnations,
-        faults,
-        interrupted,
-        wall.elapsed().as_secs_f64(),
-    )
+
+    /// A child's exit: a failure (not while stopping) is a fault, and the
+    /// process is restarted when the policy allows; true when it runs again.
+    fn on_exit(&mut self, p: &mut Proc, st: &ExitStatus, now: u64) -> bool {
+        if st.success() || self.interrupted {
+            return false;
+        }
+        let at_s = now.saturating_sub(self.start_at_ns) as f64 * 1e-9;
+        self.faults.push(Fault {
+            pc: self.spawner.mode,
+            process: p.role,
+            incarnation: p.incarnation,
+            at_s,
+            exit: describe_exit(st),
+            restarted_at_s: None,
+            safe_state_s: 0.0,
+            safe_states: Vec::new(),
+            rows_kept: None,
+            last_row_t_s: None,
+        });
+        let may_restart = self.exp.runtime.restart == RestartPolicy::OnFailure
+            && p.restarts < self.exp.runtime.max_restarts
+            && now + 500_000_000 < self.end_ns;
+        if !may_restart {
+            return false;
+        }
+        p.restarts += 1;
+        p.incarnation += 1;
+        match self.spawner.spawn(p.role, p.incarnation) {
+            Ok(c) => {
+                p.child = Some(c);
+                true
+            }
+            Err(e) => {
+                eprintln!("run: could not restart {}: {e}", p.role);
+                false
+            }
+        }
+    }
+}
+
+/// Kills the children still running past their stop.
+fn kill_hung(procs: &mut [Proc]) {
+    for p in procs.iter_mut() {
+        if let Some(c) = p.child.as_mut() {
+            eprintln!("run: {} did not stop; killing it", p.role);
+            let _ = c.kill();
+            let _ = c.wait();
+            p.child = None;
+        }
+    }
 }
 
 /// Waits for a `Ready` heartbeat from each child's pid.

@@ -11,9 +11,10 @@
 //! device without code of their own for it; only the row type is the
 //! device's.
 
-use crate::master::{CommandOut, FeedbackIn, MasterSide};
-use crate::slave::{CommandIn, FeedbackOut, SlaveSide};
-use crate::telemetry::{MasterRow, SlaveRow};
+use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
+use crate::vehicle::master::MasterSide;
+use crate::vehicle::rows::{MasterRow, SlaveRow};
+use crate::vehicle::slave::SlaveSide;
 
 /// One side's step.
 pub trait Device {

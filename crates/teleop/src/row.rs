@@ -5,8 +5,6 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::telemetry::{MasterRow, SlaveRow};
-
 /// One telemetry row: its fields are the CSV's columns.
 pub trait Row:
     Copy + Default + PartialEq + std::fmt::Debug + Serialize + DeserializeOwned + Send + 'static
@@ -17,22 +15,11 @@ pub trait Row:
     fn watchdog(&self) -> u8;
 }
 
-impl Row for MasterRow {
-    fn t_s(&self) -> f64 {
-        self.t_s
-    }
-    fn watchdog(&self) -> u8 {
-        self.watchdog
-    }
-}
-
-impl Row for SlaveRow {
-    fn t_s(&self) -> f64 {
-        self.t_s
-    }
-    fn watchdog(&self) -> u8 {
-        self.watchdog
-    }
+/// The four columns of a row type a live monitor shows (the passivity
+/// observer and controller first), by name and value.
+pub trait Probes {
+    const PROBES: [&'static str; 4];
+    fn probe_values(&self) -> [f64; 4];
 }
 
 /// Metrics accumulated row by row, without allocation.

@@ -5,11 +5,11 @@
 //! their rows, a metrics accumulator). The drivers (simulator, sweep,
 //! real-time processes, supervisor, reports) are generic over it; the one
 //! place that turns the config's [`ScenarioKind`] into a type is
-//! [`dispatch`]. Adding a scenario: its devices and rows (speaking
-//! `FeedbackIn`/`CommandOut` and `CommandIn`/`FeedbackOut`), its
-//! accumulator, a marker type implementing [`Scenario`], a
-//! [`ScenarioKind`] variant and an arm in [`dispatch`]; the compiler then
-//! lists every driver trait (plots, sweep cells) it still needs.
+//! [`with_scenario!`](crate::with_scenario). Adding a scenario: its devices
+//! and rows (speaking `FeedbackIn`/`CommandOut` and `CommandIn`/`FeedbackOut`),
+//! its accumulator, a marker type implementing [`Scenario`], a
+//! [`ScenarioKind`] variant and an arm in `with_scenario!`; the compiler then
+//! lists every driver trait (plots, sweep) it still needs.
 
 use config::{Experiment, ScenarioKind};
 use plant::PlantError;
@@ -17,16 +17,18 @@ use ptdpc::PcMode;
 use serde::Serialize;
 
 use crate::device::Device;
-use crate::master::{CommandOut, FeedbackIn, MasterSide};
-use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
+use crate::row::Probes;
 use crate::row::{Accumulate, Row};
-use crate::slave::{CommandIn, FeedbackOut, SlaveSide};
-use crate::telemetry::{MasterRow, Probes, SlaveRow};
 use crate::two_mass::{
     TwoMassAccumulator, TwoMassMaster, TwoMassMasterRow, TwoMassMetrics, TwoMassSlave,
     TwoMassSlaveRow,
 };
 use crate::units::UnitMap;
+use crate::vehicle::master::MasterSide;
+use crate::vehicle::metrics::{Metrics, MetricsAccumulator};
+use crate::vehicle::rows::{MasterRow, SlaveRow};
+use crate::vehicle::slave::SlaveSide;
 use crate::wall::{
     WallAccumulator, WallMaster, WallMasterRow, WallMetrics, WallSlave, WallSlaveRow,
 };
@@ -48,19 +50,32 @@ pub trait Scenario: 'static {
     fn headline(m: &Self::Metrics) -> Vec<(&'static str, f64)>;
 }
 
-/// Something to do with whichever scenario an experiment names.
-pub trait ScenarioFn {
-    type Output;
-    fn call<S: Scenario>(self) -> Self::Output;
-}
-
-/// Calls `f` with the scenario type of `kind`.
-pub fn dispatch<F: ScenarioFn>(kind: ScenarioKind, f: F) -> F::Output {
-    match kind {
-        ScenarioKind::Vehicle => f.call::<Vehicle>(),
-        ScenarioKind::TwoMassPd => f.call::<TwoMassPd>(),
-        ScenarioKind::WallContact => f.call::<WallContact>(),
-    }
+/// Runs `$body` with `$S` naming the scenario type of `$kind` (a
+/// [`ScenarioKind`]), e.g. `with_scenario!(exp.scenario, S => run::<S>(&exp))`.
+///
+/// A macro rather than a generic callback so that the body's bounds
+/// (`S: report::ScenarioPlots`, `S: sim::ScenarioSweep`, ...) are checked in
+/// the caller's crate on each concrete type: crates below those traits can
+/// still hold the one list of scenarios. `?` and `return` in the body act
+/// on the caller's function.
+#[macro_export]
+macro_rules! with_scenario {
+    ($kind:expr, $S:ident => $body:expr) => {
+        match $kind {
+            $crate::ScenarioKind::Vehicle => {
+                type $S = $crate::Vehicle;
+                $body
+            }
+            $crate::ScenarioKind::TwoMassPd => {
+                type $S = $crate::TwoMassPd;
+                $body
+            }
+            $crate::ScenarioKind::WallContact => {
+                type $S = $crate::WallContact;
+                $body
+            }
+        }
+    };
 }
 
 /// The paper's haptic wheel and vehicle steering.
@@ -205,5 +220,17 @@ impl Scenario for WallContact {
             ("energy master PC dissipated (J)", m.master_pc_dissipated_j),
             ("energy slave PC dissipated (J)", m.slave_pc_dissipated_j),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn with_scenario_names_the_type_of_each_kind() {
+        for kind in ScenarioKind::ALL {
+            assert_eq!(crate::with_scenario!(kind, S => S::KIND), kind);
+        }
     }
 }

@@ -38,9 +38,8 @@ use config::{Experiment, TwoMassPdParams};
 use ptdpc::{MasterPc, MasterPcInput, PcMode};
 use serde::{Deserialize, Serialize};
 
-use crate::master::{CommandOut, FeedbackIn};
-use crate::row::{Accumulate, Row, fraction};
-use crate::slave::{CommandIn, FeedbackOut};
+use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
+use crate::row::{Accumulate, Probes, Row, fraction};
 use crate::watchdog::Watchdog;
 
 /// One side of the coupled pair; the master and the slave differ only in
@@ -519,6 +518,22 @@ impl Accumulate<TwoMassMasterRow, TwoMassSlaveRow> for TwoMassAccumulator {
         m.master_pc_active_fraction = fraction(self.master_active, m.master_steps);
         m.slave_pc_active_fraction = fraction(self.slave_active, m.slave_steps);
         m
+    }
+}
+
+impl Probes for TwoMassMasterRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_master_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_applied_n, self.x_master_m]
+    }
+}
+
+impl Probes for TwoMassSlaveRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_slave_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_applied_n, self.x_slave_m]
     }
 }
 

@@ -41,9 +41,8 @@ use config::{Experiment, WallContactParams};
 use ptdpc::{MasterPc, MasterPcInput, PcMode, SlavePc, SlavePcInput};
 use serde::{Deserialize, Serialize};
 
-use crate::master::{CommandOut, FeedbackIn};
-use crate::row::{Accumulate, Row, fraction};
-use crate::slave::{CommandIn, FeedbackOut};
+use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
+use crate::row::{Accumulate, Probes, Row, fraction};
 use crate::watchdog::Watchdog;
 
 /// Newtons per pound-force (exact by definition of the lbf).
@@ -549,6 +548,22 @@ impl Accumulate<WallMasterRow, WallSlaveRow> for WallAccumulator {
         m.master_pc_active_fraction = fraction(self.master_active, m.master_steps);
         m.slave_pc_active_fraction = fraction(self.slave_active, m.slave_steps);
         m
+    }
+}
+
+impl Probes for WallMasterRow {
+    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_feedback_n", "x_master_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.f_pc_n, self.f_feedback_n, self.x_master_m]
+    }
+}
+
+impl Probes for WallSlaveRow {
+    const PROBES: [&'static str; 4] = ["po", "v_pc_m_s", "f_contact_n", "x_slave_m"];
+    #[inline]
+    fn probe_values(&self) -> [f64; 4] {
+        [self.po, self.v_pc_m_s, self.f_contact_n, self.x_slave_m]
     }
 }
 

@@ -1,5 +1,6 @@
 use super::*;
-use crate::model::{DelayModel, LinkModel, LossModel, Verdict};
+use crate::LinkModel;
+use crate::model::{DelayModel, LossModel, Verdict};
 use proptest::prelude::*;
 
 const MS: u64 = 1_000_000;

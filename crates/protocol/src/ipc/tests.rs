@@ -164,14 +164,18 @@ fn namespaces_do_not_see_each_other() {
 }
 
 const CHILD_ENV: &str = "TELEPASS_PROTOCOL_DEAD_NODE_NS";
+/// The helper's exit status: the parent knows the helper body ran to its
+/// end, not libtest finding no test of that name (which exits 0).
+const CHILD_EXIT: i32 = 42;
 
-/// Helper run as a child process by `cleanup_removes_dead_node`: creates a
-/// node and exits without dropping it, leaving a dead node behind.
+/// Not a test: the child process of `cleanup_removes_dead_node`, which runs
+/// it with `--ignored --exact`. Creates a node and exits without dropping
+/// it, leaving a dead node behind.
 #[test]
+#[ignore = "helper process of ipc::tests::cleanup_removes_dead_node, which runs it"]
 fn dead_node_child() {
-    let Ok(namespace) = std::env::var(CHILD_ENV) else {
-        return;
-    };
+    let namespace = std::env::var(CHILD_ENV)
+        .unwrap_or_else(|_| panic!("a helper process: run by cleanup_removes_dead_node"));
     let node = make_node(&namespace, "doomed").unwrap();
     let _p = open_publisher::<CommandSample>(
         &node,
@@ -180,18 +184,23 @@ fn dead_node_child() {
         &ServiceQos::DATA,
     )
     .unwrap();
-    std::process::exit(0); // no destructors: resources stay behind
+    std::process::exit(CHILD_EXIT); // no destructors: resources stay behind
 }
 
 #[test]
 fn cleanup_removes_dead_node() {
     let namespace = ns("dead");
     let status = std::process::Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "ipc::tests::dead_node_child", "--nocapture"])
+        .args([
+            "--ignored",
+            "--exact",
+            "ipc::tests::dead_node_child",
+            "--nocapture",
+        ])
         .env(CHILD_ENV, namespace.as_str())
         .status()
         .unwrap();
-    assert!(status.success());
+    assert_eq!(status.code(), Some(CHILD_EXIT), "the helper did not run");
 
     let mut dead = 0;
     Node::<ipc::Service>::list(&ipc_config(&namespace).unwrap(), |s| {

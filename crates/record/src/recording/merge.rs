@@ -1,18 +1,20 @@
 //! One recording from several (a run's processes, every incarnation, every
-//! mode), streamed record by record so an hours-long soak merges in bounded
-//! memory beyond the input files themselves. A damaged input (a process
-//! killed with `kill -9`) contributes what is readable and is named in the
-//! report and in the `telepass.merge` metadata.
+//! mode), each input streamed record by record ([`super::stream`]) into the
+//! output, so an hours-long soak merges in the memory of a short run. A
+//! damaged input (a process killed with `kill -9`) contributes what is
+//! readable and is named in the report and in the `telepass.merge` metadata.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
 use std::io::BufWriter;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use mcap::read::{ChunkFlattener, Options};
-use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions};
 
+use super::read::add_channel;
+use super::stream::{Ended, Item, stream};
 use crate::RecordError;
 
 /// What each input contributed.
@@ -54,86 +56,57 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordError>
     let mut report = MergeReport::default();
     let mut attached: HashSet<(String, Vec<u8>)> = HashSet::new();
     for input in inputs {
-        let bytes = std::fs::read(input).map_err(|e| RecordError::io(input, e))?;
-        let mut got = MergedInput {
-            path: input.clone(),
-            messages: 0,
-            damage: None,
-        };
-        let reader = ChunkFlattener::new_with_options(
-            &bytes,
-            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
-        )
-        .map_err(|e| err(input, e))?;
-        let mut schemas: HashMap<u16, u16> = HashMap::new();
         let mut channels: HashMap<u16, u16> = HashMap::new();
-        let mut footer = false;
-        for r in reader {
-            let r = match r {
-                Ok(r) => r,
-                Err(e) => {
-                    got.damage = Some(format!("unreadable after {} messages: {e}", got.messages));
-                    break;
+        let read = stream(input, |item| -> Result<_, RecordError> {
+            match item {
+                Item::Channel(c) => {
+                    channels.insert(c.id, add_channel(&mut w, c).map_err(|e| err(&tmp, e))?);
                 }
-            };
-            match r {
-                Record::Schema { header, data } => {
-                    let id = w
-                        .add_schema(&header.name, &header.encoding, &data)
-                        .map_err(|e| err(&tmp, e))?;
-                    schemas.insert(header.id, id);
-                }
-                Record::Channel(c) => {
-                    let schema = schemas.get(&c.schema_id).copied().unwrap_or(0);
-                    let id = w
-                        .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
-                        .map_err(|e| err(&tmp, e))?;
-                    channels.insert(c.id, id);
-                }
-                Record::Message { header, data } => {
-                    let Some(&channel_id) = channels.get(&header.channel_id) else {
-                        got.damage = Some(format!(
-                            "message {} names unknown channel {}",
-                            got.messages, header.channel_id
-                        ));
-                        break;
+                Item::Message { channel, message } => {
+                    // The stream defines every channel before its messages.
+                    let channel_id = channels.get(&channel.id).copied().unwrap_or_default();
+                    let header = MessageHeader {
+                        channel_id,
+                        sequence: message.sequence,
+                        log_time: message.log_time,
+                        publish_time: message.publish_time,
                     };
-                    w.write_to_known_channel(
-                        &MessageHeader {
-                            channel_id,
-                            ..header
-                        },
-                        &data,
-                    )
-                    .map_err(|e| err(&tmp, e))?;
-                    got.messages += 1;
+                    w.write_to_known_channel(&header, message.data)
+                        .map_err(|e| err(&tmp, e))?;
                 }
                 // One copy of each (every process attaches the same config).
-                Record::Attachment { header, data, .. }
-                    if attached.insert((header.name.clone(), data.to_vec())) =>
-                {
+                Item::Attachment(a) if attached.insert((a.name.to_string(), a.data.to_vec())) => {
                     w.attach(&Attachment {
-                        log_time: header.log_time,
-                        create_time: header.create_time,
-                        name: header.name,
-                        media_type: header.media_type,
-                        data,
+                        log_time: a.log_time,
+                        create_time: a.create_time,
+                        name: a.name.to_string(),
+                        media_type: a.media_type.to_string(),
+                        data: std::borrow::Cow::Borrowed(a.data),
                     })
                     .map_err(|e| err(&tmp, e))?;
                 }
-                Record::Metadata(m) => w.write_metadata(&m).map_err(|e| err(&tmp, e))?,
-                Record::Footer(_) => footer = true,
-                _ => {}
+                Item::Attachment(_) => {}
+                Item::Metadata { name, metadata } => w
+                    .write_metadata(&Metadata { name, metadata })
+                    .map_err(|e| err(&tmp, e))?,
             }
-        }
-        if got.damage.is_none() && !footer {
-            got.damage = Some(format!(
-                "no footer after {} messages: its writer did not finish (killed?)",
-                got.messages
-            ));
-        }
-        report.messages += got.messages;
-        report.inputs.push(got);
+            Ok(ControlFlow::Continue(()))
+        });
+        let read = match read {
+            Ok(r) => r,
+            // Killed before its header reached the disk: nothing to add.
+            Err(RecordError::NotMcap(_)) => Ended {
+                damage: Some("not an MCAP file (no MCAP magic at the start)".into()),
+                ..Ended::default()
+            },
+            Err(e) => return Err(e),
+        };
+        report.messages += read.messages;
+        report.inputs.push(MergedInput {
+            path: input.clone(),
+            messages: read.messages,
+            damage: read.damage,
+        });
     }
     let mut md = BTreeMap::new();
     for (i, input) in report.inputs.iter().enumerate() {

@@ -25,12 +25,15 @@
 mod merge;
 mod out;
 mod read;
+mod stream;
 
 pub use merge::{MergeReport, merge};
 pub use out::{Recorder, RecordingMeta};
-pub use read::{Message, Recording, read};
+pub use read::{AttachmentData, Message, Recording, read};
+pub use stream::{AttachmentRef, Channel, Ended, Item, MessageRef, RECORD_LIMIT, stream};
 
 use protocol::{Hop, Role};
+use ptdpc::PcMode;
 
 use crate::tap::TapEnd;
 
@@ -42,15 +45,15 @@ pub const CONFIG_ATTACHMENT: &str = "config.toml";
 pub const META_PROCESS: &str = "telepass.process";
 pub const META_END: &str = "telepass.end";
 
-pub fn sample_topic(mode: &str, hop: Hop, end: TapEnd) -> String {
+pub fn sample_topic(mode: PcMode, hop: Hop, end: TapEnd) -> String {
     format!("/{mode}/{}/{}", hop.name(), end.name())
 }
 
-pub fn rows_topic(mode: &str, role: Role) -> String {
+pub fn rows_topic(mode: PcMode, role: Role) -> String {
     format!("/{mode}/{}/rows", role.name())
 }
 
-pub fn stats_topic(mode: &str, role: Role) -> String {
+pub fn stats_topic(mode: PcMode, role: Role) -> String {
     format!("/{mode}/{}/stats", role.name())
 }
 
@@ -64,7 +67,7 @@ mod tests {
         RecordingMeta {
             role,
             incarnation,
-            mode: "off".into(),
+            mode: PcMode::Off,
             namespace: "t".into(),
             config_toml: "seed = 1\n".into(),
         }

@@ -21,8 +21,7 @@ use crate::tap::{SampleEvent, TapEnd, TapRx};
 pub struct RecordingMeta {
     pub role: Role,
     pub incarnation: u32,
-    /// Passivity mode name (`off`, `ptdpc`, `tdpa`).
-    pub mode: String,
+    pub mode: ptdpc::PcMode,
     pub namespace: String,
     /// The resolved config (TOML), attached as `config.toml`.
     pub config_toml: String,
@@ -139,7 +138,7 @@ impl Recorder {
         let m: BTreeMap<String, String> = [
             ("role", meta.role.name().to_string()),
             ("incarnation", meta.incarnation.to_string()),
-            ("mode", meta.mode.clone()),
+            ("mode", meta.mode.name().to_string()),
             ("namespace", meta.namespace.clone()),
             ("pid", std::process::id().to_string()),
             ("version", env!("CARGO_PKG_VERSION").to_string()),
@@ -213,7 +212,7 @@ impl Recorder {
         let md: BTreeMap<String, String> = [
             ("role".to_string(), self.meta.role.name().to_string()),
             ("incarnation".to_string(), self.meta.incarnation.to_string()),
-            ("mode".to_string(), self.meta.mode.clone()),
+            ("mode".to_string(), self.meta.mode.name().to_string()),
         ]
         .into_iter()
         .collect();
@@ -266,7 +265,7 @@ impl Recorder {
         let Some(schema) = self.sample_schema(&ev.sample, end) else {
             return;
         };
-        let topic = sample_topic(&self.meta.mode, hop, end);
+        let topic = sample_topic(self.meta.mode, hop, end);
         let Some(ch) = self.channel(&topic, schema) else {
             return;
         };
@@ -311,7 +310,7 @@ impl Recorder {
         }) else {
             return;
         };
-        let Some(ch) = self.channel(&rows_topic(&self.meta.mode, role), schema) else {
+        let Some(ch) = self.channel(&rows_topic(self.meta.mode, role), schema) else {
             return;
         };
         let v = with_stamps(serde_json::to_value(row).unwrap_or(Value::Null));
@@ -324,7 +323,7 @@ impl Recorder {
         let Some(schema) = self.schema("telepass.StatsSample", json_schema::<StatsSample>) else {
             return;
         };
-        let Some(ch) = self.channel(&stats_topic(&self.meta.mode, self.meta.role), schema) else {
+        let Some(ch) = self.channel(&stats_topic(self.meta.mode, self.meta.role), schema) else {
             return;
         };
         let data = serde_json::to_vec(s).unwrap_or_default();
@@ -361,7 +360,7 @@ impl Recorder {
             m.insert("messages".into(), self.messages.to_string());
             m.insert("role".into(), self.meta.role.name().to_string());
             m.insert("incarnation".into(), self.meta.incarnation.to_string());
-            m.insert("mode".into(), self.meta.mode.clone());
+            m.insert("mode".into(), self.meta.mode.name().to_string());
             let r = w
                 .write_metadata(&Metadata {
                     name: META_END.into(),

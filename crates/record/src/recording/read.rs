@@ -1,32 +1,15 @@
-//! Reading a recording whole, in file order, as far as it is readable: a
-//! file cut short by a crash or damaged on disk gives every message before
-//! the damage and says what is wrong ([`Recording::damage`]).
+//! A recording whole, in file order, as far as it is readable — for what
+//! needs all of a small file at once (tests, editing a recording): built on
+//! [`super::stream`], the one reader. A file cut short by a crash or
+//! damaged on disk gives every message before the damage and says what is
+//! wrong ([`Recording::damage`]).
 
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use mcap::read::{ChunkFlattener, Options};
-use mcap::records::Record;
-
+use super::stream::{Channel, Item, stream};
 use crate::RecordError;
-
-/// A channel and its schema.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Channel {
-    pub id: u16,
-    pub topic: String,
-    pub message_encoding: String,
-    pub metadata: BTreeMap<String, String>,
-    pub schema_name: String,
-    pub schema_encoding: String,
-    pub schema: Vec<u8>,
-}
-
-impl Channel {
-    pub fn meta(&self, key: &str) -> Option<&str> {
-        self.metadata.get(key).map(String::as_str)
-    }
-}
 
 /// One message.
 #[derive(Debug, Clone, PartialEq)]
@@ -110,93 +93,34 @@ impl Recording {
 /// Reads `path` whole. Only an unreadable file or one that is not MCAP at
 /// all is an error; damage further in is reported in the result.
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
-    let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, e))?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(RecordError::Recording {
-            path: path.to_path_buf(),
-            reason: "not an MCAP file (no MCAP magic at the start)".into(),
-        });
-    }
     let mut rec = Recording {
         path: path.to_path_buf(),
         ..Recording::default()
     };
-    let reader = ChunkFlattener::new_with_options(
-        &bytes,
-        Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
-    )
-    .map_err(|e| RecordError::Recording {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-    let mut footer = false;
-    for r in reader {
-        let r = match r {
-            Ok(r) => r,
-            Err(e) => {
-                rec.damage = Some(format!(
-                    "unreadable after {} messages: {e}",
-                    rec.messages.len()
-                ));
-                return Ok(rec);
+    let end = stream(path, |item| -> Result<_, RecordError> {
+        match item {
+            Item::Channel(c) => {
+                rec.channels.insert(c.id, c.clone());
             }
-        };
-        match r {
-            Record::Schema { header, data } => {
-                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
-            }
-            Record::Channel(c) => {
-                let (schema_name, schema_encoding, schema) =
-                    schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                rec.channels.insert(
-                    c.id,
-                    Channel {
-                        id: c.id,
-                        topic: c.topic,
-                        message_encoding: c.message_encoding,
-                        metadata: c.metadata,
-                        schema_name,
-                        schema_encoding,
-                        schema,
-                    },
-                );
-            }
-            Record::Message { header, data } => {
-                if !rec.channels.contains_key(&header.channel_id) {
-                    rec.damage = Some(format!(
-                        "message {} names unknown channel {}",
-                        rec.messages.len(),
-                        header.channel_id
-                    ));
-                    return Ok(rec);
-                }
-                rec.messages.push(Message {
-                    channel: header.channel_id,
-                    sequence: header.sequence,
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    data: data.into_owned(),
-                });
-            }
-            Record::Attachment { header, data, .. } => rec.attachments.push(AttachmentData {
-                name: header.name,
-                media_type: header.media_type,
-                log_time: header.log_time,
-                create_time: header.create_time,
-                data: data.into_owned(),
+            Item::Message { channel, message } => rec.messages.push(Message {
+                channel: channel.id,
+                sequence: message.sequence,
+                log_time: message.log_time,
+                publish_time: message.publish_time,
+                data: message.data.to_vec(),
             }),
-            Record::Metadata(m) => rec.metadata.push((m.name, m.metadata)),
-            Record::Footer(_) => footer = true,
-            _ => {}
+            Item::Attachment(a) => rec.attachments.push(AttachmentData {
+                name: a.name.to_string(),
+                media_type: a.media_type.to_string(),
+                log_time: a.log_time,
+                create_time: a.create_time,
+                data: a.data.to_vec(),
+            }),
+            Item::Metadata { name, metadata } => rec.metadata.push((name, metadata)),
         }
-    }
-    if !footer {
-        rec.damage = Some(format!(
-            "no footer after {} messages: its writer did not finish (killed?)",
-            rec.messages.len()
-        ));
-    }
+        Ok(ControlFlow::Continue(()))
+    })?;
+    rec.damage = end.damage;
     Ok(rec)
 }
 
@@ -232,13 +156,7 @@ impl Recording {
         }
         let mut ids = BTreeMap::new();
         for c in self.channels.values() {
-            let schema = w
-                .add_schema(&c.schema_name, &c.schema_encoding, &c.schema)
-                .map_err(err)?;
-            let id = w
-                .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
-                .map_err(err)?;
-            ids.insert(c.id, id);
+            ids.insert(c.id, add_channel(&mut w, c).map_err(err)?);
         }
         for m in &self.messages {
             let channel_id = ids.get(&m.channel).copied().unwrap_or_default();
@@ -256,4 +174,18 @@ impl Recording {
         w.finish().map_err(err)?;
         Ok(())
     }
+}
+
+/// `c` (and its schema) added to `w`; its id there.
+pub(super) fn add_channel<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    c: &Channel,
+) -> Result<u16, mcap::McapError> {
+    // An empty encoding is the format's "no schema" (id 0).
+    let schema = if c.schema_encoding.is_empty() {
+        0
+    } else {
+        w.add_schema(&c.schema_name, &c.schema_encoding, &c.schema)?
+    };
+    w.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
 }

@@ -29,11 +29,12 @@ use rt::{LatencyHistogram, RtRequest};
 use serde::{Deserialize, Serialize};
 
 use crate::RecordError;
-use crate::files::{result_path, snapshot_path, write_json_atomic};
+use crate::files::{result_path, snapshot_path};
 use crate::hist::new_hist;
 use crate::live::LiveReader;
 use crate::recording::Recorder;
-use crate::result::WriterRt;
+use crate::result::{RecordingEnd, WriterRt};
+use crate::snapshot::Snapshot;
 use crate::tap::TapRx;
 pub use rows::{CsvRows, ProbeStat, RowDrain};
 pub use stats::{StatsFactory, StatsSink};
@@ -100,17 +101,6 @@ pub struct WriterEnd {
     pub errors: Vec<String>,
     /// What the recording holds, if the process recorded.
     pub recording: Option<RecordingEnd>,
-}
-
-/// A finished recording.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct RecordingEnd {
-    pub path: PathBuf,
-    pub messages: u64,
-    /// Samples the taps refused (ring full): the recording is incomplete.
-    pub samples_dropped: u64,
-    /// Whether every sample and row made it in.
-    pub complete: bool,
 }
 
 #[derive(Debug, Default)]
@@ -456,7 +446,7 @@ impl Run<'_> {
         // in between, which would skew the interval's rate.
         let now_ns = rt::now_ns();
         let t_s = now_ns.saturating_sub(self.t0) as f64 * 1e-9;
-        let cycles = self.live.counters.get("cycles").unwrap_or(0);
+        let cycles = self.live.counters.cycles();
         if self.stats.is_none() && self.rec.is_none() {
             self.cycles_at_last_stats = cycles;
             self.stats_from_t_s = t_s;
@@ -469,7 +459,7 @@ impl Run<'_> {
             run_t_s: t_s,
             interval_s: (t_s - self.stats_from_t_s).max(0.0),
             cycles_in_interval: cycles.saturating_sub(self.cycles_at_last_stats),
-            counters: &self.live.counters,
+            counters: self.live.counters.load(),
             hists: stats::IntervalHists::of(self.spec.role, sums),
             probes,
             rows: self.rows.as_ref().map_or((0, 0), |r| r.counts()),
@@ -529,39 +519,29 @@ impl Run<'_> {
         l.rt_minor_faults = faults
             .zip(self.rt_faults0)
             .map(|(b, a)| b.saturating_sub(a));
-        let hists: serde_json::Map<String, serde_json::Value> = self
-            .cums
-            .iter()
-            .map(|c| {
-                let v = serde_json::to_value(c.summary_us()).unwrap_or_default();
-                (c.name().to_string(), v)
-            })
-            .collect();
-        let counters: serde_json::Map<String, serde_json::Value> = self
-            .live
-            .counters
-            .snapshot()
-            .map(|(n, v)| (n.to_string(), v.into()))
-            .collect();
         let (rows_written, rows_dropped) = self.rows.as_ref().map_or((0, 0), |r| r.counts());
-        let snap = serde_json::json!({
-            "role": self.spec.role,
-            "pid": std::process::id(),
-            "incarnation": self.spec.incarnation,
-            "final": last,
-            "t_s": t_s,
-            "intervals": l.intervals,
-            "counters": counters,
-            "rows_written": rows_written,
-            "rows_dropped": rows_dropped,
-            "rss_kib": rss,
-            "rss_kib_start": l.rss_kib_start,
-            "rss_kib_max": l.rss_kib_max,
-            "rt_minor_faults": l.rt_minor_faults,
-            "hists_us": hists,
-        });
+        let snap = Snapshot {
+            role: self.spec.role,
+            pid: std::process::id(),
+            incarnation: self.spec.incarnation,
+            last,
+            t_s,
+            intervals: l.intervals,
+            counters: self.live.counters.load(),
+            rows_written,
+            rows_dropped,
+            rss_kib: rss,
+            rss_kib_start: l.rss_kib_start,
+            rss_kib_max: l.rss_kib_max,
+            rt_minor_faults: l.rt_minor_faults,
+            hists_us: self
+                .cums
+                .iter()
+                .map(|c| (c.name().to_string(), c.summary_us()))
+                .collect(),
+        };
         let path = snapshot_path(&self.spec.dir, self.spec.role);
-        if let Err(e) = write_json_atomic(&path, &snap) {
+        if let Err(e) = snap.write(&path) {
             self.error(e.to_string());
         }
     }
@@ -593,7 +573,8 @@ pub fn thread_minor_faults(tid: u64) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hist::{Hist, MAX_LATENCY_NS};
+    use crate::hist::MAX_LATENCY_NS;
+    use crate::live::Hist;
     use crate::live::live;
     use crate::ring::ring;
 
@@ -625,7 +606,7 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().to_path_buf();
         let mut h = Hist::new("master_wakeup_latency", MAX_LATENCY_NS).unwrap();
-        let (side, reader) = live(&mut [&mut h], vec!["cycles".into()]).unwrap();
+        let (side, reader) = live(&mut [&mut h], protocol::Counters::default()).unwrap();
         let published = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = Collect(published.clone());
         let (mut tx, rx) = ring::<crate::tap::StepRow<Row>>(64);
@@ -638,7 +619,7 @@ mod tests {
             crate::recording::RecordingMeta {
                 role: Role::Master,
                 incarnation: 0,
-                mode: "ptdpc".into(),
+                mode: ptdpc::PcMode::Ptdpc,
                 namespace: "test".into(),
                 config_toml: "name = \"test\"\n".into(),
             },
@@ -678,7 +659,10 @@ mod tests {
                 }),
             });
             h.record(1000);
-            side.counters.set(0, n);
+            side.counters.store(&protocol::Counters {
+                cycles: n,
+                ..Default::default()
+            });
             side.tick();
             std::thread::sleep(Duration::from_micros(500));
             if n == 60 {

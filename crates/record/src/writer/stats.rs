@@ -3,10 +3,9 @@
 //! thread from the live counters, the interval histograms and the rows'
 //! probe columns.
 
-use protocol::{Hop, Role, StatsSample, pack_name, stats_flags};
+use protocol::{Counters, Hop, Role, StatsSample, pack_name, stats_flags};
 use rt::LatencyHistogram;
 
-use crate::live::LiveCounters;
 use crate::writer::rows::ProbeStat;
 
 /// Where the interval statistics go (the process's iceoryx2 publisher).
@@ -97,14 +96,14 @@ fn max_us(h: Option<Summary>) -> f64 {
 
 /// What the sample is built from.
 #[derive(Debug)]
-pub(crate) struct StatsInput<'a> {
+pub(crate) struct StatsInput {
     pub role: Role,
     pub incarnation: u32,
     pub t_ns: u64,
     pub run_t_s: f64,
     pub interval_s: f64,
     pub cycles_in_interval: u64,
-    pub counters: &'a LiveCounters,
+    pub counters: Counters,
     pub hists: IntervalHists,
     pub probes: [ProbeStat; 4],
     pub rows: (u64, u64),
@@ -112,25 +111,16 @@ pub(crate) struct StatsInput<'a> {
     pub last: bool,
 }
 
-pub(crate) fn build(i: &StatsInput<'_>) -> StatsSample {
-    let c = |name: &str| i.counters.get(name).unwrap_or(0);
-    // Hops in counter order: `<hop>_received` for inputs, `<hop>_sent` for outputs.
-    let mut rx: Vec<Hop> = Vec::new();
-    let mut tx: Vec<Hop> = Vec::new();
-    for n in i.counters.names() {
-        if let Some(h) = n.strip_suffix("_received").and_then(Hop::from_name) {
-            rx.push(h);
-        } else if let Some(h) = n.strip_suffix("_sent").and_then(Hop::from_name) {
-            tx.push(h);
-        }
-    }
-    let lat = |h: &Hop| i.hists.rx.iter().find(|(x, _)| x == h).map(|(_, l)| *l);
+pub(crate) fn build(i: &StatsInput) -> StatsSample {
+    let c = &i.counters;
+    // Slots in `Hop::ALL` order: the shim's forward hop before its backward one.
+    let lat = |h: Hop| i.hists.rx.iter().find(|(x, _)| *x == h).map(|(_, l)| *l);
     let rxs = |k: usize| -> (u32, u64, u64, f64, f64) {
-        match rx.get(k) {
-            Some(h) => (
+        match c.received.iter().nth(k) {
+            Some((h, r)) => (
                 h.to_wire(),
-                c(&format!("{}_received", h.name())),
-                c(&format!("{}_rejected", h.name())),
+                r.received,
+                r.rejected,
                 p50(lat(h)),
                 p99(lat(h)),
             ),
@@ -139,10 +129,16 @@ pub(crate) fn build(i: &StatsInput<'_>) -> StatsSample {
     };
     let (r0, r1) = (rxs(0), rxs(1));
     let txs = |k: usize| {
-        tx.get(k)
-            .map_or((0, 0), |h| (h.to_wire(), c(&format!("{}_sent", h.name()))))
+        c.sent
+            .iter()
+            .nth(k)
+            .map_or((0, 0), |(h, n)| (h.to_wire(), *n))
     };
     let (t0, t1) = (txs(0), txs(1));
+    let (fwd, bwd) = (
+        c.forward.unwrap_or_default(),
+        c.backward.unwrap_or_default(),
+    );
     let p = &i.probes;
     StatsSample {
         t_ns: i.t_ns,
@@ -152,9 +148,9 @@ pub(crate) fn build(i: &StatsInput<'_>) -> StatsSample {
         role: i.role.to_wire(),
         incarnation: i.incarnation,
         flags: if i.last { stats_flags::FINAL } else { 0 },
-        cycles: c("cycles"),
-        missed_deadlines: c("missed_deadlines"),
-        rejected: c("rejected"),
+        cycles: c.cycles,
+        missed_deadlines: c.missed_deadlines,
+        rejected: c.rejected,
         rate_hz: if i.interval_s > 0.0 {
             i.cycles_in_interval as f64 / i.interval_s
         } else {
@@ -178,13 +174,13 @@ pub(crate) fn build(i: &StatsInput<'_>) -> StatsSample {
         tx1_hop: t1.0,
         tx0_sent: t0.1,
         tx1_sent: t1.1,
-        fwd_offered: c("forward_offered"),
-        fwd_lost: c("forward_lost"),
-        fwd_in_flight: c("forward_in_flight"),
+        fwd_offered: fwd.offered,
+        fwd_lost: fwd.lost,
+        fwd_in_flight: fwd.in_flight,
         fwd_delay_error_p99_us: p99(i.hists.fwd_delay_error),
-        bwd_offered: c("backward_offered"),
-        bwd_lost: c("backward_lost"),
-        bwd_in_flight: c("backward_in_flight"),
+        bwd_offered: bwd.offered,
+        bwd_lost: bwd.lost,
+        bwd_in_flight: bwd.in_flight,
         bwd_delay_error_p99_us: p99(i.hists.bwd_delay_error),
         round_trip_p50_us: p50(i.hists.round_trip),
         e2e_p50_us: p50(i.hists.e2e),

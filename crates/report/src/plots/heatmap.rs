@@ -380,6 +380,109 @@ mod tests {
         assert_eq!(png_pixels(&all_nan), (1100, 800));
     }
 
+    /// `map` drawn without text into a 1100 × 800 RGB buffer, as
+    /// [`plot_heatmap_with_marks`] draws it into the PNG.
+    fn render(map: &Heatmap) -> Vec<u8> {
+        let mut buf = vec![0u8; 1100 * 800 * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (1100, 800)).into_drawing_area();
+            map.draw(&root, false).unwrap();
+        }
+        buf
+    }
+
+    fn px(buf: &[u8], x: usize, y: usize) -> RGBColor {
+        let i = (y * 1100 + x) * 3;
+        RGBColor(buf[i], buf[i + 1], buf[i + 2])
+    }
+
+    /// The first run of non-white pixels from `from` along a row or column:
+    /// (first, one past the last).
+    fn run(
+        buf: &[u8],
+        from: usize,
+        to: usize,
+        at: impl Fn(usize) -> (usize, usize),
+    ) -> (usize, usize) {
+        let white = |i: usize| {
+            let (x, y) = at(i);
+            px(buf, x, y) == WHITE
+        };
+        let first = (from..to).find(|&i| !white(i)).unwrap();
+        let end = (first..to).find(|&i| white(i)).unwrap_or(to);
+        (first, end)
+    }
+
+    #[test]
+    fn cells_have_their_legend_colour_nan_is_grey_marks_are_crossed() {
+        let (xs, ys) = ([0.05, 0.1, 0.2, 0.4], [0.0, 0.5, 1.0]);
+        let mut cells: Vec<f64> = (0..12).map(|i| f64::from(i) * 0.3).collect();
+        cells[5] = f64::NAN;
+        let marks: Vec<bool> = (0..12).map(|i| i % 5 == 0).collect();
+        let map = Heatmap {
+            title: "t",
+            x_label: "x",
+            x_values: &xs,
+            y_label: "y",
+            y_values: &ys,
+            cells: &cells,
+            legend: "v",
+            marks: &marks,
+        };
+        let buf = render(&map);
+        // The grid and the colour bar: the two non-white runs across the
+        // middle row; their heights down a column inside each.
+        let (gx0, gx1) = run(&buf, 0, 1100, |x| (x, 400));
+        let (bx0, bx1) = run(&buf, gx1, 1100, |x| (x, 400));
+        let (gy0, gy1) = run(&buf, 0, 800, |y| (gx0 + 3, y));
+        let (by0, by1) = run(&buf, 0, 800, |y| ((bx0 + bx1) / 2, y));
+        assert!(
+            gx1 - gx0 > 900 && gy1 - gy0 > 700,
+            "grid {gx0}..{gx1} x {gy0}..{gy1}"
+        );
+        let (w, h) = ((gx1 - gx0) as f64 / 4.0, (gy1 - gy0) as f64 / 3.0);
+        let (lo, hi) = (0.0, 3.3);
+        let near = |a: RGBColor, b: RGBColor| {
+            [(a.0, b.0), (a.1, b.1), (a.2, b.2)]
+                .iter()
+                .all(|&(p, q)| p.abs_diff(q) <= 4)
+        };
+        for (i, &v) in cells.iter().enumerate() {
+            let (ix, iy) = (i % 4, i / 4);
+            // Row 0 is at the bottom.
+            let cx = gx0 + ((ix as f64 + 0.5) * w) as usize;
+            let cy = gy1 - ((iy as f64 + 0.5) * h) as usize;
+            // Off the centre, away from a mark's diagonals: the fill.
+            let fill = px(&buf, cx, cy + (0.3 * h) as usize);
+            if v.is_nan() {
+                assert_eq!(fill, NAN_GREY, "cell {i}");
+            } else {
+                let t = (v - lo) / (hi - lo);
+                assert_eq!(fill, colour(t), "cell {i} = {v}");
+                // The legend at v's height shows the same colour.
+                let bar_y = by1 - 1 - (t * (by1 - by0 - 1) as f64) as usize;
+                let legend = px(&buf, (bx0 + bx1) / 2, bar_y);
+                assert!(
+                    near(fill, legend),
+                    "cell {i} = {v}: {fill:?}, legend {legend:?}"
+                );
+            }
+            // The centre is where a mark's diagonals cross.
+            let centre = px(&buf, cx, cy);
+            if marks[i] {
+                assert!(
+                    centre != fill && centre.0 > centre.1 && centre.0 > centre.2,
+                    "cell {i} not crossed out: {centre:?}"
+                );
+            } else {
+                assert_eq!(centre, fill, "cell {i} crossed out");
+            }
+        }
+        // The bar runs from the lowest colour at the bottom to the highest.
+        assert!(near(px(&buf, (bx0 + bx1) / 2, by1 - 1), colour(0.0)));
+        assert!(near(px(&buf, (bx0 + bx1) / 2, by0), colour(1.0)));
+    }
+
     #[test]
     fn bad_dimensions_are_errors_naming_the_file() {
         let p = Path::new("/nonexistent/h.png");

@@ -1,5 +1,6 @@
 //! Figures of the scenario library besides the paper's vehicle, and the
-//! [`ScenarioPlots`] seam the commands draw any scenario's figures through.
+//! [`ScenarioPlots`] seam the commands draw any scenario's figures and
+//! metrics table through.
 
 use std::path::{Path, PathBuf};
 
@@ -9,12 +10,13 @@ use teleop::{Scenario, TwoMassPd, Vehicle, WallContact};
 
 use super::lines::{Line, LineFigure, Panel};
 use super::{line, line_of, save_both, stem_part};
-use crate::ReportError;
+use crate::{ReportError, RunSummary};
 
 /// One run's label and rows, for the comparison figures.
 pub type RunRows<'a, M, S> = (&'a str, &'a [M], &'a [S]);
 
-/// A scenario's figures: one set per run, one comparison of all runs.
+/// A scenario's figures (one set per run, one comparison of all runs) and
+/// its metrics table.
 pub trait ScenarioPlots: Scenario {
     fn plot_run(
         dir: &Path,
@@ -27,6 +29,17 @@ pub trait ScenarioPlots: Scenario {
         dir: &Path,
         runs: &[RunRows<'_, Self::MasterRow, Self::SlaveRow>],
     ) -> Result<Vec<PathBuf>, ReportError>;
+
+    /// The table printed after `sim` and `run`, a column per run
+    /// (`runs[i]` measured `metrics[i]`): the scenario's headline metrics.
+    fn metrics_table(runs: &[RunSummary], metrics: &[Self::Metrics]) -> String {
+        let named: Vec<_> = runs
+            .iter()
+            .zip(metrics)
+            .map(|(r, m)| (r.pc, Self::headline(m)))
+            .collect();
+        crate::render_named_table(&named)
+    }
 }
 
 impl ScenarioPlots for Vehicle {
@@ -46,6 +59,11 @@ impl ScenarioPlots for Vehicle {
         let series: Vec<(&str, &[teleop::SlaveRow])> =
             runs.iter().map(|(pc, _, s)| (*pc, *s)).collect();
         super::plot_comparison(dir, &series)
+    }
+
+    /// Beside the paper's figures (`RunSummary::vehicle`).
+    fn metrics_table(runs: &[RunSummary], _: &[teleop::Metrics]) -> String {
+        crate::render_metrics_table(runs)
     }
 }
 

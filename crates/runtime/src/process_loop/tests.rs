@@ -143,7 +143,7 @@ fn run_loop<W: Work>(
     let spec = loop_spec(role, &exp(), &opts()).unwrap();
     let mut timing = LoopRecorder::new(role.name()).unwrap();
     let mut ctl = ctl;
-    let (side, _reader) = live(&mut [], counter_names(&work)).unwrap();
+    let (side, _reader) = live(&mut [], work.counters()).unwrap();
     let end = run(
         &spec,
         &st,

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::row::{Probes, Row};
+
 /// Master side, one row per 1 kHz step.
 ///
 /// `f_mc` is the received feedback before the controller and `f_fb` what the
@@ -61,13 +63,6 @@ pub struct SlaveRow {
     pub command_age_s: f64,
 }
 
-/// The four columns of a row type a live monitor shows (the passivity
-/// observer and controller first), by name and value.
-pub trait Probes {
-    const PROBES: [&'static str; 4];
-    fn probe_values(&self) -> [f64; 4];
-}
-
 impl Probes for MasterRow {
     const PROBES: [&'static str; 4] = ["po_m", "f_pc", "f_fb", "x_m_rad"];
     #[inline]
@@ -84,34 +79,20 @@ impl Probes for SlaveRow {
     }
 }
 
-impl Probes for crate::two_mass::TwoMassMasterRow {
-    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_master_m"];
-    #[inline]
-    fn probe_values(&self) -> [f64; 4] {
-        [self.po, self.f_pc_n, self.f_applied_n, self.x_master_m]
+impl Row for MasterRow {
+    fn t_s(&self) -> f64 {
+        self.t_s
+    }
+    fn watchdog(&self) -> u8 {
+        self.watchdog
     }
 }
 
-impl Probes for crate::two_mass::TwoMassSlaveRow {
-    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_applied_n", "x_slave_m"];
-    #[inline]
-    fn probe_values(&self) -> [f64; 4] {
-        [self.po, self.f_pc_n, self.f_applied_n, self.x_slave_m]
+impl Row for SlaveRow {
+    fn t_s(&self) -> f64 {
+        self.t_s
     }
-}
-
-impl Probes for crate::wall::WallMasterRow {
-    const PROBES: [&'static str; 4] = ["po", "f_pc_n", "f_feedback_n", "x_master_m"];
-    #[inline]
-    fn probe_values(&self) -> [f64; 4] {
-        [self.po, self.f_pc_n, self.f_feedback_n, self.x_master_m]
-    }
-}
-
-impl Probes for crate::wall::WallSlaveRow {
-    const PROBES: [&'static str; 4] = ["po", "v_pc_m_s", "f_contact_n", "x_slave_m"];
-    #[inline]
-    fn probe_values(&self) -> [f64; 4] {
-        [self.po, self.v_pc_m_s, self.f_contact_n, self.x_slave_m]
+    fn watchdog(&self) -> u8 {
+        self.watchdog
     }
 }

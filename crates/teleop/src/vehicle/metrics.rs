@@ -8,7 +8,7 @@
 //! master and "energy out" at the slave are comparable and their difference
 //! is what the channel stored, dissipated, or (if negative) generated.
 
-use crate::telemetry::{MasterRow, SlaveRow};
+use super::rows::{MasterRow, SlaveRow};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]

@@ -6,36 +6,13 @@
 //! then (zero-order hold), then reads the load cell, takes the newest
 //! command, runs the observer/controller and sets the next command.
 
-use crate::telemetry::SlaveRow;
+use super::rows::SlaveRow;
+use crate::ports::{CommandIn, FeedbackOut};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
 use config::Experiment;
 use plant::{LoadCell, PlantError, Reference, Steering};
 use ptdpc::{PcMode, SlavePc, SlavePcInput};
-
-/// The newest command sample as the slave received it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CommandIn {
-    pub x_m_rad: f64,
-    pub v_m_rad_s: f64,
-    /// TDPA: the master's cumulative input energy, master-side joules.
-    pub energy_in_j: f64,
-}
-
-/// What the slave publishes after a step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FeedbackOut {
-    pub f_s_lbf: f64,
-    pub x_a_rad: f64,
-    pub v_a_rad_s: f64,
-    pub x_sc_rad: f64,
-    /// TDPA: the slave's cumulative input energy, master-side joules.
-    pub energy_in_j: f64,
-    /// The command watchdog holds the steering and stops the vehicle.
-    pub watchdog: bool,
-    /// The slave passivity controller acted on this step.
-    pub pc_active: bool,
-}
 
 #[derive(Debug, Clone)]
 pub struct SlaveSide {

@@ -1,38 +1,13 @@
 //! The master side: operator model, haptic wheel and master passivity
 //! controller, one step per master period (1 kHz by default).
 
-use crate::telemetry::MasterRow;
+use super::rows::MasterRow;
+use crate::ports::{CommandOut, FeedbackIn};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
 use config::Experiment;
 use plant::{Operator, PlantError, Reference, Wheel};
 use ptdpc::{MasterPc, MasterPcInput, PcMode};
-
-/// The newest feedback sample as the master received it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FeedbackIn {
-    /// Load-cell reading at the slave (lbf, positive resists positive steering).
-    pub f_s_lbf: f64,
-    /// The slave's actual position and velocity (vehicle: steering angle
-    /// and rate), for devices that couple on them.
-    pub x_a_rad: f64,
-    pub v_a_rad_s: f64,
-    /// TDPA: the slave's cumulative input energy, master-side joules.
-    pub energy_in_j: f64,
-}
-
-/// What the master publishes after a step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CommandOut {
-    pub x_m_rad: f64,
-    pub v_m_rad_s: f64,
-    /// TDPA: the master's cumulative input energy, master-side joules.
-    pub energy_in_j: f64,
-    /// The feedback watchdog is holding the feedback at (or ramping to) zero.
-    pub watchdog: bool,
-    /// The master passivity controller acted on this step.
-    pub pc_active: bool,
-}
 
 #[derive(Debug, Clone)]
 pub struct MasterSide {

@@ -1,0 +1,11 @@
+//! The paper's vehicle: the haptic wheel's side ([`master`]: operator
+//! model, wheel, master passivity controller) and the RobuCAR's
+//! ([`slave`]: slave passivity controller, steering servo, load cell),
+//! their telemetry rows ([`rows`]) and the paper's metrics ([`metrics`]).
+//! The other scenarios (`two_mass`, `wall`) have one module each in the
+//! same shape.
+
+pub mod master;
+pub mod metrics;
+pub mod rows;
+pub mod slave;
