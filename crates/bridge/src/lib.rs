@@ -4,10 +4,13 @@
 //! exchange through shared memory on one host.
 //!
 //! The transport is iceoryx2's own link (`iceoryx2-link`: discovery,
-//! bridges, propagation) over its tunnel backend (`iceoryx2-link-tunnel`)
-//! and Zenoh carrier (`iceoryx2-integrations-zenoh-link-carrier`): a local
-//! service is exported, relayed as the bytes it holds, and mirrored on the
-//! far host, where the real-time processes open it as they would any other.
+//! bridges) over its tunnel backend (`iceoryx2-link-tunnel`) and Zenoh
+//! carrier (`iceoryx2-integrations-zenoh-link-carrier`): a local service is
+//! exported, relayed as the bytes it holds, and mirrored on the far host,
+//! where the real-time processes open it as they would any other. The
+//! frames of publish-subscribe services cross on a data path of the
+//! bridge's own (`crossing`, `datapath`), off the link's `&mut` loop, so a
+//! discovery never holds them.
 //! Nothing here runs inside a real-time loop, and the processes are
 //! unchanged: the bridge is one more iceoryx2 node of the namespace.
 //!

@@ -12,9 +12,9 @@
 //!   Zenoh's default 10 s;
 //! - Zenoh's low-latency transport: each frame is written to the socket
 //!   from the thread that sends it instead of being handed to a writer
-//!   task, whose batching backs off on tokio's 1 ms timer (lower at
-//!   every percentile in `benches/bridge_latency.rs`, which runs Zenoh
-//!   alone on both); it has no priorities, so QoS is off;
+//!   task (a thread hop each way; Zenoh alone 34 µs lower at p50 per round
+//!   trip in `benches/bridge_latency.rs`, which runs it on both); it has
+//!   no priorities, so QoS is off;
 //! - with TLS files: `transport.link.tls` with the CA, this host's
 //!   certificate and key for both listening and connecting, and
 //!   `enable_mtls`: a peer without a certificate signed by the CA is refused
