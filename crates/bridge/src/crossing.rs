@@ -57,6 +57,7 @@ pub(crate) struct Counters {
 /// The half the discovery thread keeps: the Zenoh subscriber whose
 /// callback publishes what arrives, while someone here reads the service.
 pub(crate) struct Inbound {
+    name: String,
     service: PortFactory<S, Payload, Header>,
     key: OwnedKeyExpr,
     types: PublishSubscribeTypes,
@@ -113,7 +114,7 @@ impl Inbound {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| BridgeError::Crossing {
-                service: self.key.to_string(),
+                service: self.name.clone(),
                 reason: format!("{e:?}"),
             })?;
         let inlet = Inlet {
@@ -132,7 +133,7 @@ impl Inbound {
             })
             .wait()
             .map_err(|e| BridgeError::Crossing {
-                service: self.key.to_string(),
+                service: self.name.clone(),
                 reason: e.to_string(),
             })?;
         self.subscriber = Some(sub);
@@ -277,6 +278,7 @@ pub(crate) fn open(
         .wait()
         .map_err(|e| crossing_error(d, &e))?;
     let mut inbound = Inbound {
+        name: d.name.as_str().to_string(),
         service,
         key,
         types: types.clone(),
