@@ -43,11 +43,7 @@ use protocol::{
     ServiceQos, WirePcMode,
 };
 use ptdpc::PcMode;
-use record::HistDump;
-use record::loop_timing::LoopRecorder;
-use record::result::ProcessResult;
-use record::ring::ring;
-use record::writer::{CsvRows, Writer, WriterSpec};
+use results::result::ProcessResult;
 use rt::{CpuDmaLatency, HlogWriter, Monotonic, RtApplied, RtRequest};
 use runtime::codec::wire_mode;
 use runtime::control::{Detached, Start};
@@ -56,7 +52,11 @@ use runtime::port::Outbox;
 use runtime::process::loop_spec;
 use runtime::process_loop::{self, Work};
 use runtime::side::{Side, SidePorts};
+use runtime::writer::{CsvRows, Writer, WriterSpec};
 use serde_json::{Value, json};
+use telemetry::HistDump;
+use telemetry::loop_timing::LoopRecorder;
+use telemetry::ring::ring;
 use teleop::MasterSide;
 use testkit::bench::{self, CtRound, Stress, UsHist};
 
@@ -161,7 +161,7 @@ fn loop_round(
             let (side, reader) = {
                 let mut hists: Vec<_> = timing.hists_mut().into_iter().collect();
                 hists.extend(process_loop::Work::hists_mut(&mut work));
-                record::live::live(&mut hists, layout)?
+                telemetry::live::live(&mut hists, layout)?
             };
             let writer = Writer::start(
                 WriterSpec {
@@ -328,7 +328,7 @@ fn system_round(
     if !status.success() {
         bail!("telepass run exited with {status}");
     }
-    let master: ProcessResult = record::read_json(&out.join("ptdpc/processes/master-0.json"))?;
+    let master: ProcessResult = results::read_json(&out.join("ptdpc/processes/master-0.json"))?;
     let t = &master.loop_timing;
     let tp = Sample {
         us: UsHist::from_ns_buckets(&t.wakeup_latency.buckets),

@@ -401,8 +401,8 @@ struct ShimView {
 }
 
 fn read_shim(dir: &Path) -> Result<ShimView> {
-    let r: record::ProcessResult =
-        record::read_json(&record::result_path(dir, protocol::Role::Shim, 0, "json"))?;
+    let r: results::ProcessResult =
+        results::read_json(&results::result_path(dir, protocol::Role::Shim, 0, "json"))?;
     let rec = &r.realtime;
     let shim = r.shim.as_ref();
     Ok(ShimView {

@@ -375,7 +375,7 @@ const POLL_OFFSET_S: f64 = 500e-6;
 /// is surely without a command only after the first command surely arrived.
 fn steps_without_commands(k: &Killed, delay_s: f64, slave_dt_s: f64) -> (Vec<u64>, Vec<u64>) {
     let path = k.out.join("ptdpc/processes/shim-0.seq.json");
-    let seqs: record::seqfile::SeqFile =
+    let seqs: results::seqfile::SeqFile =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     let set = &seqs.rx(protocol::Hop::MasterToShim).unwrap().set;
     let received: Vec<u64> = set.iter().collect();

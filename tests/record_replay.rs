@@ -10,7 +10,7 @@ use testkit::*;
 
 use std::path::Path;
 
-use record::recording::{Recording, read};
+use recording::{Recording, read};
 use serde_json::Value;
 
 fn stdout(o: &std::process::Output) -> String {
@@ -76,7 +76,7 @@ fn a_recorded_run_replays_exactly_and_a_changed_one_does_not() {
     assert!(stdout(&o).contains("recorded"), "{}", stdout(&o));
     // The processes' own recordings were merged away.
     let procs = out.join("ptdpc").join("processes");
-    assert!(record::recording::read(&file).unwrap().damage.is_none());
+    assert!(recording::read(&file).unwrap().damage.is_none());
     assert!(
         std::fs::read_dir(&procs).unwrap().all(|e| e
             .unwrap()

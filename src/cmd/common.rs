@@ -177,8 +177,8 @@ pub fn write_telemetry<S: Scenario>(
     let dir = out.path(mode.name());
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     if exp.output.telemetry {
-        record::csv::write_rows(&dir.join("master.csv"), master)?;
-        record::csv::write_rows(&dir.join("slave.csv"), slave)?;
+        results::csv::write_rows(&dir.join("master.csv"), master)?;
+        results::csv::write_rows(&dir.join("slave.csv"), slave)?;
     }
     Ok(())
 }

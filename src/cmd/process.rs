@@ -4,7 +4,7 @@
 use super::common::load_experiment;
 use anyhow::{Context, Result};
 use protocol::Role;
-use record::ProcessResult;
+use results::ProcessResult;
 use runtime::{ProcessOpts, RuntimeError};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -134,6 +134,6 @@ fn print_summary(role: Role, r: &ProcessResult, opts: &ProcessOpts) {
     println!(
         "{}: results in {}",
         role,
-        record::result_path(&opts.result_dir, role, opts.incarnation, "json").display()
+        results::result_path(&opts.result_dir, role, opts.incarnation, "json").display()
     );
 }

@@ -3,12 +3,12 @@
 
 use std::path::PathBuf;
 
-use record::recording::Ended;
+use recording::Ended;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     #[error("{0}")]
-    Record(#[from] record::RecordError),
+    Read(#[from] recording::RecordingError),
     #[error("{path}: {what}")]
     Recording { path: PathBuf, what: String },
     /// Cut short or damaged: exactness is not claimed for part of a run.

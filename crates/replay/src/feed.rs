@@ -8,7 +8,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use record::recording::{CONFIG_ATTACHMENT, Ended, Item, META_END};
+use recording::{CONFIG_ATTACHMENT, Ended, Item, META_END};
 
 use crate::lane::Lane;
 use crate::parts::{self, Key, Part, Received, Route, bad};

@@ -6,7 +6,7 @@
 //!   every telemetry row compared bit for bit ([`rerun`]).
 //! - [`plot_file`]: the paper's figures from a recording's rows.
 //!
-//! Both read the recording once, as a stream ([`record::recording::stream`]):
+//! Both read the recording once, as a stream ([`recording::stream`]):
 //! [`parts`] says which part each channel belongs to, [`feed`] hands each
 //! message to its part's window ([`lane`]) as it passes, so what is held is
 //! a window of rows and samples, not the file (plot holds the decoded rows
@@ -26,7 +26,7 @@ pub use error::ReplayError;
 pub use parts::Part;
 pub use rerun::{Divergence, PartResult};
 
-use record::recording::{Ended, stream};
+use recording::{Ended, stream};
 
 /// A replay's outcome, part by part.
 #[derive(Debug, Clone)]

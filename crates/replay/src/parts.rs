@@ -9,9 +9,9 @@ use std::path::Path;
 
 use protocol::{Hop, Role};
 use ptdpc::PcMode;
-use record::recording::{CONFIG_ATTACHMENT, Channel, Item, rows_topic, sample_topic, stream};
-use record::tap::TapEnd;
+use recording::{CONFIG_ATTACHMENT, Channel, Item, rows_topic, sample_topic, stream};
 use serde_json::Value;
+use telemetry::tap::TapEnd;
 
 use crate::ReplayError;
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use protocol::Role;
 use ptdpc::PcMode;
-use record::recording::{Ended, Item};
+use recording::{Ended, Item};
 use report::ScenarioPlots;
 use serde::de::DeserializeOwned;
 

@@ -10,9 +10,9 @@ use std::path::Path;
 
 use protocol::{AnySample, FeedbackSample, Hop, Role};
 use ptdpc::PcMode;
-use record::recording::{Recorder, RecordingMeta};
-use record::tap::{SampleEvent, TapEnd};
+use recording::{Recorder, RecordingMeta};
 use runtime::codec::{FromWire, ToWire};
+use telemetry::tap::{SampleEvent, TapEnd};
 use teleop::{FeedbackIn, Scenario, Vehicle};
 
 const CONFIG: &str = include_str!("../../../rt-config/deterministic.toml");

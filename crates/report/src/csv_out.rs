@@ -10,10 +10,10 @@ use serde::Deserialize;
 use teleop::{MasterRow, SlaveRow};
 
 use crate::ReportError;
-pub use record::csv::{CsvSink, ReadRows, csv_header};
+pub use results::csv::{CsvSink, ReadRows, csv_header};
 
 fn write_rows<R: serde::Serialize + Default>(path: &Path, rows: &[R]) -> Result<(), ReportError> {
-    Ok(record::csv::write_rows(path, rows)?)
+    Ok(results::csv::write_rows(path, rows)?)
 }
 
 pub fn write_master_csv(path: impl AsRef<Path>, rows: &[MasterRow]) -> Result<(), ReportError> {
@@ -27,12 +27,12 @@ pub fn write_slave_csv(path: impl AsRef<Path>, rows: &[SlaveRow]) -> Result<(), 
 /// Master rows back from a CSV; a torn last line (a killed writer) is
 /// dropped and reported in [`ReadRows::torn_last_line`].
 pub fn read_master_rows(path: impl AsRef<Path>) -> Result<ReadRows<MasterRow>, ReportError> {
-    Ok(record::csv::read_rows::<MasterRowDe, _>(path.as_ref())?)
+    Ok(results::csv::read_rows::<MasterRowDe, _>(path.as_ref())?)
 }
 
 /// Slave rows back from a CSV (see [`read_master_rows`]).
 pub fn read_slave_rows(path: impl AsRef<Path>) -> Result<ReadRows<SlaveRow>, ReportError> {
-    Ok(record::csv::read_rows::<SlaveRowDe, _>(path.as_ref())?)
+    Ok(results::csv::read_rows::<SlaveRowDe, _>(path.as_ref())?)
 }
 
 pub fn read_master_csv(path: impl AsRef<Path>) -> Result<Vec<MasterRow>, ReportError> {
@@ -226,7 +226,7 @@ mod tests {
         let path = dir.path().join("s.csv");
         std::fs::write(&path, "t_s,x_d_rad\n0,0\n").unwrap();
         let err = read_slave_csv(&path).unwrap_err();
-        assert!(matches!(err, ReportError::Record(_)));
+        assert!(matches!(err, ReportError::Results(_)));
         assert!(err.to_string().contains("s.csv"), "{err}");
     }
 }

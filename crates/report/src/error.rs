@@ -12,7 +12,7 @@ pub enum ReportError {
     },
     /// Telemetry CSV (the message names the file).
     #[error("{0}")]
-    Record(#[from] record::RecordError),
+    Results(#[from] results::ResultsError),
     #[error("{path}: JSON: {source}", path = .path.display())]
     Json {
         path: PathBuf,

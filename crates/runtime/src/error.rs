@@ -16,7 +16,13 @@ pub enum RuntimeError {
     #[error("real-time setup: {0}")]
     Rt(#[from] rt::RtError),
     #[error("{0}")]
-    Record(#[from] record::RecordError),
+    Telemetry(#[from] telemetry::TelemetryError),
+    #[error("{0}")]
+    Results(#[from] results::ResultsError),
+    #[error("{0}")]
+    Recording(#[from] recording::RecordingError),
+    #[error("writer thread: {0}")]
+    WriterThread(String),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,

@@ -3,10 +3,10 @@
 //! count, mark the sequence number), whatever the sample type and port.
 
 use protocol::{Hop, Limits, RxCounts, Validator, Wire};
-use record::Hist;
-use record::hops::{HopRx, HopTx, RxStats};
-use record::seqmap::SeqMap;
-use record::tap::{SampleEvent, TapEnd, TapRx, TapTx, tap};
+use telemetry::Hist;
+use telemetry::hops::{HopRx, HopTx, RxStats};
+use telemetry::seqmap::SeqMap;
+use telemetry::tap::{SampleEvent, TapEnd, TapRx, TapTx, tap};
 
 use crate::RuntimeError;
 use crate::port::{Inbox, Outbox};

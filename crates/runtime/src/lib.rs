@@ -9,7 +9,8 @@
 //! a loop does no IO and takes no lock; its memory (histograms, sequence
 //! maps, delay lines, the telemetry ring) is allocated and touched before
 //! the timer starts, and its rows and live statistics leave through a
-//! lock-free ring and atomics to the process's writer thread (`record`).
+//! lock-free ring and atomics to the process's [`writer`] thread, which
+//! writes them to files (`results`) and the recording (`recording`).
 //!
 //! Layers, each depending only on those before it:
 //! - [`port`] (traits), [`iox`] (iceoryx2), [`mem`] (in-memory);
@@ -34,6 +35,7 @@ pub mod process_loop;
 pub mod shim;
 pub mod side;
 pub mod steady;
+pub mod writer;
 
 pub use error::RuntimeError;
 pub use opts::ProcessOpts;

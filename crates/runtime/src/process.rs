@@ -5,21 +5,21 @@
 //! write the result, the sequence accounting and let the writer finish the
 //! CSV and `.hlog`.
 
+use crate::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use config::Experiment;
 use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role};
-use record::Hist;
-use record::files::{result_path, write_json_atomic};
-use record::live::live;
-use record::loop_timing::LoopRecorder;
-use record::recording::{Recorder, RecordingMeta};
-use record::result::{ProcessResult, RowsRecord, RtRecord};
-use record::ring::ring;
-use record::seqfile::{Direction, SeqFile};
-use record::seqmap::SeqMap;
-use record::tap::{StepRow, TapRx};
-use record::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
+use recording::{Recorder, RecordingMeta};
+use results::files::{result_path, write_json_atomic};
+use results::result::{ProcessResult, RowsRecord, RtRecord};
+use results::seqfile::{Direction, SeqFile};
 use rt::{CpuDmaLatency, Monotonic, RtRequest};
 use serde::Serialize;
+use telemetry::Hist;
+use telemetry::live::live;
+use telemetry::loop_timing::LoopRecorder;
+use telemetry::ring::ring;
+use telemetry::seqmap::SeqMap;
+use telemetry::tap::{StepRow, TapRx};
 use teleop::Device;
 
 use crate::codec::{FromWire, ToWire, wire_mode};
@@ -503,7 +503,7 @@ impl Ran {
 
 /// Opens, inside the writer thread, a node of its own and the `stats`
 /// publisher (an iceoryx2 node belongs to the thread that made it).
-fn stats_publisher(namespace: &str, role: Role) -> record::writer::StatsFactory {
+fn stats_publisher(namespace: &str, role: Role) -> crate::writer::StatsFactory {
     let ns = namespace.to_string();
     Box::new(move || {
         let name = format!("{}_{}_stats", role.name(), std::process::id());
@@ -518,7 +518,7 @@ fn stats_publisher(namespace: &str, role: Role) -> record::writer::StatsFactory 
         Ok(Box::new(StatsPublisher {
             publisher,
             _node: node,
-        }) as Box<dyn record::writer::StatsSink>)
+        }) as Box<dyn crate::writer::StatsSink>)
     })
 }
 
@@ -528,7 +528,7 @@ struct StatsPublisher {
     _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
 }
 
-impl record::writer::StatsSink for StatsPublisher {
+impl crate::writer::StatsSink for StatsPublisher {
     fn publish(&mut self, s: &protocol::StatsSample) {
         // A lost interval is only a gap in a monitor's view.
         let _ = crate::iox::publish(&self.publisher, *s);

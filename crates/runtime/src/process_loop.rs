@@ -25,10 +25,10 @@
 //! the unit tests. It allocates nothing and takes no lock.
 
 use protocol::{Counters, ProcState};
-use record::Hist;
-use record::live::LiveSide;
-use record::loop_timing::LoopRecorder;
-use record::result::StopReason;
+use telemetry::Hist;
+use telemetry::live::LiveSide;
+use telemetry::loop_timing::LoopRecorder;
+use results::result::StopReason;
 use rt::{Clock, OverrunPolicy, PeriodicTimer, Wake};
 
 use crate::control::{Beat, Control, Start};

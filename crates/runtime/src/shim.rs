@@ -8,12 +8,12 @@
 
 use link::{DelayLine, LinkModel, LinkParams, Verdict};
 use protocol::{Counters, LinkCounts, ProcState, Wire};
-use record::Hist;
-use record::hist::{HistDump, MAX_LATENCY_NS};
-use record::result::{LinkRecord, ShimRecord};
-use record::seqfile::{Direction, LinkSeq};
-use record::seqmap::{SeqMap, SeqSet};
+use results::result::{LinkRecord, ShimRecord};
+use results::seqfile::{Direction, LinkSeq};
 use rt::Clock;
+use telemetry::Hist;
+use telemetry::hist::{HistDump, MAX_LATENCY_NS};
+use telemetry::seqmap::{SeqMap, SeqSet};
 
 use crate::RuntimeError;
 use crate::control::Start;

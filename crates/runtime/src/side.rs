@@ -3,11 +3,11 @@
 //! stream its telemetry row.
 
 use protocol::{Counters, Hop, ProcState, Wire};
-use record::Hist;
-use record::hist::{HistDump, MAX_E2E_NS};
-use record::ring::Producer;
-use record::tap::StepRow;
 use rt::Clock;
+use telemetry::Hist;
+use telemetry::hist::{HistDump, MAX_E2E_NS};
+use telemetry::ring::Producer;
+use telemetry::tap::StepRow;
 use teleop::Device;
 
 use crate::RuntimeError;

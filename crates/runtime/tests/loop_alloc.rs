@@ -9,10 +9,7 @@
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
 use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, WirePcMode};
-use record::loop_timing::LoopRecorder;
-use record::ring::ring;
-use record::seqfile::Direction;
-use record::tap::StepRow;
+use results::seqfile::Direction;
 use rt::ManualClock;
 use runtime::ProcessOpts;
 use runtime::codec::wire_mode;
@@ -23,6 +20,9 @@ use runtime::process_loop::{self, Work};
 use runtime::shim::{LinkDirection, Shim};
 use runtime::side::{Side, SidePorts};
 use runtime::steady::SteadyCounts;
+use telemetry::loop_timing::LoopRecorder;
+use telemetry::ring::ring;
+use telemetry::tap::StepRow;
 use teleop::{MasterRow, MasterSide, SlaveRow, SlaveSide};
 
 #[global_allocator]
@@ -72,7 +72,7 @@ fn run<W: Work>(role: Role, mut work: W, secs: f64) -> (SteadyCounts, u64) {
     let (side, _reader) = {
         let mut hists: Vec<_> = timing.hists_mut().into_iter().collect();
         hists.extend(work.hists_mut());
-        record::live::live(&mut hists, layout).unwrap()
+        telemetry::live::live(&mut hists, layout).unwrap()
     };
     let mut clock = ManualClock::new(T0 - 10_000_000)
         .with_latency(20_000)

@@ -5,8 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use record::seqfile::LinkSeq;
-use record::seqmap::{SeqDump, SeqSet};
+use results::seqfile::LinkSeq;
+use telemetry::seqmap::{SeqDump, SeqSet};
 
 /// A set as a bitmap, for O(1) membership while comparing.
 #[derive(Debug, Clone, Default)]
@@ -302,7 +302,7 @@ mod tests {
     fn receiver_bitmaps_with_a_gap_and_a_duplicate_are_caught() {
         // What a receiver's SeqMap records when one sample vanished and one
         // arrived twice: one unexplained loss, one duplicate.
-        let mut rx = record::seqmap::SeqMap::new(1000);
+        let mut rx = telemetry::seqmap::SeqMap::new(1000);
         for seq in (1..=100).filter(|&x| x != 42) {
             rx.mark(seq);
         }

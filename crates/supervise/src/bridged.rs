@@ -19,11 +19,11 @@ use std::path::{Path, PathBuf};
 
 use config::{Experiment, ShimPlacement};
 use protocol::{Hop, Role};
-use record::files::{read_json, result_path};
-use record::result::ProcessResult;
-use record::seqfile::{Direction, LinkSeq, SeqFile};
-use record::seqmap::{SeqDump, SeqSet};
+use results::files::{read_json, result_path};
+use results::result::ProcessResult;
+use results::seqfile::{Direction, LinkSeq, SeqFile};
 use serde::Serialize;
+use telemetry::seqmap::{SeqDump, SeqSet};
 
 use crate::SuperviseError;
 use crate::accounting::{self, HopAccount};

@@ -10,13 +10,13 @@ use std::path::Path;
 use config::Experiment;
 use protocol::{Hop, Role};
 use ptdpc::PcMode;
-use record::files::{read_json, result_path};
-use record::hist::HistDump;
-use record::hops::{HopRx, Rejects};
-use record::result::{LinkRecord, ProcessResult};
+use results::files::{read_json, result_path};
+use results::result::{LinkRecord, ProcessResult};
 use rt::Percentiles;
 use serde::Serialize;
 use serde_json::{Value, json};
+use telemetry::hist::HistDump;
+use telemetry::hops::{HopRx, Rejects};
 use teleop::{Row, Scenario, Vehicle};
 
 use crate::SuperviseError;
@@ -76,7 +76,7 @@ fn read_rows<R: Row>(path: &Path) -> Result<Option<RowsRead<R>>, SuperviseError>
     if !path.exists() {
         return Ok(None);
     }
-    let r = record::csv::read_rows::<R, R>(path)?;
+    let r = results::csv::read_rows::<R, R>(path)?;
     Ok(Some(RowsRead {
         rows: r.rows,
         torn: r.torn_last_line,

@@ -7,7 +7,11 @@ pub enum SuperviseError {
     #[error("iceoryx2: {0}")]
     Protocol(#[from] protocol::ProtocolError),
     #[error("{0}")]
-    Record(#[from] record::RecordError),
+    Telemetry(#[from] telemetry::TelemetryError),
+    #[error("{0}")]
+    Results(#[from] results::ResultsError),
+    #[error("{0}")]
+    Recording(#[from] recording::RecordingError),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use record::recording::{MergeReport, merge};
+use recording::{MergeReport, merge};
 
 use crate::SuperviseError;
 

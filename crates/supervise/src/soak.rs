@@ -21,9 +21,9 @@ use std::time::{Duration, Instant};
 use config::Experiment;
 use protocol::{Direction, Role};
 use ptdpc::PcMode;
-use record::RecordError;
-use record::files::{read_json, snapshot_path, write_json_atomic};
-use record::snapshot::Snapshot;
+use results::ResultsError;
+use results::files::{read_json, snapshot_path, write_json_atomic};
+use results::snapshot::Snapshot;
 use serde::Serialize;
 use serde::ser::SerializeMap;
 use teleop::Scenario;
@@ -128,8 +128,8 @@ impl<T: Serialize> Serialize for PerDirection<T> {
 }
 
 /// `summary` as pretty JSON with sorted keys, atomically.
-fn write_summary(path: &Path, summary: &impl Serialize) -> Result<(), RecordError> {
-    let v = serde_json::to_value(summary).map_err(|source| RecordError::Json {
+fn write_summary(path: &Path, summary: &impl Serialize) -> Result<(), ResultsError> {
+    let v = serde_json::to_value(summary).map_err(|source| ResultsError::Json {
         path: path.to_path_buf(),
         source,
     })?;

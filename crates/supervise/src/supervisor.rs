@@ -220,7 +220,7 @@ impl Spawner<'_> {
         }
         if opts.record {
             cmd.arg("--record")
-                .arg(record::result_path(dir, role, incarnation, "mcap"));
+                .arg(results::result_path(dir, role, incarnation, "mcap"));
         }
         cmd.spawn().map_err(|source| SuperviseError::Spawn {
             role: role.name(),

@@ -9,13 +9,13 @@ use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Wire, WirePcMode};
-use record::live::live;
-use record::loop_timing::LoopRecorder;
-use record::result::StopReason;
-use record::ring::{Consumer, ring};
-use record::seqfile::Direction;
-use record::tap::StepRow;
+use results::result::StopReason;
+use results::seqfile::Direction;
 use rt::{Clock, ManualClock};
+use telemetry::live::live;
+use telemetry::loop_timing::LoopRecorder;
+use telemetry::ring::{Consumer, ring};
+use telemetry::tap::StepRow;
 use teleop::{MasterRow, MasterSide, SlaveRow, SlaveSide};
 
 use super::*;

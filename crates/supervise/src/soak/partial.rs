@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use protocol::{Hop, LinkCounts, Role};
 use ptdpc::PcMode;
-use record::snapshot::Snapshot;
+use results::snapshot::Snapshot;
 use rt::Percentiles;
 use serde::Serialize;
 

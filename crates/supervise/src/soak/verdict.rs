@@ -7,12 +7,12 @@ use config::Experiment;
 use link::ReorderPolicy;
 use protocol::{Hop, Role};
 use ptdpc::PcMode;
-use record::files::{read_json, result_path};
-use record::result::{ProcessResult, StopReason};
-use record::seqfile::{Direction, LinkSeq, SeqFile};
-use record::seqmap::{SeqDump, SeqSet};
+use results::files::{read_json, result_path};
+use results::result::{ProcessResult, StopReason};
+use results::seqfile::{Direction, LinkSeq, SeqFile};
 use serde::Serialize;
 use serde_json::Value;
+use telemetry::seqmap::{SeqDump, SeqSet};
 use teleop::Scenario;
 
 use super::{IN_FLIGHT_MARGIN_S, PerDirection, PerRole, ROLES, SoakOpts};

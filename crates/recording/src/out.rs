@@ -13,8 +13,8 @@ use serde_json::{Map, Value, json};
 
 use super::{CHUNK_S, CONFIG_ATTACHMENT, META_END, META_PROCESS};
 use super::{rows_topic, sample_topic, stats_topic};
-use crate::RecordError;
-use crate::tap::{SampleEvent, TapEnd, TapRx};
+use crate::RecordingError;
+use telemetry::tap::{SampleEvent, TapEnd, TapRx};
 
 /// Who writes a recording, and the run it belongs to.
 #[derive(Debug, Clone)]
@@ -50,8 +50,8 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
-fn mcap_err(path: &Path, e: impl std::fmt::Display) -> RecordError {
-    RecordError::Recording {
+fn mcap_err(path: &Path, e: impl std::fmt::Display) -> RecordingError {
+    RecordingError::Recording {
         path: path.to_path_buf(),
         reason: e.to_string(),
     }
@@ -110,11 +110,11 @@ fn sample_json(s: &AnySample) -> Value {
 impl Recorder {
     /// Creates `path` (its folder too), writes the header, the config
     /// attachment and the `telepass.process` metadata.
-    pub fn create(path: &Path, meta: RecordingMeta) -> Result<Self, RecordError> {
+    pub fn create(path: &Path, meta: RecordingMeta) -> Result<Self, RecordingError> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| RecordError::io(dir, e))?;
+            std::fs::create_dir_all(dir).map_err(|e| RecordingError::io(dir, e))?;
         }
-        let file = File::create(path).map_err(|e| RecordError::io(path, e))?;
+        let file = File::create(path).map_err(|e| RecordingError::io(path, e))?;
         // Chunks are built in memory and written whole (no seeking back
         // into a chunk on disk), and only where the writer closes them: a
         // crash leaves whole chunks, each ending after the samples its rows

@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use protocol::{CounterName, Counters};
 use rt::LatencyHistogram;
 
-use crate::RecordError;
+use crate::TelemetryError;
 use crate::hist::new_hist;
 
 const CLOSED: usize = 2;
@@ -36,7 +36,7 @@ pub struct Hist {
 }
 
 impl Hist {
-    pub fn new(name: &str, max_ns: u64) -> Result<Self, RecordError> {
+    pub fn new(name: &str, max_ns: u64) -> Result<Self, TelemetryError> {
         Ok(Self {
             cum: new_hist(name, max_ns)?,
             live: None,
@@ -192,8 +192,8 @@ impl std::fmt::Debug for LiveReader {
 pub fn live(
     hists: &mut [&mut Hist],
     layout: Counters,
-) -> Result<(LiveSide, LiveReader), RecordError> {
-    let half = || -> Result<Vec<UnsafeCell<LatencyHistogram>>, RecordError> {
+) -> Result<(LiveSide, LiveReader), TelemetryError> {
+    let half = || -> Result<Vec<UnsafeCell<LatencyHistogram>>, TelemetryError> {
         hists
             .iter()
             .map(|h| new_hist(h.cum().name(), h.cum().max_ns()).map(UnsafeCell::new))

@@ -7,11 +7,11 @@ use std::path::PathBuf;
 use serde::Serialize;
 use teleop::Probes;
 
-use crate::RecordError;
-use crate::csv::CsvSink;
-use crate::recording::Recorder;
-use crate::ring::Consumer;
-use crate::tap::StepRow;
+use crate::RuntimeError;
+use recording::Recorder;
+use results::csv::CsvSink;
+use telemetry::ring::Consumer;
+use telemetry::tap::StepRow;
 
 /// One probe column over an interval: its name and last, smallest and
 /// largest value (NaN when no row came).
@@ -53,7 +53,7 @@ impl ProbeStat {
 pub trait RowDrain: Send {
     /// Moves every row waiting in the ring to the file (and to `rec`, the
     /// recording, if any); returns how many.
-    fn drain(&mut self, rec: Option<&mut Recorder>) -> Result<u64, RecordError>;
+    fn drain(&mut self, rec: Option<&mut Recorder>) -> Result<u64, RuntimeError>;
     /// Rows written, rows the loop dropped (ring full).
     fn counts(&self) -> (u64, u64);
     fn capacity(&self) -> u64;
@@ -71,7 +71,7 @@ pub struct CsvRows<R: Copy + Serialize + Default + Send + Probes> {
 
 impl<R: Copy + Serialize + Default + Send + Probes> CsvRows<R> {
     /// Creates the CSV (header written now).
-    pub fn open(ring: Consumer<StepRow<R>>, path: PathBuf) -> Result<Self, RecordError> {
+    pub fn open(ring: Consumer<StepRow<R>>, path: PathBuf) -> Result<Self, RuntimeError> {
         Ok(Self {
             ring,
             sink: CsvSink::open(path)?,
@@ -81,7 +81,7 @@ impl<R: Copy + Serialize + Default + Send + Probes> CsvRows<R> {
 }
 
 impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
-    fn drain(&mut self, mut rec: Option<&mut Recorder>) -> Result<u64, RecordError> {
+    fn drain(&mut self, mut rec: Option<&mut Recorder>) -> Result<u64, RuntimeError> {
         let mut err = None;
         let (sink, probes) = (&mut self.sink, &mut self.probes);
         let n = self.ring.drain(|s| {
@@ -98,7 +98,7 @@ impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
             }
         });
         match err {
-            Some(e) => Err(e),
+            Some(e) => Err(e.into()),
             None => {
                 sink.flush()?;
                 Ok(n as u64)

@@ -13,8 +13,8 @@ use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use protocol::{AnySample, CommandSample, Hop, Role};
 use ptdpc::PcMode;
-use record::recording::{Item, Recorder, RecordingMeta, read, stream};
-use record::tap::{SampleEvent, TapEnd};
+use recording::{Item, Recorder, RecordingMeta, read, stream};
+use telemetry::tap::{SampleEvent, TapEnd};
 
 /// The system allocator, counting live bytes and their peak.
 struct Counting;
@@ -103,7 +103,7 @@ fn write(path: &Path, chunks: u64) {
 fn measure(path: &Path) -> (usize, u64, usize) {
     let mut bytes = 0u64;
     let (streamed, end) = peak_of(|| {
-        stream(path, |item| -> Result<_, record::RecordError> {
+        stream(path, |item| -> Result<_, recording::RecordingError> {
             if let Item::Message { message, .. } = item {
                 bytes += message.data.len() as u64;
             }

@@ -5,9 +5,9 @@ use protocol::Role;
 use ptdpc::PcMode;
 use serde::{Deserialize, Serialize};
 
-use crate::hist::HistDump;
-use crate::hops::{HopRx, HopTx};
-use crate::loop_timing::LoopTiming;
+use telemetry::hist::HistDump;
+use telemetry::hops::{HopRx, HopTx};
+use telemetry::loop_timing::LoopTiming;
 
 /// What real-time settings were asked for and what the kernel gave.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -6,8 +6,7 @@ use link::ReorderPolicy;
 use protocol::{Hop, Role};
 use serde::{Deserialize, Serialize};
 
-use crate::seqmap::{SeqDump, SeqSet};
-use crate::writer::LiveEnd;
+use telemetry::seqmap::{SeqDump, SeqSet};
 
 pub use protocol::Direction;
 
@@ -77,4 +76,20 @@ impl SeqFile {
     pub fn link(&self, direction: Direction) -> Option<&LinkSeq> {
         self.link.iter().find(|l| l.direction == direction)
     }
+}
+
+/// What the writer measured over the run (memory), kept in the `.seq.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiveEnd {
+    pub interval_s: f64,
+    pub intervals: u64,
+    /// Resident set at the start of the steady state (the second snapshot:
+    /// after the loops' warm-up and the writer's own first interval).
+    pub rss_kib_start: Option<u64>,
+    pub rss_start_t_s: f64,
+    /// Resident set at the last snapshot (after the loop ended).
+    pub rss_kib_end: Option<u64>,
+    pub rss_kib_max: Option<u64>,
+    /// Minor faults of the loop thread between the two RSS readings.
+    pub rt_minor_faults: Option<u64>,
 }

@@ -36,8 +36,8 @@ pub struct Snapshot {
 
 impl Snapshot {
     /// Writes the snapshot atomically (see [`crate::files::write_json_atomic`]).
-    pub fn write(&self, path: &std::path::Path) -> Result<(), crate::RecordError> {
-        let v = serde_json::to_value(self).map_err(|source| crate::RecordError::Json {
+    pub fn write(&self, path: &std::path::Path) -> Result<(), crate::ResultsError> {
+        let v = serde_json::to_value(self).map_err(|source| crate::ResultsError::Json {
             path: path.to_path_buf(),
             source,
         })?;

@@ -26,18 +26,18 @@ use std::time::{Duration, SystemTime};
 
 use protocol::Role;
 use rt::{LatencyHistogram, RtRequest};
-use serde::{Deserialize, Serialize};
 
-use crate::RecordError;
-use crate::files::{result_path, snapshot_path};
-use crate::hist::new_hist;
-use crate::live::LiveReader;
-use crate::recording::Recorder;
-use crate::result::{RecordingEnd, WriterRt};
-use crate::snapshot::Snapshot;
-use crate::tap::TapRx;
+use crate::RuntimeError;
+use recording::Recorder;
+use results::files::{result_path, snapshot_path};
+use results::result::{RecordingEnd, WriterRt};
+use results::seqfile::LiveEnd;
+use results::snapshot::Snapshot;
 pub use rows::{CsvRows, ProbeStat, RowDrain};
 pub use stats::{StatsFactory, StatsSink};
+use telemetry::hist::new_hist;
+use telemetry::live::LiveReader;
+use telemetry::tap::TapRx;
 
 /// How the writer runs.
 pub struct WriterSpec {
@@ -71,22 +71,6 @@ impl std::fmt::Debug for WriterSpec {
             .field("recording", &self.recording.as_ref().map(|r| r.0.path()))
             .finish_non_exhaustive()
     }
-}
-
-/// What the writer measured over the run (memory), kept in the `.seq.json`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct LiveEnd {
-    pub interval_s: f64,
-    pub intervals: u64,
-    /// Resident set at the start of the steady state (the second snapshot:
-    /// after the loops' warm-up and the writer's own first interval).
-    pub rss_kib_start: Option<u64>,
-    pub rss_start_t_s: f64,
-    /// Resident set at the last snapshot (after the loop ended).
-    pub rss_kib_end: Option<u64>,
-    pub rss_kib_max: Option<u64>,
-    /// Minor faults of the loop thread between the two RSS readings.
-    pub rt_minor_faults: Option<u64>,
 }
 
 /// Everything the writer reports when it ends.
@@ -124,14 +108,14 @@ impl Writer {
         spec: WriterSpec,
         live: LiveReader,
         rows: Option<Box<dyn RowDrain>>,
-    ) -> Result<Self, RecordError> {
+    ) -> Result<Self, RuntimeError> {
         let shared = Arc::new(Shared::default());
         let s2 = shared.clone();
         let name = format!("{}-writer", spec.role.name());
         let handle = std::thread::Builder::new()
             .name(name)
             .spawn(move || writer_main(spec, live, rows, &s2))
-            .map_err(|e| RecordError::Thread(e.to_string()))?;
+            .map_err(|e| RuntimeError::WriterThread(e.to_string()))?;
         Ok(Self {
             shared,
             handle: Some(handle),
@@ -573,12 +557,12 @@ pub fn thread_minor_faults(tid: u64) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hist::MAX_LATENCY_NS;
-    use crate::live::Hist;
-    use crate::live::live;
-    use crate::ring::ring;
+    use telemetry::hist::MAX_LATENCY_NS;
+    use telemetry::live::Hist;
+    use telemetry::live::live;
+    use telemetry::ring::ring;
 
-    #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+    #[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize, PartialEq)]
     struct Row {
         t_s: f64,
     }
@@ -609,14 +593,14 @@ mod tests {
         let (side, reader) = live(&mut [&mut h], protocol::Counters::default()).unwrap();
         let published = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = Collect(published.clone());
-        let (mut tx, rx) = ring::<crate::tap::StepRow<Row>>(64);
+        let (mut tx, rx) = ring::<telemetry::tap::StepRow<Row>>(64);
         let csv = result_path(&dir, Role::Master, 0, "csv");
         let rows = CsvRows::open(rx, csv.clone()).unwrap();
         // A recording of the rows, the stats and one tapped hop.
         let mcap = dir.join("master-0.mcap");
-        let recorder = crate::recording::Recorder::create(
+        let recorder = recording::Recorder::create(
             &mcap,
-            crate::recording::RecordingMeta {
+            recording::RecordingMeta {
                 role: Role::Master,
                 incarnation: 0,
                 mode: ptdpc::PcMode::Ptdpc,
@@ -625,8 +609,11 @@ mod tests {
             },
         )
         .unwrap();
-        let (mut sent, tap) =
-            crate::tap::tap(protocol::Hop::MasterToShim, crate::tap::TapEnd::Sent, 1024);
+        let (mut sent, tap) = telemetry::tap::tap(
+            protocol::Hop::MasterToShim,
+            telemetry::tap::TapEnd::Sent,
+            1024,
+        );
         let spec = WriterSpec {
             role: Role::Master,
             incarnation: 0,
@@ -645,12 +632,12 @@ mod tests {
         let mut flushed_mid_run = false;
         while rt::now_ns() < until {
             n += 1;
-            tx.push(crate::tap::StepRow {
+            tx.push(telemetry::tap::StepRow {
                 wake_ns: 1_000 + n,
                 index: n - 1,
                 row: Row { t_s: n as f64 },
             });
-            sent.push(crate::tap::SampleEvent {
+            sent.push(telemetry::tap::SampleEvent {
                 t_ns: 1_000 + n,
                 accepted: true,
                 sample: protocol::AnySample::Command(protocol::CommandSample {
@@ -671,7 +658,7 @@ mod tests {
                 // the writer is an ordinary thread on a loaded machine).
                 let waited = std::time::Instant::now();
                 while !flushed_mid_run && waited.elapsed() < Duration::from_secs(10) {
-                    let got = crate::csv::read_rows::<Row, Row>(&csv).unwrap();
+                    let got = results::csv::read_rows::<Row, Row>(&csv).unwrap();
                     flushed_mid_run = got.rows.len() >= 40;
                     std::thread::sleep(Duration::from_millis(1));
                 }
@@ -682,11 +669,11 @@ mod tests {
         assert!(flushed_mid_run);
         assert!(end.errors.is_empty(), "{:?}", end.errors);
         assert_eq!(end.rows_written + end.rows_dropped, n);
-        let got = crate::csv::read_rows::<Row, Row>(&csv).unwrap();
+        let got = results::csv::read_rows::<Row, Row>(&csv).unwrap();
         assert_eq!(got.rows.len() as u64, end.rows_written);
         assert!(end.live.intervals >= 3, "{:?}", end.live);
         let snap: serde_json::Value =
-            crate::files::read_json(&snapshot_path(&dir, Role::Master)).unwrap();
+            results::files::read_json(&snapshot_path(&dir, Role::Master)).unwrap();
         assert_eq!(snap["final"], true);
         assert_eq!(snap["counters"]["cycles"], n);
         assert_eq!(snap["hists_us"]["master_wakeup_latency"]["count"], n);
@@ -711,7 +698,7 @@ mod tests {
         // every sample, every published interval and the config.
         let r = end.recording.clone().unwrap();
         assert!(r.complete && r.samples_dropped == 0, "{r:?}");
-        let got = crate::recording::read(&mcap).unwrap();
+        let got = recording::read(&mcap).unwrap();
         assert_eq!(got.damage, None);
         let rows: Vec<serde_json::Value> = got
             .on_topic("/ptdpc/master/rows")

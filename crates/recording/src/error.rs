@@ -1,38 +1,26 @@
-//! Errors of set-up and of the writer's IO; recording itself never fails.
+//! Errors of opening, reading and merging recordings: each names its file.
+//! Writing never fails a run: the recorder keeps its first error and stops.
 
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    #[error("{0}")]
-    Rt(#[from] rt::RtError),
-    #[error("histogram {0}")]
-    Histogram(String),
+pub enum RecordingError {
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: {source}")]
-    Json {
-        path: PathBuf,
-        source: serde_json::Error,
-    },
-    #[error("{path}: {source}")]
-    Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: {reason}")]
     Recording { path: PathBuf, reason: String },
     /// A file without the MCAP magic at its start (a process killed before
     /// its recording's header reached the disk leaves one).
     #[error("{0}: not an MCAP file (no MCAP magic at the start)")]
     NotMcap(PathBuf),
-    #[error("writer thread: {0}")]
-    Thread(String),
 }
 
-impl RecordError {
+impl RecordingError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        RecordError::Io {
+        RecordingError::Io {
             path: path.into(),
             source,
         }

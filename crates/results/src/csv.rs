@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Serialize, de::DeserializeOwned};
 
-use crate::RecordError;
+use crate::ResultsError;
 
 /// The CSV header of row type `R`: its serialized field names in order.
 ///
@@ -47,14 +47,14 @@ impl<R> std::fmt::Debug for CsvSink<R> {
 }
 
 impl<R: Serialize + Default> CsvSink<R> {
-    pub fn open(path: impl AsRef<Path>) -> Result<Self, RecordError> {
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, ResultsError> {
         let path = path.as_ref().to_path_buf();
-        let csv_err = |source| RecordError::Csv {
+        let csv_err = |source| ResultsError::Csv {
             path: path.clone(),
             source,
         };
         let header = csv_header::<R>().map_err(csv_err)?;
-        let file = File::create(&path).map_err(|e| RecordError::io(&path, e))?;
+        let file = File::create(&path).map_err(|e| ResultsError::io(&path, e))?;
         // The header is written by hand so that it is present with zero rows;
         // rows are then serialized without the writer's own header logic.
         let mut wtr = csv::WriterBuilder::new()
@@ -69,18 +69,22 @@ impl<R: Serialize + Default> CsvSink<R> {
         })
     }
 
-    pub fn push(&mut self, row: &R) -> Result<(), RecordError> {
-        self.wtr.serialize(row).map_err(|source| RecordError::Csv {
-            path: self.path.clone(),
-            source,
-        })?;
+    pub fn push(&mut self, row: &R) -> Result<(), ResultsError> {
+        self.wtr
+            .serialize(row)
+            .map_err(|source| ResultsError::Csv {
+                path: self.path.clone(),
+                source,
+            })?;
         self.rows += 1;
         Ok(())
     }
 
     /// Hands the buffered rows to the OS (a crash of the process then loses none of them).
-    pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.wtr.flush().map_err(|e| RecordError::io(&self.path, e))
+    pub fn flush(&mut self) -> Result<(), ResultsError> {
+        self.wtr
+            .flush()
+            .map_err(|e| ResultsError::io(&self.path, e))
     }
 
     /// Rows pushed so far.
@@ -93,14 +97,14 @@ impl<R: Serialize + Default> CsvSink<R> {
     }
 
     /// Flush and close; returns the number of rows written.
-    pub fn finish(mut self) -> Result<u64, RecordError> {
+    pub fn finish(mut self) -> Result<u64, ResultsError> {
         self.flush()?;
         Ok(self.rows)
     }
 }
 
 /// Writes `rows` to a new CSV at `path`.
-pub fn write_rows<R: Serialize + Default>(path: &Path, rows: &[R]) -> Result<(), RecordError> {
+pub fn write_rows<R: Serialize + Default>(path: &Path, rows: &[R]) -> Result<(), ResultsError> {
     let mut sink = CsvSink::<R>::open(path)?;
     for row in rows {
         sink.push(row)?;
@@ -117,20 +121,20 @@ pub struct ReadRows<R> {
 
 /// Reads a CSV written by [`CsvSink`], as `D` converted into `R`. A last
 /// line without its newline (the writer was killed mid-line) is dropped.
-pub fn read_rows<D, R>(path: &Path) -> Result<ReadRows<R>, RecordError>
+pub fn read_rows<D, R>(path: &Path) -> Result<ReadRows<R>, ResultsError>
 where
     D: DeserializeOwned + Into<R>,
 {
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(|e| RecordError::io(path, e))?;
+        .map_err(|e| ResultsError::io(path, e))?;
     let torn = !bytes.is_empty() && !bytes.ends_with(b"\n");
     if torn {
         let keep = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
         bytes.truncate(keep);
     }
-    let csv_err = |source| RecordError::Csv {
+    let csv_err = |source| ResultsError::Csv {
         path: path.to_path_buf(),
         source,
     };

@@ -17,7 +17,7 @@ use std::path::Path;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use crate::RecordError;
+use crate::RecordingError;
 
 /// Bytes handed to the reader per read at most: a corrupt length asks for
 /// more than the file holds, and must not be allocated up front.
@@ -108,17 +108,17 @@ impl Ended {
 }
 
 /// Opens `path` and reads past the magic; refuses a file without it.
-fn open(path: &Path) -> Result<BufReader<File>, RecordError> {
-    let file = File::open(path).map_err(|e| RecordError::io(path, e))?;
+fn open(path: &Path) -> Result<BufReader<File>, RecordingError> {
+    let file = File::open(path).map_err(|e| RecordingError::io(path, e))?;
     let mut file = BufReader::with_capacity(BUFFER, file);
     let mut magic = [0u8; 8];
     match file.read_exact(&mut magic) {
         Ok(()) if magic == *mcap::MAGIC => Ok(file),
-        Ok(()) => Err(RecordError::NotMcap(path.to_path_buf())),
+        Ok(()) => Err(RecordingError::NotMcap(path.to_path_buf())),
         Err(e) if e.kind() == ErrorKind::UnexpectedEof => {
-            Err(RecordError::NotMcap(path.to_path_buf()))
+            Err(RecordingError::NotMcap(path.to_path_buf()))
         }
-        Err(e) => Err(RecordError::io(path, e)),
+        Err(e) => Err(RecordingError::io(path, e)),
     }
 }
 
@@ -139,7 +139,7 @@ fn fill(reader: &mut LinearReader, file: &mut impl Read, need: usize) -> std::io
 /// attachment and metadata record as it passes. Only an unreadable file or
 /// one that is not MCAP at all is an error (and whatever `visit` returns);
 /// damage further in ends the stream and is reported in [`Ended`].
-pub fn stream<E: From<RecordError>>(
+pub fn stream<E: From<RecordingError>>(
     path: &Path,
     mut visit: impl FnMut(Item<'_>) -> Result<ControlFlow<()>, E>,
 ) -> Result<Ended, E> {
@@ -158,7 +158,7 @@ pub fn stream<E: From<RecordError>>(
     while let Some(event) = reader.next_event() {
         let record = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
-                fill(&mut reader, &mut file, need).map_err(|e| RecordError::io(path, e))?;
+                fill(&mut reader, &mut file, need).map_err(|e| RecordingError::io(path, e))?;
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => mcap::parse_record(opcode, data),

@@ -9,7 +9,7 @@ use hdrhistogram::Histogram;
 use rt::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
-use crate::RecordError;
+use crate::TelemetryError;
 
 /// Upper bounds of the histograms (values above saturate into the top bucket
 /// and are counted as `saturated`).
@@ -46,9 +46,9 @@ impl HistDump {
     }
 
     /// Rebuilds the histogram from its buckets.
-    pub fn histogram(&self) -> Result<Histogram<u64>, RecordError> {
+    pub fn histogram(&self) -> Result<Histogram<u64>, TelemetryError> {
         let mut h = Histogram::new_with_bounds(1, self.max_ns.max(2), SIGFIGS)
-            .map_err(|e| RecordError::Histogram(format!("{}: {e:?}", self.name)))?;
+            .map_err(|e| TelemetryError::Histogram(format!("{}: {e:?}", self.name)))?;
         for [v, n] in &self.buckets {
             // Values came from a histogram with the same bounds.
             let _ = h.record_n((*v).clamp(1, self.max_ns.max(2)), *n);
@@ -58,13 +58,13 @@ impl HistDump {
 
     /// One histogram from several (e.g. the incarnations of a restarted
     /// process). `None` when `parts` is empty.
-    pub fn merge(parts: &[&HistDump]) -> Result<Option<HistDump>, RecordError> {
+    pub fn merge(parts: &[&HistDump]) -> Result<Option<HistDump>, TelemetryError> {
         let Some(first) = parts.first() else {
             return Ok(None);
         };
         let max_ns = parts.iter().map(|d| d.max_ns).max().unwrap_or(first.max_ns);
         let mut h = Histogram::<u64>::new_with_bounds(1, max_ns.max(2), SIGFIGS)
-            .map_err(|e| RecordError::Histogram(format!("{}: {e:?}", first.name)))?;
+            .map_err(|e| TelemetryError::Histogram(format!("{}: {e:?}", first.name)))?;
         for d in parts {
             for [v, n] in &d.buckets {
                 let _ = h.record_n((*v).clamp(1, max_ns.max(2)), *n);
@@ -103,7 +103,7 @@ pub fn percentiles_us(h: &Histogram<u64>) -> Percentiles {
 }
 
 /// A histogram created and fully touched now, so recording never faults a page.
-pub fn new_hist(name: &str, max_ns: u64) -> Result<LatencyHistogram, RecordError> {
+pub fn new_hist(name: &str, max_ns: u64) -> Result<LatencyHistogram, TelemetryError> {
     let mut h = LatencyHistogram::new(name, max_ns)?;
     h.reset();
     Ok(h)

@@ -15,7 +15,7 @@ use mcap::{Attachment, WriteOptions};
 
 use super::read::add_channel;
 use super::stream::{Ended, Item, stream};
-use crate::RecordError;
+use crate::RecordingError;
 
 /// What each input contributed.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,22 +32,22 @@ pub struct MergeReport {
     pub messages: u64,
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> RecordError {
-    RecordError::Recording {
+fn err(path: &Path, e: impl std::fmt::Display) -> RecordingError {
+    RecordingError::Recording {
         path: path.to_path_buf(),
         reason: e.to_string(),
     }
 }
 
 /// Writes `inputs` into `out` (created; replaced if it exists).
-pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordError> {
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordingError> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| RecordError::io(dir, e))?;
+        std::fs::create_dir_all(dir).map_err(|e| RecordingError::io(dir, e))?;
     }
     // Written next to the target and renamed: a failed merge never leaves
     // half a file under the name the user asked for.
     let tmp = out.with_extension("mcap.partial");
-    let file = File::create(&tmp).map_err(|e| RecordError::io(&tmp, e))?;
+    let file = File::create(&tmp).map_err(|e| RecordingError::io(&tmp, e))?;
     let mut w = WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .library(concat!("telepass ", env!("CARGO_PKG_VERSION")))
@@ -57,7 +57,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordError>
     let mut attached: HashSet<(String, Vec<u8>)> = HashSet::new();
     for input in inputs {
         let mut channels: HashMap<u16, u16> = HashMap::new();
-        let read = stream(input, |item| -> Result<_, RecordError> {
+        let read = stream(input, |item| -> Result<_, RecordingError> {
             match item {
                 Item::Channel(c) => {
                     channels.insert(c.id, add_channel(&mut w, c).map_err(|e| err(&tmp, e))?);
@@ -95,7 +95,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordError>
         let read = match read {
             Ok(r) => r,
             // Killed before its header reached the disk: nothing to add.
-            Err(RecordError::NotMcap(_)) => Ended {
+            Err(RecordingError::NotMcap(_)) => Ended {
                 damage: Some("not an MCAP file (no MCAP magic at the start)".into()),
                 ..Ended::default()
             },
@@ -128,6 +128,6 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeReport, RecordError>
     .map_err(|e| err(&tmp, e))?;
     w.finish().map_err(|e| err(&tmp, e))?;
     drop(w);
-    std::fs::rename(&tmp, out).map_err(|e| RecordError::io(out, e))?;
+    std::fs::rename(&tmp, out).map_err(|e| RecordingError::io(out, e))?;
     Ok(report)
 }

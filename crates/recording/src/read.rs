@@ -9,7 +9,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use super::stream::{Channel, Item, stream};
-use crate::RecordError;
+use crate::RecordingError;
 
 /// One message.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,12 +92,12 @@ impl Recording {
 
 /// Reads `path` whole. Only an unreadable file or one that is not MCAP at
 /// all is an error; damage further in is reported in the result.
-pub fn read(path: &Path) -> Result<Recording, RecordError> {
+pub fn read(path: &Path) -> Result<Recording, RecordingError> {
     let mut rec = Recording {
         path: path.to_path_buf(),
         ..Recording::default()
     };
-    let end = stream(path, |item| -> Result<_, RecordError> {
+    let end = stream(path, |item| -> Result<_, RecordingError> {
         match item {
             Item::Channel(c) => {
                 rec.channels.insert(c.id, c.clone());
@@ -127,12 +127,12 @@ pub fn read(path: &Path) -> Result<Recording, RecordError> {
 impl Recording {
     /// Writes this recording (possibly edited) as a new, whole MCAP file:
     /// every channel, message, attachment and metadata record, in order.
-    pub fn write_to(&self, path: &Path) -> Result<(), RecordError> {
-        let err = |e: mcap::McapError| RecordError::Recording {
+    pub fn write_to(&self, path: &Path) -> Result<(), RecordingError> {
+        let err = |e: mcap::McapError| RecordingError::Recording {
             path: path.to_path_buf(),
             reason: e.to_string(),
         };
-        let file = std::fs::File::create(path).map_err(|e| RecordError::io(path, e))?;
+        let file = std::fs::File::create(path).map_err(|e| RecordingError::io(path, e))?;
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .create(std::io::BufWriter::new(file))

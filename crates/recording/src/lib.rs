@@ -22,11 +22,13 @@
 //! `kill -9` leaves a file readable up to its last complete chunk (no
 //! summary: readers scan it linearly, `mcap recover` rebuilds the index).
 
+mod error;
 mod merge;
 mod out;
 mod read;
 mod stream;
 
+pub use error::RecordingError;
 pub use merge::{MergeReport, merge};
 pub use out::{Recorder, RecordingMeta};
 pub use read::{AttachmentData, Message, Recording, read};
@@ -35,7 +37,7 @@ pub use stream::{AttachmentRef, Channel, Ended, Item, MessageRef, RECORD_LIMIT, 
 use protocol::{Hop, Role};
 use ptdpc::PcMode;
 
-use crate::tap::TapEnd;
+use telemetry::tap::TapEnd;
 
 /// A chunk is closed (and reaches the disk) at least this often.
 pub const CHUNK_S: f64 = 1.0;
@@ -60,7 +62,7 @@ pub fn stats_topic(mode: PcMode, role: Role) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tap::{SampleEvent, TapEnd};
+    use telemetry::tap::{SampleEvent, TapEnd};
     use protocol::{AnySample, CommandSample, Hop, Role};
 
     fn meta(role: Role, incarnation: u32) -> RecordingMeta {

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::RecordError;
+use crate::TelemetryError;
 use crate::hist::{HistDump, MAX_LATENCY_NS, MAX_PERIOD_NS};
 use crate::live::Hist;
 use rt::LatencyHistogram;
@@ -23,7 +23,7 @@ pub struct LoopRecorder {
 }
 
 impl LoopRecorder {
-    pub fn new(role: &str) -> Result<Self, RecordError> {
+    pub fn new(role: &str) -> Result<Self, TelemetryError> {
         Ok(Self {
             wakeup: Hist::new(&format!("{role}_wakeup_latency"), MAX_LATENCY_NS)?,
             exec: Hist::new(&format!("{role}_exec_time"), MAX_LATENCY_NS)?,

@@ -4,7 +4,7 @@
 use protocol::{Hop, RejectCounts};
 use serde::{Deserialize, Serialize};
 
-use crate::RecordError;
+use crate::TelemetryError;
 use crate::hist::{HistDump, MAX_PERIOD_NS};
 use crate::live::Hist;
 use crate::seqmap::SeqMap;
@@ -62,7 +62,7 @@ pub struct RxStats {
 impl RxStats {
     /// `seq_capacity`: highest sequence number the run can carry (see
     /// [`SeqMap::capacity_for`]).
-    pub fn new(hop: Hop, seq_capacity: u64) -> Result<Self, RecordError> {
+    pub fn new(hop: Hop, seq_capacity: u64) -> Result<Self, TelemetryError> {
         Ok(Self {
             hop,
             received: 0,
