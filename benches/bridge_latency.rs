@@ -1,6 +1,6 @@
 //! Round trip master → slave → master across two emulated hosts (network
 //! namespaces with their own /dev/shm and iceoryx2 root, joined by a veth
-//! pair: `tests/hosts`), four ways, in alternated blocks:
+//! pair: `testkit::hosts`), four ways, in alternated blocks:
 //! - `bridge`: telepass's command and feedback services (`CommandSample` on
 //!   `command/master_to_slave`, `FeedbackSample` v2 back on
 //!   `feedback/slave_to_master`) between host A and host B, carried by one
@@ -42,12 +42,6 @@
 //!
 //! `cargo bench --bench bridge_latency` (`-- --quick`: 5× fewer rounds).
 
-// The emulated hosts of the bridge tests, reused (it allows its own dead code).
-#[path = "../tests/hosts/mod.rs"]
-mod hosts;
-
-mod common;
-
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
 use std::path::Path;
@@ -56,11 +50,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use bridge::zenoh::{self, Wait};
-use hosts::{Host, Hosts, Lines};
 use protocol::{CommandSample, FeedbackSample, Hop, make_node};
 use rt::LatencyHistogram;
 use runtime::iox::{IoxInbox, IoxOutbox};
 use runtime::port::{Inbox, Outbox};
+use testkit::bench;
+use testkit::hosts::{self, Bridges, Host, Hosts};
 
 const ROLE_ENV: &str = "TELEPASS_BL_ROLE";
 const PATH_ENV: &str = "TELEPASS_BL_PATH";
@@ -542,6 +537,23 @@ fn ping_pong(
     Ok(out)
 }
 
+/// Takes the replies to seq `first` and later until `until_ns`, each as an
+/// `r RTT 0` line in `out`; how many.
+fn replies_until(p: &mut dyn Ping, first: u64, until_ns: u64, out: &mut String) -> Result<usize> {
+    let mut got = 0;
+    while rt::now_ns() < until_ns {
+        match p.recv()? {
+            Some((s, stamp)) if s >= first => {
+                got += 1;
+                out.push_str(&format!("r {} 0\n", rt::now_ns().saturating_sub(stamp)));
+            }
+            Some(_) => {}
+            None => std::thread::sleep(POLL_SLEEP),
+        }
+    }
+    Ok(got)
+}
+
 fn at_rate(
     p: &mut dyn Ping,
     seq: &mut u64,
@@ -557,16 +569,7 @@ fn at_rate(
     let total = warmup + rounds;
     for i in 0..=total {
         // Whatever came back before the next send is due.
-        while rt::now_ns() < next {
-            match p.recv()? {
-                Some((s, stamp)) if s >= first => {
-                    got += 1;
-                    out.push_str(&format!("r {} 0\n", rt::now_ns().saturating_sub(stamp)));
-                }
-                Some(_) => {}
-                None => std::thread::sleep(POLL_SLEEP),
-            }
-        }
+        got += replies_until(p, first, next, &mut out)?;
         if i == warmup {
             println!("measuring");
             std::io::stdout().flush()?;
@@ -579,17 +582,7 @@ fn at_rate(
         next += period;
     }
     // The last replies in flight.
-    let until = rt::now_ns() + 100_000_000;
-    while rt::now_ns() < until {
-        match p.recv()? {
-            Some((s, stamp)) if s >= first => {
-                got += 1;
-                out.push_str(&format!("r {} 0\n", rt::now_ns().saturating_sub(stamp)));
-            }
-            Some(_) => {}
-            None => std::thread::sleep(POLL_SLEEP),
-        }
-    }
+    got += replies_until(p, first, rt::now_ns() + 100_000_000, &mut out)?;
     println!("measured");
     out.push_str(&format!("lost {}\n", rounds.saturating_sub(got)));
     Ok(out)
@@ -672,7 +665,7 @@ fn block(
     let mut ping = spawn(&h.a, "ping", kind, ns, rounds, rate, &plog)?;
     let stdout = ping.stdout.take().context("ping stdout")?;
     let mut b = Block::default();
-    let cpu = || bridges.map(|p| common::cpu_seconds(p).unwrap_or(f64::NAN));
+    let cpu = || bridges.map(|p| bench::cpu_seconds(p).unwrap_or(f64::NAN));
     let (mut t0, mut c0) = (Instant::now(), cpu());
     let mut done = false;
     for line in BufReader::new(stdout).lines() {
@@ -720,36 +713,15 @@ struct Row {
 
 /// Each bridge's CPU per second while nothing crosses but heartbeats.
 fn idle_cpu(bridges: [u32; 2], secs: u64) -> [f64; 2] {
-    let c0 = bridges.map(|p| common::cpu_seconds(p).unwrap_or(f64::NAN));
+    let c0 = bridges.map(|p| bench::cpu_seconds(p).unwrap_or(f64::NAN));
     std::thread::sleep(Duration::from_secs(secs));
-    let c1 = bridges.map(|p| common::cpu_seconds(p).unwrap_or(f64::NAN));
+    let c1 = bridges.map(|p| bench::cpu_seconds(p).unwrap_or(f64::NAN));
     [(c1[0] - c0[0]) / secs as f64, (c1[1] - c0[1]) / secs as f64]
-}
-
-/// Frames the bridges reported dropped (`bridge: N inbound frame(s)
-/// dropped …` lines), in the logs of `dir`.
-fn reported_drops(dir: &Path) -> u64 {
-    ["a", "b"]
-        .iter()
-        .flat_map(|h| {
-            std::fs::read_to_string(dir.join(format!("bridge-{h}.log")))
-                .unwrap_or_default()
-                .lines()
-                .filter_map(|l| {
-                    l.strip_prefix("bridge: ")?
-                        .split_once(" inbound frame(s) dropped")?
-                        .0
-                        .parse::<u64>()
-                        .ok()
-                })
-                .collect::<Vec<_>>()
-        })
-        .sum()
 }
 
 fn driver(quick: bool) -> Result<()> {
     // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 || !common::has_cmd("ip") {
+    if unsafe { libc::geteuid() } != 0 || !bench::has_cmd("ip") {
         println!(
             "bridge_latency: skipped: needs root and ip(8) for the emulated hosts \
              (network namespaces, a veth pair, private mounts)"
@@ -770,26 +742,13 @@ fn driver(quick: bool) -> Result<()> {
     let cfg = config.display().to_string();
     // TELEPASS_BL_ZENOH_CONFIG=FILE: both bridges start from this Zenoh config.
     let zenoh = std::env::var("TELEPASS_BL_ZENOH_CONFIG").ok();
-    let args = |flag: &'static str| -> Vec<String> {
-        let mut v = hosts::bridge_args(&ns, &cfg, flag, &h.b);
-        if let Some(z) = &zenoh {
-            v.extend(["--zenoh-config".to_string(), z.clone()]);
-        }
-        v
-    };
-    let b_args = args("--listen");
-    let a_args = args("--connect");
-    let b_refs: Vec<&str> = b_args.iter().map(String::as_str).collect();
-    let a_refs: Vec<&str> = a_args.iter().map(String::as_str).collect();
-    let (mut bb, _lb): (Child, Lines) =
-        hosts::start_bridge(&h.b, &b_refs, &dir.join("bridge-b.log"));
-    let (mut ba, mut la) = hosts::start_bridge(&h.a, &a_refs, &dir.join("bridge-a.log"));
-    la.wait_for("A's peer", CONNECT_TIMEOUT, |l| {
-        l.contains("bridge: peer") && l.contains("connected")
-    });
-    let bridges = [ba.id(), bb.id()];
+    let extra: Vec<String> = zenoh
+        .map(|z| vec!["--zenoh-config".to_string(), z])
+        .unwrap_or_default();
+    let mut br = Bridges::start(&h, &ns, &cfg, &extra, dir, CONNECT_TIMEOUT);
+    let bridges = [br.a.id(), br.b.id()];
     for pid in bridges {
-        let comm = common::read_trim(&format!("/proc/{pid}/comm"));
+        let comm = bench::read_trim(&format!("/proc/{pid}/comm"));
         if comm != "telepass" {
             bail!("pid {pid} is {comm:?}, not the bridge: its CPU time would be another's");
         }
@@ -840,7 +799,7 @@ fn driver(quick: bool) -> Result<()> {
     }
     // 1 kHz both ways through the bridges.
     let rate_rounds = (RATE_HZ * RATE_S) as usize / scale;
-    let drops_before = reported_drops(dir);
+    let drops_before = hosts::reported_drops(dir);
     let rate = block(
         &h,
         PathKind::Bridge,
@@ -852,9 +811,8 @@ fn driver(quick: bool) -> Result<()> {
     );
     // The bridges report drops once a second: wait for the last report.
     std::thread::sleep(Duration::from_millis(1100));
-    let rate_drops = reported_drops(dir) - drops_before;
-    hosts::interrupt(&mut ba, "bridge A");
-    hosts::interrupt(&mut bb, "bridge B");
+    let rate_drops = hosts::reported_drops(dir) - drops_before;
+    br.interrupt();
     drop(h);
 
     let rows: Vec<Row> = hist
@@ -977,7 +935,7 @@ fn driver(quick: bool) -> Result<()> {
             rate_json = serde_json::json!({
                 "hz": RATE_HZ, "rounds": rate_rounds, "lost": r.lost, "reported_drops": rate_drops,
                 "cpu_ms_per_s": { "a": cpu[0] * 1e3, "b": cpu[1] * 1e3 },
-                "round_trip": common::pcts_json(&s),
+                "round_trip": bench::pcts_json(&s),
             });
         }
         Err(e) => {
@@ -998,22 +956,22 @@ fn driver(quick: bool) -> Result<()> {
         }).collect::<Vec<_>>(),
         "targets": verdict,
         "publish_us": {
-            "with_wake": pb.as_ref().map(common::pcts_json),
-            "without_bridge": ps.as_ref().map(common::pcts_json),
+            "with_wake": pb.as_ref().map(bench::pcts_json),
+            "without_bridge": ps.as_ref().map(bench::pcts_json),
         },
         "cpu_idle_ms_per_s": { "a": idle[0] * 1e3, "b": idle[1] * 1e3 },
         "rate": rate_json,
         "failed": failed,
-        "machine": common::machine(serde_json::json!({})),
-        "date": common::utc_now(),
+        "machine": bench::machine(serde_json::json!({})),
+        "date": bench::utc_now(),
     });
     // The bridges' own lines (stderr), kept beside the figures.
     for host in ["a", "b"] {
         let from = dir.join(format!("bridge-{host}.log"));
-        let to = common::out_dir()?.join(format!("bridge_latency_bridge-{host}.log"));
+        let to = bench::out_dir()?.join(format!("bridge_latency_bridge-{host}.log"));
         let _ = std::fs::copy(from, to);
     }
-    let out = common::out_dir()?.join("bridge_latency.json");
+    let out = bench::out_dir()?.join("bridge_latency.json");
     std::fs::write(&out, serde_json::to_string_pretty(&json)?)?;
     println!("wrote {}", out.display());
     if !failed.is_empty() {

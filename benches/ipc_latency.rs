@@ -240,16 +240,6 @@ fn send_u64(p: &iceoryx2::port::publisher::Publisher<ipc::Service, u64, ()>, v: 
     Ok(())
 }
 
-fn recv_u64(
-    s: &iceoryx2::port::subscriber::Subscriber<ipc::Service, u64, ()>,
-) -> Result<Option<u64>> {
-    match s.receive() {
-        Ok(Some(sample)) => Ok(Some(*sample.payload())),
-        Ok(None) => Ok(None),
-        Err(e) => Err(anyhow!("receive: {e:?}")),
-    }
-}
-
 const IOX_PING: &str = "bench/u64/ping";
 const IOX_PONG: &str = "bench/u64/pong";
 const EV_PING: &str = "bench/event/ping";
@@ -301,6 +291,86 @@ fn tx_lane<T: Wire>(node: &Node<ipc::Service>, ns: &str, hop: Hop, cap: u64) -> 
     ))
 }
 
+/// One end of the telepass paths: a node `name`, the runtime's lanes (`rx`
+/// of `rx_hop`, `tx` on `tx_hop`, each with `cap` sequence numbers), a
+/// steady-state gate that never opens, and the event ports of an evented
+/// `kind` (notifier on `ev_tx`, listener on `ev_rx`).
+struct LaneEnd<Rx: Wire, Tx: Wire> {
+    rx: LaneRx<Rx>,
+    tx: LaneTx<Tx>,
+    steady: Steady,
+    ev: Option<(Notifier<ipc::Service>, Listener<ipc::Service>)>,
+    node: Node<ipc::Service>,
+}
+
+fn lane_end<Rx: Wire, Tx: Wire>(
+    kind: PathKind,
+    ns: &str,
+    name: &str,
+    (rx_hop, tx_hop): (Hop, Hop),
+    cap: u64,
+    (ev_tx, ev_rx): (&str, &str),
+) -> Result<LaneEnd<Rx, Tx>> {
+    let node = make_node(ns, name)?;
+    Ok(LaneEnd {
+        rx: rx_lane(&node, ns, rx_hop, cap)?,
+        tx: tx_lane(&node, ns, tx_hop, cap)?,
+        steady: Steady::new(u64::MAX, false),
+        ev: evented_ports(
+            kind,
+            &node,
+            &service_name(ns, ev_tx),
+            &service_name(ns, ev_rx),
+        )?,
+        node,
+    })
+}
+
+/// What one drain of `rx` accepted (the newest) and the time the lane read
+/// when it came.
+fn drain_stamped<T: Wire>(rx: &mut LaneRx<T>) -> Result<Option<(T, u64)>> {
+    let (mut got, mut t_rx) = (None, 0);
+    rx.drain_with(
+        || {
+            t_rx = now_ns();
+            t_rx
+        },
+        |v| got = Some(v),
+    );
+    Ok(got.map(|v| (v, t_rx)))
+}
+
+type SamplePorts<Tx, Rx> = (
+    iceoryx2::port::publisher::Publisher<ipc::Service, Tx, ()>,
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, Rx, ()>,
+);
+
+/// The typed samples' services without the runtime's lanes: a publisher on
+/// `tx` and a subscriber of `rx`.
+fn sample_ports<Tx: Wire, Rx: Wire>(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    tx: Hop,
+    rx: Hop,
+) -> Result<SamplePorts<Tx, Rx>> {
+    let qos = &protocol::ServiceQos::DATA;
+    Ok((
+        protocol::open_publisher::<Tx>(node, ns, tx.service(), qos)?,
+        protocol::open_subscriber::<Rx>(node, ns, rx.service(), qos)?,
+    ))
+}
+
+/// One sample from `sub`, if any.
+fn recv_sample<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+) -> Result<Option<T>> {
+    match sub.receive() {
+        Ok(Some(s)) => Ok(Some(*s.payload())),
+        Ok(None) => Ok(None),
+        Err(e) => Err(anyhow!("receive: {e:?}")),
+    }
+}
+
 // ---------------------------------------------------------------- echo side
 
 /// The echo peer of one path, as the ping started it.
@@ -342,32 +412,24 @@ impl EchoPeer {
     /// The telepass paths (polled or evented): the runtime's lanes.
     fn telepass(&self, kind: PathKind) -> Result<()> {
         let (ns, rounds) = (self.ns.as_str(), self.rounds);
-        let node = make_node(ns, "ipc_echo")?;
-        let cap = rounds as u64 + 1024;
         // The runtime's own receive and send paths (the shim's hops):
         // drain → count → validate → accept; publish → count → mark.
-        let mut rx = rx_lane::<CommandSample>(&node, ns, Hop::MasterToShim, cap)?;
-        let mut tx = tx_lane::<FeedbackSample>(&node, ns, Hop::ShimToMaster, cap)?;
-        let mut steady = Steady::new(u64::MAX, false);
-        let ev = evented_ports(
+        let LaneEnd {
+            mut rx,
+            mut tx,
+            mut steady,
+            ev,
+            node: _node,
+        } = lane_end::<CommandSample, FeedbackSample>(
             kind,
-            &node,
-            &service_name(ns, EV_PONG),
-            &service_name(ns, EV_PING),
+            ns,
+            "ipc_echo",
+            (Hop::MasterToShim, Hop::ShimToMaster),
+            rounds as u64 + 1024,
+            (EV_PONG, EV_PING),
         )?;
         self.ready("");
-        let mut take = || -> Result<Option<(CommandSample, u64)>> {
-            let mut got = None;
-            let mut t_rx = 0;
-            rx.drain_with(
-                || {
-                    t_rx = now_ns();
-                    t_rx
-                },
-                |v| got = Some(v),
-            );
-            Ok(got.map(|v| (v, t_rx)))
-        };
+        let mut take = || drain_stamped(&mut rx);
         for _ in 0..rounds {
             let (cmd, t_rx) = match &ev {
                 Some((_, l)) => wait_event(l, &mut take)?,
@@ -401,26 +463,14 @@ impl EchoPeer {
     fn iox_samples(&self) -> Result<()> {
         let ns = self.ns.as_str();
         let node = make_node(ns, "ipc_echo")?;
-        let sub = protocol::open_subscriber::<CommandSample>(
+        let (publ, sub) = sample_ports::<FeedbackSample, CommandSample>(
             &node,
             ns,
-            Hop::MasterToShim.service(),
-            &protocol::ServiceQos::DATA,
-        )?;
-        let publ = protocol::open_publisher::<FeedbackSample>(
-            &node,
-            ns,
-            Hop::ShimToMaster.service(),
-            &protocol::ServiceQos::DATA,
+            Hop::ShimToMaster,
+            Hop::MasterToShim,
         )?;
         self.ready("");
-        let mut take = || -> Result<Option<(CommandSample, u64)>> {
-            match sub.receive() {
-                Ok(Some(s)) => Ok(Some((*s.payload(), now_ns()))),
-                Ok(None) => Ok(None),
-                Err(e) => Err(anyhow!("receive: {e:?}")),
-            }
-        };
+        let mut take = || Ok(recv_sample(&sub)?.map(|c| (c, now_ns())));
         for _ in 0..self.rounds {
             let (cmd, t_rx) = poll(&mut take)?;
             let fb = FeedbackSample {
@@ -443,7 +493,7 @@ impl EchoPeer {
         let (p, s) = bare_ports(&node, IOX_PONG, IOX_PING)?;
         let ev = evented_ports(kind, &node, EV_PONG, EV_PING)?;
         self.ready("");
-        let take = || -> Result<Option<(u64, u64)>> { Ok(recv_u64(&s)?.map(|v| (v, now_ns()))) };
+        let take = || -> Result<Option<(u64, u64)>> { Ok(recv_sample(&s)?.map(|v| (v, now_ns()))) };
         let mut take = take;
         for _ in 0..self.rounds {
             let (t_tx, t_rx) = match &ev {
@@ -645,17 +695,20 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
 /// The telepass paths (polled or evented): the runtime's lanes.
 fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
     let mut mismatched = 0u64;
-    let node = make_node(ns, "ipc_ping")?;
-    let cap = total as u64 + 1024;
     // The master's side of the runtime: its send path and its receive path.
-    let mut tx = tx_lane::<CommandSample>(&node, ns, Hop::MasterToShim, cap)?;
-    let mut rx = rx_lane::<FeedbackSample>(&node, ns, Hop::ShimToMaster, cap)?;
-    let mut steady = Steady::new(u64::MAX, false);
-    let ev = evented_ports(
+    let LaneEnd {
+        mut rx,
+        mut tx,
+        mut steady,
+        ev,
+        node: _node,
+    } = lane_end::<FeedbackSample, CommandSample>(
         kind,
-        &node,
-        &service_name(ns, EV_PING),
-        &service_name(ns, EV_PONG),
+        ns,
+        "ipc_ping",
+        (Hop::ShimToMaster, Hop::MasterToShim),
+        total as u64 + 1024,
+        (EV_PING, EV_PONG),
     )?;
     let peer = spawn_echo(kind, ns, total)?;
     for seq in 1..=total as u64 {
@@ -671,17 +724,7 @@ fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> 
             bail!("command publish refused");
         }
         // The receive time is the one the lane read when the sample came.
-        let mut take = || -> Result<Option<(FeedbackSample, u64)>> {
-            let (mut got, mut t_rx) = (None, 0);
-            rx.drain_with(
-                || {
-                    t_rx = now_ns();
-                    t_rx
-                },
-                |v| got = Some(v),
-            );
-            Ok(got.map(|v| (v, t_rx)))
-        };
+        let mut take = || drain_stamped(&mut rx);
         let (fb, t_rx) = match &ev {
             Some((notifier, listener)) => {
                 notify(notifier)?;
@@ -702,26 +745,14 @@ fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> 
 fn ping_iox_samples(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Result<PingEnd> {
     let mut mismatched = 0u64;
     let node = make_node(ns, "ipc_ping")?;
-    let publ = protocol::open_publisher::<CommandSample>(
+    let (publ, sub) = sample_ports::<CommandSample, FeedbackSample>(
         &node,
         ns,
-        Hop::MasterToShim.service(),
-        &protocol::ServiceQos::DATA,
-    )?;
-    let sub = protocol::open_subscriber::<FeedbackSample>(
-        &node,
-        ns,
-        Hop::ShimToMaster.service(),
-        &protocol::ServiceQos::DATA,
+        Hop::MasterToShim,
+        Hop::ShimToMaster,
     )?;
     let peer = spawn_echo(kind, ns, total)?;
-    let mut take = || -> Result<Option<FeedbackSample>> {
-        match sub.receive() {
-            Ok(Some(s)) => Ok(Some(*s.payload())),
-            Ok(None) => Ok(None),
-            Err(e) => Err(anyhow!("receive: {e:?}")),
-        }
-    };
+    let mut take = || recv_sample(&sub);
     for seq in 1..=total as u64 {
         let t_tx = now_ns();
         let cmd = CommandSample {
@@ -750,7 +781,7 @@ fn ping_iox(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> Resul
     let (p, s) = bare_ports(&node, IOX_PING, IOX_PONG)?;
     let ev = evented_ports(kind, &node, EV_PING, EV_PONG)?;
     let peer = spawn_echo(kind, ns, total)?;
-    let mut take = || recv_u64(&s);
+    let mut take = || recv_sample(&s);
     for _ in 0..total {
         let t_tx = now_ns();
         send_u64(&p, t_tx)?;

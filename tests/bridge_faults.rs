@@ -1,4 +1,4 @@
-//! Faults between two hosts (see `tests/hosts`): the bridge on host A or
+//! Faults between two hosts (see `testkit::hosts`): the bridge on host A or
 //! on host B is killed (SIGKILL) and restarted, or the network goes down (the veth link
 //! set down) and comes back. Both sides reach their safe state within the
 //! configured bound (master: `runtime.feedback_timeout_s`; slave:
@@ -8,10 +8,8 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod hosts;
-mod runtime_util;
-use hosts::*;
-use runtime_util::{col, csv_rows, mono_ns, ns, scratch, watchdog_spans};
+use testkit::hosts::*;
+use testkit::{col, csv_rows, now_ns, ns, scratch, watchdog_spans};
 
 use std::path::Path;
 use std::process::Child;
@@ -58,46 +56,28 @@ fn safe_span(csv: &Path, age_col: &str) -> (f64, f64, f64, Option<f64>) {
 struct Run {
     master: Child,
     slave: Child,
-    bridge_a: Child,
-    bridge_b: Child,
+    bridges: Bridges,
     watch_a: (Child, Lines),
     watch_b: (Child, Lines),
-    a_args: Vec<String>,
-    b_args: Vec<String>,
-    /// The bridges' stdout readers, kept for the run.
+    /// Stdout readers of restarted bridges, kept for the run.
     lines: Vec<Lines>,
 }
 
 /// Bridges, watchers on both hosts, slave on B, master on A; returns once
 /// the master has run `warm_s`.
 fn start(h: &Hosts, dir: &Path, config: &str, namespace: &str, warm_s: f64) -> Run {
-    let b_args = bridge_args(namespace, config, "--listen", &h.b);
-    let a_args = bridge_args(namespace, config, "--connect", &h.b);
-    let (bridge_b, lb) = start_bridge(&h.b, &argv(&b_args), &dir.join("bridge-b.log"));
-    let (bridge_a, mut la) = start_bridge(&h.a, &argv(&a_args), &dir.join("bridge-a.log"));
-    la.wait_for("A's peer", Duration::from_secs(30), |l| {
-        l.contains("connected")
-    });
+    let bridges = Bridges::start(h, namespace, config, &[], dir, Duration::from_secs(30));
     let watch_a = start_status(&h.a, namespace, &dir.join("status-a.log"));
     let watch_b = start_status(&h.b, namespace, &dir.join("status-b.log"));
-    let side = |role: &str, res: &Path| side_args(role, config, namespace, res);
-    let slave = h.b.spawn(
-        &argv(&side("slave", &dir.join("b"))),
-        &dir.join("slave.log"),
-    );
-    let mut margs = side("master", &dir.join("a"));
-    margs.push("--start-now".into());
-    let master = h.a.spawn(&argv(&margs), &dir.join("master.log"));
+    let slave = spawn_side(&h.b, "slave", config, namespace, &dir.join("b"), dir);
+    let master = spawn_side(&h.a, "master", config, namespace, &dir.join("a"), dir);
     let mut run = Run {
         master,
         slave,
-        bridge_a,
-        bridge_b,
+        bridges,
         watch_a,
         watch_b,
-        a_args,
-        b_args,
-        lines: vec![la, lb],
+        lines: Vec::new(),
     };
     let cycles = (warm_s * 1000.0) as u64;
     run.watch_a
@@ -154,8 +134,7 @@ fn finish(
     assert!(wait_exit(&mut run.slave, "slave", timeout).success());
     interrupt(&mut run.watch_a.0, "status A");
     interrupt(&mut run.watch_b.0, "status B");
-    interrupt(&mut run.bridge_a, "bridge A");
-    interrupt(&mut run.bridge_b, "bridge B");
+    run.bridges.interrupt();
 
     let b = bounds(config);
     let (ra, rb) = (dir.join("a"), dir.join("b"));
@@ -241,27 +220,7 @@ fn finish(
     // when it broke, to the recovery seen), or dropped by a carrier's inbox
     // while its bridge was busy (discovering, or draining a backlog), which
     // the bridge reports: every other loss is a failure.
-    let reported: u64 = std::fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .filter(|e| {
-            let n = e.file_name().to_string_lossy().into_owned();
-            n.starts_with("bridge-") && n.ends_with(".log")
-        })
-        .flat_map(|e| {
-            std::fs::read_to_string(e.path())
-                .unwrap_or_default()
-                .lines()
-                .filter_map(|l| {
-                    l.strip_prefix("bridge: ")?
-                        .split_once(" inbound frame(s) dropped")?
-                        .0
-                        .parse::<u64>()
-                        .ok()
-                })
-                .collect::<Vec<_>>()
-        })
-        .sum();
+    let reported = reported_drops(dir);
     let mut outside = 0;
     let seqs = m2s["lost_seqs"].as_array().unwrap();
     for (r, q) in m2s["lost_sent_s"].as_array().unwrap().iter().zip(seqs) {
@@ -284,14 +243,7 @@ fn finish(
         "{what}: master_to_slave sent {} = delivered {} + lost in transit {lost} (+ {} in flight at the stop)",
         a["sent"], a["delivered"], a["in_flight_at_stop"]
     );
-    for host in [&h.a, &h.b] {
-        assert_eq!(
-            host.leftovers(),
-            Vec::<std::path::PathBuf>::new(),
-            "host {}",
-            host.label
-        );
-    }
+    h.assert_clean();
 }
 
 /// Kills (SIGKILL) the bridge on host B (`on_b`) or A, waits for both
@@ -303,26 +255,26 @@ fn kill_bridge(tag: &str, on_b: bool) {
     let cfg = config.to_str().unwrap();
     let namespace = ns(tag);
     let mut run = start(&h, &dir, cfg, &namespace, 2.0);
-    let down_ns = mono_ns();
+    let down_ns = now_ns();
     let victim = if on_b {
-        &mut run.bridge_b
+        &mut run.bridges.b
     } else {
-        &mut run.bridge_a
+        &mut run.bridges.a
     };
     victim.kill().unwrap();
     victim.wait().unwrap();
     state_after(&mut run.watch_a.1, "master", "safe_state", down_ns);
     state_after(&mut run.watch_b.1, "slave", "safe_state", down_ns);
-    let up_ns = mono_ns();
-    if on_b {
-        let (child, lines) = start_bridge(&h.b, &argv(&run.b_args), &dir.join("bridge-b2.log"));
-        run.bridge_b = child;
-        run.lines.push(lines);
+    let up_ns = now_ns();
+    let b = &mut run.bridges;
+    let (host, args, slot, log) = if on_b {
+        (&h.b, &b.b_args, &mut b.b, "bridge-b2.log")
     } else {
-        let (child, lines) = start_bridge(&h.a, &argv(&run.a_args), &dir.join("bridge-a2.log"));
-        run.bridge_a = child;
-        run.lines.push(lines);
-    }
+        (&h.a, &b.a_args, &mut b.a, "bridge-a2.log")
+    };
+    let (child, lines) = start_bridge(host, args, &dir.join(log));
+    *slot = child;
+    run.lines.push(lines);
     let seen = [
         state_after(&mut run.watch_a.1, "master", "running", up_ns),
         state_after(&mut run.watch_b.1, "slave", "running", up_ns),
@@ -353,11 +305,11 @@ fn taking_the_network_down_makes_both_sides_safe_and_they_recover_when_it_return
     let cfg = config.to_str().unwrap();
     let namespace = ns("netdown");
     let mut run = start(&h, &dir, cfg, &namespace, 2.0);
-    let down_ns = mono_ns();
+    let down_ns = now_ns();
     h.link(false);
     state_after(&mut run.watch_a.1, "master", "safe_state", down_ns);
     state_after(&mut run.watch_b.1, "slave", "safe_state", down_ns);
-    let up_ns = mono_ns();
+    let up_ns = now_ns();
     h.link(true);
     let seen = [
         state_after(&mut run.watch_a.1, "master", "running", up_ns),

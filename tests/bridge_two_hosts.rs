@@ -9,37 +9,10 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-mod hosts;
-mod runtime_util;
-use hosts::*;
-use runtime_util::{ns, scratch};
+use testkit::hosts::*;
+use testkit::{ns, scratch};
 
 use std::time::Duration;
-
-/// Starts both bridges (B listens, A connects) and waits until they see
-/// each other.
-fn bridges(
-    h: &Hosts,
-    namespace: &str,
-    config: &str,
-    dir: &std::path::Path,
-) -> [(std::process::Child, Lines); 2] {
-    let args = |flag: &str, host: &Host| bridge_args(namespace, config, flag, host);
-    let b = start_bridge(
-        &h.b,
-        &argv(&args("--listen", &h.b)),
-        &dir.join("bridge-b.log"),
-    );
-    let mut a = start_bridge(
-        &h.a,
-        &argv(&args("--connect", &h.b)),
-        &dir.join("bridge-a.log"),
-    );
-    a.1.wait_for("A's peer", Duration::from_secs(30), |l| {
-        l.contains("bridge: peer") && l.contains("connected")
-    });
-    [a, b]
-}
 
 #[test]
 fn master_and_slave_on_two_hosts_without_a_shim() {
@@ -51,16 +24,11 @@ fn master_and_slave_on_two_hosts_without_a_shim() {
     let config = bridged_config(&dir, duration_s, "shim = \"none\"", "");
     let cfg = config.to_str().unwrap();
     let namespace = ns("two");
-    let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
+    let mut bridges = Bridges::start(&h, &namespace, cfg, &[], &dir, Duration::from_secs(30));
     let (mut st, mut beats) = start_status(&h.a, &namespace, &dir.join("status-a.log"));
     let (ra, rb) = (dir.join("a"), dir.join("b"));
-    let mut slave = h.b.spawn(
-        &argv(&side_args("slave", cfg, &namespace, &rb)),
-        &dir.join("slave.log"),
-    );
-    let mut margs = side_args("master", cfg, &namespace, &ra);
-    margs.push("--start-now".into());
-    let mut master = h.a.spawn(&argv(&margs), &dir.join("master.log"));
+    let mut slave = spawn_side(&h.b, "slave", cfg, &namespace, &rb, &dir);
+    let mut master = spawn_side(&h.a, "master", cfg, &namespace, &ra, &dir);
     // The slave's heartbeats reach host A only through the bridges.
     beats.wait_for(
         "the slave running, seen on A",
@@ -71,8 +39,7 @@ fn master_and_slave_on_two_hosts_without_a_shim() {
     assert!(wait_exit(&mut master, "master", timeout).success());
     assert!(wait_exit(&mut slave, "slave", timeout).success());
     interrupt(&mut st, "status watcher");
-    interrupt(&mut ba, "bridge A");
-    interrupt(&mut bb, "bridge B");
+    bridges.interrupt();
     let slave_log = std::fs::read_to_string(dir.join("slave.log")).unwrap();
     assert!(
         slave_log.contains("issued on another host's clock"),
@@ -112,14 +79,7 @@ fn master_and_slave_on_two_hosts_without_a_shim() {
     assert!(count as f64 >= duration_s * 5.0 - 3.0, "{rt}");
     assert!(p50 > 0.0 && p50 < 50_000.0, "round trip p50 {p50} µs");
     eprintln!("two hosts, no shim: round trip p50 {p50:.0} µs, max {max:.0} µs over {count}");
-    for host in [&h.a, &h.b] {
-        assert_eq!(
-            host.leftovers(),
-            Vec::<std::path::PathBuf>::new(),
-            "host {}",
-            host.label
-        );
-    }
+    h.assert_clean();
 }
 
 #[test]
@@ -130,19 +90,11 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
     let config = bridged_config(&dir, duration_s, "shim = \"with_master\"", "");
     let cfg = config.to_str().unwrap();
     let namespace = ns("shimA");
-    let [(mut ba, _la), (mut bb, _lb)] = bridges(&h, &namespace, cfg, &dir);
+    let mut bridges = Bridges::start(&h, &namespace, cfg, &[], &dir, Duration::from_secs(30));
     let (ra, rb) = (dir.join("a"), dir.join("b"));
-    let mut shim = h.a.spawn(
-        &argv(&side_args("shim", cfg, &namespace, &ra)),
-        &dir.join("shim.log"),
-    );
-    let mut slave = h.b.spawn(
-        &argv(&side_args("slave", cfg, &namespace, &rb)),
-        &dir.join("slave.log"),
-    );
-    let mut margs = side_args("master", cfg, &namespace, &ra);
-    margs.push("--start-now".into());
-    let mut master = h.a.spawn(&argv(&margs), &dir.join("master.log"));
+    let mut shim = spawn_side(&h.a, "shim", cfg, &namespace, &ra, &dir);
+    let mut slave = spawn_side(&h.b, "slave", cfg, &namespace, &rb, &dir);
+    let mut master = spawn_side(&h.a, "master", cfg, &namespace, &ra, &dir);
     let timeout = Duration::from_secs_f64(duration_s + 30.0);
     for (p, what) in [
         (&mut master, "master"),
@@ -151,8 +103,7 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
     ] {
         assert!(wait_exit(p, what, timeout).success(), "{what}");
     }
-    interrupt(&mut ba, "bridge A");
-    interrupt(&mut bb, "bridge B");
+    bridges.interrupt();
 
     let v = account(&config, &[&ra, &rb]);
     assert_eq!(v["invariants_held"], true, "{v:#}");
@@ -176,12 +127,5 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
         "round trip p50 {p50} µs, expected 0.2 s of link delay plus the crossings"
     );
     eprintln!("two hosts, shim on A: round trip p50 {p50:.0} µs");
-    for host in [&h.a, &h.b] {
-        assert_eq!(
-            host.leftovers(),
-            Vec::<std::path::PathBuf>::new(),
-            "host {}",
-            host.label
-        );
-    }
+    h.assert_clean();
 }

@@ -6,15 +6,21 @@
 //!   the kill and left it after the restart (`faults[].safe_states`);
 //! - the restarted process cleaned the dead node's iceoryx2 resources and
 //!   was not blocked by them;
-//! - a killed side keeps its telemetry: the rows it streamed up to the last
-//!   flush before the kill are in its CSV and in the run's merged rows;
+//! - a killed side keeps its telemetry: every row its CSV held on disk when
+//!   the kill was sent is still there, none is from after the kill, and the
+//!   run's merged rows hold them and the restarted incarnation's;
 //! - nothing of the namespace is left in /dev/shm or iceoryx2's root path.
 //!
-//! The kill moments of the slave and the shim are chosen so the outage must
-//! trip the watchdog whatever the restart latency (a restart is ≈ 0.2 s
-//! here); the master's outage is its restart gap itself, so which slave
-//! steps must trip is judged from the master's sequence numbers. The
-//! reasoning is given in each test.
+//! Every bound is a cause, not a wall-clock window: the moment the kill was
+//! sent, the stamp of the restarted incarnation's first heartbeat, and the
+//! sequence numbers each survivor received (seq s is its sender's step
+//! s − 1, so it was sent at or after that step's deadline, and the shim
+//! releases it no earlier than one link delay later). A survivor must enter
+//! its safe state at its first step past the timeout of the newest sample
+//! sent before the kill, and leave it on a sample sent after the restart.
+//! The master's outage is its restart gap itself, so which slave steps must
+//! trip is judged from the master's sequence numbers alone. The reasoning is
+//! given in each test.
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
@@ -26,11 +32,8 @@ use protocol::Role;
 use serde_json::Value;
 
 const MASTER_DT_S: f64 = 1e-3;
-/// Supervisor poll (2 ms), the kernel's teardown of the killed process's
-/// locked memory, and scheduling slack on a 2-core box running the three
-/// tests of this file at once (each with three SCHED_FIFO processes); seen
-/// here up to 24 ms from the kill to the supervisor's reap.
-const SLACK_S: f64 = 0.04;
+/// Tolerance of times read back from CSV and JSON (printed decimals).
+const EPS_S: f64 = 1e-6;
 
 struct Killed {
     _dir: Scratch,
@@ -38,6 +41,27 @@ struct Killed {
     fault: Value,
     report: Value,
     namespace: String,
+    /// On the run's timeline: the kill was sent after this.
+    kill_at_s: f64,
+}
+
+/// The complete rows a CSV holds on disk now: how many, and the last one's
+/// `t_s` (none while the file is missing or has no row yet).
+fn rows_on_disk(path: &Path) -> (usize, Option<f64>) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return (0, None);
+    };
+    // A row is complete once its newline is written; the header is the first line.
+    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    let mut lines = complete.lines();
+    let t = lines
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "t_s"));
+    let rows: Vec<&str> = lines.collect();
+    let last = t
+        .zip(rows.last())
+        .and_then(|(t, r)| r.split(',').nth(t)?.parse().ok());
+    (rows.len(), last)
 }
 
 /// Runs `telepass run` (ptdpc, 5 s) with `overrides`, kills `role` at
@@ -68,9 +92,19 @@ fn run_and_kill(
         if record { &record_args[..] } else { &[] },
     );
     let start_at = start_at_ns(watcher.node(), &namespace);
+    let on_run_s = |t_ns: u64| (t_ns as f64 - start_at as f64) * 1e-9;
     let victim = watcher.running(role, 1);
+    let role_name = role.name();
+    // While it runs, `telepass run` writes into `<out>.partial-<its pid>`.
+    let csv0 = dir
+        .join(format!("out.partial-{}", run.id()))
+        .join(format!("ptdpc/processes/{role_name}-0.csv"));
     sleep_until_mono(start_at + (kill_at_s * 1e9) as u64);
+    // What the victim's writer had streamed when the kill went out.
+    let streamed = rows_on_disk(&csv0);
     signal(victim.pid, libc::SIGKILL);
+    // Returned from kill(2): the victim runs no step after this.
+    let killed_s = on_run_s(rt::now_ns());
     // The restarted incarnation is a new pid, running on the common grid.
     let back = watcher.wait_for(role, std::time::Duration::from_secs(10), |st| {
         st.pid != victim.pid
@@ -80,14 +114,12 @@ fn run_and_kill(
             )
     });
     assert_ne!(back.pid, victim.pid);
-    // Causal bounds, not wall-clock ones: the supervisor can only notice
-    // the death after the signal and before the new incarnation reports.
-    let seen_back_s = rt::now_ns().saturating_sub(start_at) as f64 * 1e-9;
+    // Stamped by the new incarnation once it ran its loop.
+    let back_s = on_run_s(back.t_ns);
     drop(watcher); // our node must not keep the namespace alive
     let o = wait_output(run);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}");
-    let role_name = role.name();
     if record {
         assert!(
             stdout.contains(&format!("{role_name}-0.mcap kept")),
@@ -108,15 +140,15 @@ fn run_and_kill(
     let fault = faults[0].clone();
     assert_eq!(fault["process"], role_name);
     assert_eq!(fault["exit"], "signal 9 (SIGKILL)");
+    // The supervisor can only notice the death after the signal, restart
+    // the process after that, and the new incarnation joins the grid before
+    // it reports running.
     let at_s = fault["at_s"].as_f64().unwrap();
-    assert!(
-        (kill_at_s..seen_back_s).contains(&at_s),
-        "at_s {at_s}, killed at {kill_at_s}, new incarnation seen at {seen_back_s}"
-    );
     let restarted = fault["restarted_at_s"].as_f64().unwrap();
     assert!(
-        restarted > at_s && restarted < at_s + 2.0,
-        "restarted {restarted}"
+        kill_at_s < at_s && at_s < restarted && restarted <= back_s + EPS_S,
+        "killed after {kill_at_s} s, death noticed at {at_s} s, restarted at {restarted} s, \
+         the new incarnation's first running heartbeat stamped {back_s} s"
     );
     // The new incarnation ran to the end, after removing the dead node.
     let p: Value = serde_json::from_str(
@@ -131,7 +163,7 @@ fn run_and_kill(
     );
     assert_eq!(leftovers(&namespace), Vec::<PathBuf>::new());
     if role != Role::Shim {
-        check_rows_kept(&out, role, kill_at_s, restarted, &fault);
+        check_rows_kept(&out, role, streamed, killed_s, restarted, &fault);
     }
     Killed {
         _dir: dir,
@@ -139,24 +171,35 @@ fn run_and_kill(
         fault,
         report,
         namespace,
+        kill_at_s,
     }
 }
 
-/// `output.flush_interval_s` of the deterministic preset: rows leave the
-/// loop's ring for the CSV this often.
-const FLUSH_S: f64 = 0.05;
-
-/// A kill -9 loses at most the rows of the last flush interval (plus one
-/// step of the side, and the writer's own wake-up): the killed incarnation's
-/// CSV runs up to shortly before the kill, the restarted one's from its
-/// join, and the run's merged rows hold both.
-fn check_rows_kept(out: &Path, role: Role, kill_at_s: f64, restarted_s: f64, fault: &Value) {
-    let step_s = if role == Role::Master {
-        MASTER_DT_S
-    } else {
-        0.2
-    };
+/// A kill -9 loses only what the writer had not yet streamed: the writer
+/// streamed while the loop ran, every row the killed incarnation's CSV held
+/// on disk when the kill was sent (`streamed`: how many, the last `t_s`) is
+/// still in it, rows run from the
+/// start without a step twice, none is from after the kill (`killed_s`),
+/// the restarted incarnation's CSV starts at its join, and the run's merged
+/// rows hold both.
+fn check_rows_kept(
+    out: &Path,
+    role: Role,
+    streamed: (usize, Option<f64>),
+    killed_s: f64,
+    restarted_s: f64,
+    fault: &Value,
+) {
     let name = role.name();
+    let (n_streamed, last_streamed) = streamed;
+    // The writer streamed while the loop ran: a row after the first step's
+    // was on disk when the kill came.
+    let last_streamed = last_streamed.filter(|t| *t > 0.0).unwrap_or_else(|| {
+        panic!(
+            "{name}: the writer had streamed {n_streamed} row(s) (to {last_streamed:?} s) \
+             when the kill came"
+        )
+    });
     let (h, rows) = csv_rows(&out.join(format!("ptdpc/processes/{name}-0.csv")));
     let t = col(&h, "t_s");
     let last = rows
@@ -164,11 +207,21 @@ fn check_rows_kept(out: &Path, role: Role, kill_at_s: f64, restarted_s: f64, fau
         .map(|r| r[t])
         .expect("the killed side kept no rows");
     assert_eq!(rows[0][t], 0.0, "{name}: rows from the start");
-    let lost_s = kill_at_s - last;
     assert!(
-        (0.0..=FLUSH_S + step_s + SLACK_S).contains(&lost_s),
-        "{name}: last kept row at {last} s, killed at {kill_at_s} s"
+        rows.windows(2).all(|w| w[1][t] > w[0][t]),
+        "{name}: rows out of order"
     );
+    assert!(
+        rows.len() >= n_streamed && (rows[n_streamed - 1][t] - last_streamed).abs() < EPS_S,
+        "{name}: {n_streamed} rows (to {last_streamed} s) were on disk at the kill, \
+         {} kept (to {last} s)",
+        rows.len()
+    );
+    assert!(
+        last <= killed_s,
+        "{name}: a row at {last} s, after the kill at {killed_s} s"
+    );
+    let lost_s = killed_s - last;
     assert_eq!(
         fault["rows_kept"].as_u64(),
         Some(rows.len() as u64),
@@ -186,25 +239,127 @@ fn check_rows_kept(out: &Path, role: Role, kill_at_s: f64, restarted_s: f64, fau
     assert_eq!(merged.len(), rows.len() + after.len());
     assert!(merged.windows(2).all(|w| w[1][t] > w[0][t]));
     eprintln!(
-        "{name}: killed at {kill_at_s:.3} s, rows kept to {last:.3} s ({:.0} ms lost)",
+        "{name}: killed at {killed_s:.3} s, rows on disk then to {last_streamed:.3} s, kept to \
+         {last:.3} s ({:.0} ms lost)",
         lost_s * 1e3
     );
 }
 
-/// The fault's safe-state entry for `side`, checked against the telemetry:
-/// entered within `bound_s` of the kill, left by `cleared_by_s`; and
-/// nothing tripped before the fault.
-fn check_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> f64 {
-    let dur = check_fault_safe_state(k, side, bound_s, cleared_by_s);
-    let at_s = k.fault["at_s"].as_f64().unwrap();
-    let spans = watchdog_spans(&k.out.join(format!("ptdpc/{side}.csv")));
-    assert!(spans.iter().all(|(f, _)| *f >= at_s), "{spans:?}");
-    dur
+/// Where a kill cut a hop, in the sequence numbers a survivor received on
+/// it: the newest sent before the kill and the first after that, each
+/// given by its send deadline on the run's clock.
+#[derive(Debug, Clone, Copy)]
+struct Gap {
+    last_sent_s: f64,
+    next_sent_s: f64,
+    /// The link's delay on the hop: nothing arrives sooner after its send.
+    delay_s: f64,
 }
 
-/// As [`check_safe_state`], for a test that judges trips before the fault
-/// itself.
-fn check_fault_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f64) -> f64 {
+/// The [`Gap`] `receiver` saw on `hop` (its `seq.json`), whose sender
+/// steps every `sender_dt_s` from `phase_s` (seq s at step s − 1).
+fn gap(k: &Killed, receiver: Role, hop: protocol::Hop, sender: (f64, f64), delay_s: f64) -> Gap {
+    let (sender_dt_s, phase_s) = sender;
+    let path = k
+        .out
+        .join(format!("ptdpc/processes/{}-0.seq.json", receiver.name()));
+    let seqs: results::seqfile::SeqFile =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let set = &seqs.rx(hop).unwrap().set;
+    let sent_s = |s: u64| (s - 1) as f64 * sender_dt_s + phase_s;
+    let last = set
+        .iter()
+        .filter(|&s| sent_s(s) < k.kill_at_s)
+        .max()
+        .unwrap_or_else(|| panic!("{receiver}: nothing on {hop} before the kill"));
+    let next = set
+        .iter()
+        .filter(|&s| s > last)
+        .min()
+        .unwrap_or_else(|| panic!("{receiver}: nothing on {hop} after seq {last}"));
+    eprintln!(
+        "{}: {receiver} received on {hop} {:?}: seq {last} the last before the kill, {next} the next",
+        k.namespace, set.ranges
+    );
+    Gap {
+        last_sent_s: sent_s(last),
+        next_sent_s: sent_s(next),
+        delay_s,
+    }
+}
+
+/// The fault's safe-state entry for `side` caused by `gap`, checked against
+/// the side's telemetry (its `age_col` and `timeout_s`): it trips at its
+/// first step past the timeout (the step before was within it), counted
+/// from a sample no older than the last sent before the kill and older
+/// than the first sent after it; it clears on a sample sent after the gap;
+/// and nothing tripped before the kill. A gap no longer than the timeout
+/// (a restart quicker than the sender's step) must not trip at all: then
+/// None. The safe state's duration otherwise.
+fn check_safe_state(
+    k: &Killed,
+    side: &str,
+    age_col: &str,
+    timeout_s: f64,
+    gap: Gap,
+) -> Option<f64> {
+    let csv = k.out.join(format!("ptdpc/{side}.csv"));
+    let spans = watchdog_spans(&csv);
+    assert!(
+        spans.iter().all(|(f, _)| *f > k.kill_at_s),
+        "{side} safe before the kill at {}: {spans:?}",
+        k.kill_at_s
+    );
+    if gap.next_sent_s - gap.last_sent_s <= timeout_s {
+        assert!(
+            spans.is_empty(),
+            "{side} safe with no sample missing for longer than its timeout: {gap:?}, {spans:?}"
+        );
+        eprintln!("{}: the restart left {side} no gap to trip on", k.namespace);
+        return None;
+    }
+    let (from, to, dur) = fault_safe_state(k, side);
+    let (h, rows) = csv_rows(&csv);
+    let (t, age) = (col(&h, "t_s"), col(&h, age_col));
+    let at = |when: f64| {
+        rows.iter()
+            .position(|r| (r[t] - when).abs() < EPS_S)
+            .unwrap_or_else(|| panic!("{side}: no row at {when}"))
+    };
+    let (i, j) = (at(from), at(to));
+    let (age_in, age_before) = (rows[i][age], rows[i - 1][age]);
+    assert!(
+        age_in > timeout_s && age_before <= timeout_s + EPS_S,
+        "{side} safe at {from:.3} s with the newest sample {age_in:.3} s old \
+         ({age_before:.3} s a step before), timeout {timeout_s} s"
+    );
+    let heard = from - age_in;
+    let (arrived_last, arrived_next) =
+        (gap.last_sent_s + gap.delay_s, gap.next_sent_s + gap.delay_s);
+    assert!(
+        heard >= arrived_last - EPS_S && heard < arrived_next,
+        "{side} safe at {from:.3} s counting from a sample heard at {heard:.3} s; the last sent \
+         before the kill could arrive from {arrived_last:.3} s, the next from {arrived_next:.3} s"
+    );
+    let cleared_on = to - rows[j][age];
+    assert!(
+        cleared_on >= arrived_next - EPS_S,
+        "{side} cleared at {to:.3} s on a sample heard at {cleared_on:.3} s, before the first \
+         sent after the gap could arrive ({arrived_next:.3} s)"
+    );
+    eprintln!(
+        "{}: {side} last heard {heard:.3} s, safe {from:.3}..{to:.3} s (cleared on a sample \
+         heard at {cleared_on:.3} s; the gap's samples arrive from {arrived_last:.3} and \
+         {arrived_next:.3} s)",
+        k.namespace
+    );
+    Some(dur)
+}
+
+/// The fault's safe-state entry for `side`: `(from_s, to_s, duration_s)`,
+/// the same stretch in the side's CSV and in the report's per-run list, its
+/// `after_fault_s` counted from the fault's `at_s`, entered after the kill.
+fn fault_safe_state(k: &Killed, side: &str) -> (f64, f64, f64) {
     let entries = k.fault["safe_states"].as_array().unwrap();
     let s = entries
         .iter()
@@ -214,13 +369,11 @@ fn check_fault_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f6
     let to = s["to_s"].as_f64().expect("safe state never cleared");
     let dur = s["duration_s"].as_f64().unwrap();
     let after = s["after_fault_s"].as_f64().unwrap();
+    let at_s = k.fault["at_s"].as_f64().unwrap();
     assert!(
-        after > 0.0 && after <= bound_s,
-        "{side} entered its safe state {after} s after the kill (bound {bound_s})"
-    );
-    assert!(
-        to <= cleared_by_s,
-        "{side} cleared at {to}, later than {cleared_by_s}"
+        from > k.kill_at_s && (after - (from - at_s)).abs() < 1e-9,
+        "{side} safe from {from} s ({after} s after the fault at {at_s} s), killed after {} s",
+        k.kill_at_s
     );
     assert!(dur > 0.0 && (dur - (to - from)).abs() < 1e-9, "{s}");
 
@@ -243,10 +396,11 @@ fn check_fault_safe_state(k: &Killed, side: &str, bound_s: f64, cleared_by_s: f6
         "{listed:?}"
     );
     eprintln!(
-        "{}: {side} safe state {from:.3}..{to:.3} s = {dur:.3} s, entered {after:.3} s after the kill",
+        "{}: {side} safe state {from:.3}..{to:.3} s = {dur:.3} s, entered {after:.3} s after the \
+         death was noticed",
         k.namespace
     );
-    dur
+    (from, to, dur)
 }
 
 /// After the master's watchdog tripped, the held feedback (`f_mc`, before
@@ -287,20 +441,27 @@ fn check_force_ramped_out(out: &Path, from: f64, to: f64, ramp_s: f64) {
 fn killed_slave_is_restarted_and_the_master_watchdog_trips_and_clears() {
     // Feedback leaves the slave at each 0.2 s step and reaches the master
     // 0.1 s later. Killed at 1.19 s (before its 1.2 s step), the slave's last
-    // feedback is heard at 1.1 s and the restarted slave cannot publish
-    // before 1.4 s, so the master hears nothing for ≥ 0.4 s > 0.3 s.
-    let timeout_s = 0.3;
+    // feedback is heard at 1.1 s; a restarted slave that misses its 1.2 s
+    // step too leaves the master ≥ 0.4 s > 0.3 s without feedback (one that
+    // made it leaves no gap: judged from the sequence numbers).
     let k = run_and_kill(
         "kslave",
         Role::Slave,
         1.19,
         &[("runtime", "feedback_timeout_s", "0.3")],
     );
-    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
-    // Bound: feedback still in the link (0.1 s) + the watchdog timeout.
-    let bound = 0.1 + timeout_s + MASTER_DT_S + SLACK_S;
-    // Clears on the restarted slave's first feedback (+ the link delay).
-    let dur = check_safe_state(&k, "master", bound, restarted + 0.1 + SLACK_S);
+    // The master's feedback comes from the slave's 5 Hz steps (0.5 ms
+    // after its own grid) through the shim's 0.1 s.
+    let g = gap(
+        &k,
+        Role::Master,
+        protocol::Hop::ShimToMaster,
+        (0.2, POLL_OFFSET_S),
+        0.1,
+    );
+    let Some(dur) = check_safe_state(&k, "master", "feedback_age_s", 0.3, g) else {
+        return;
+    };
     let s = &k.fault["safe_states"][0];
     check_force_ramped_out(
         &k.out,
@@ -333,23 +494,27 @@ fn killed_shim_is_restarted_and_both_watchdogs_trip_and_clear() {
             ("link.backward", "delay_s", "0.2"),
         ],
     );
-    let at_s = k.fault["at_s"].as_f64().unwrap();
-    let restarted = k.fault["restarted_at_s"].as_f64().unwrap();
-    // The shim's in-flight samples are lost: the bound is the timeout alone
-    // (plus the reader's sampling: 1 ms master, one 0.2 s step for the slave).
-    check_safe_state(
+    // The shim's in-flight samples are lost: each side counts its timeout
+    // from the last sample that got through before the kill, and clears on
+    // one sent after it.
+    let feedback = gap(
         &k,
-        "master",
-        0.3 + MASTER_DT_S + SLACK_S,
-        restarted + 0.2 + 0.2 + SLACK_S,
+        Role::Master,
+        protocol::Hop::ShimToMaster,
+        (0.2, POLL_OFFSET_S),
+        0.2,
     );
-    check_safe_state(
+    check_safe_state(&k, "master", "feedback_age_s", 0.3, feedback)
+        .expect("the feedback held by the dead shim is a gap longer than the timeout");
+    let commands = gap(
         &k,
-        "slave",
-        0.15 + 0.2 + SLACK_S,
-        restarted + 0.25 + 0.2 + SLACK_S,
+        Role::Slave,
+        protocol::Hop::ShimToSlave,
+        (MASTER_DT_S, 0.0),
+        0.25,
     );
-    assert!(at_s < restarted);
+    check_safe_state(&k, "slave", "command_age_s", 0.15, commands)
+        .expect("the commands held by the dead shim are a gap longer than the timeout");
     let s = &k.fault["safe_states"][0];
     assert_eq!(s["side"], "master");
     check_force_ramped_out(
@@ -484,13 +649,11 @@ fn killed_master_is_restarted_and_the_slave_watchdog_trips_and_clears() {
             // step after the last that could lack a command. (A master
             // that missed deadlines before the kill may have tripped the
             // slave then too: judged above, by its sequence numbers.)
-            let at_s = k.fault["at_s"].as_f64().unwrap();
             let last_s = last as f64 * slave_dt_s;
-            check_fault_safe_state(
-                &k,
-                "slave",
-                last_s - at_s + 1e-9,
-                last_s + slave_dt_s + 1e-9,
+            let (from, to, _) = fault_safe_state(&k, "slave");
+            assert!(
+                from <= last_s + 1e-9 && to <= last_s + slave_dt_s + 1e-9,
+                "slave safe {from}..{to} s, the last step possibly without a command at {last_s} s"
             );
         }
         _ => {

@@ -50,6 +50,51 @@ fn first_partial(out: &Path, child: &mut Child, timeout: Duration) -> serde_json
     }
 }
 
+/// The `ROLE_wakeup_latency` intervals of an `.hlog`, judged by their own
+/// stamps (start and length, s since the writer started): taken back to
+/// back (each starts where the one before ended), the i-th ending no
+/// earlier than i × `every_s` (the writer takes one every so many of its
+/// stats ticks, and a late tick delays the next, never advances it), at
+/// least one taken while the loop ran besides the last, and together
+/// reaching past the run's `duration_s` (the writer starts before the loop
+/// and takes the last interval after it). How late the writer took each is
+/// the scheduler's, not judged.
+fn check_intervals(path: &Path, role: &str, every_s: f64, duration_s: f64) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let tag = format!("Tag={role}_wakeup_latency,");
+    let spans: Vec<(f64, f64)> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix(&tag))
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').take(2).map(|x| x.parse().unwrap()).collect();
+            (f[0], f[1])
+        })
+        .collect();
+    // Stamps are written to the millisecond.
+    let ms = 1.5e-3;
+    assert!(spans.len() >= 2, "{role}: intervals {spans:?}");
+    assert!(
+        spans
+            .windows(2)
+            .all(|w| (w[1].0 - (w[0].0 + w[0].1)).abs() <= ms),
+        "{role}: intervals not back to back: {spans:?}"
+    );
+    let early = spans[..spans.len() - 1]
+        .iter()
+        .enumerate()
+        .find(|(i, (start, len))| start + len < (*i as f64 + 1.0) * every_s - ms);
+    assert!(
+        early.is_none(),
+        "{role}: interval {early:?} ends before its {every_s} s boundary: {spans:?}"
+    );
+    let (start, len) = spans[spans.len() - 1];
+    assert!(
+        start + len >= duration_s - ms,
+        "{role}: intervals end at {} s, before the {duration_s} s run did: {spans:?}",
+        start + len
+    );
+}
+
 #[test]
 fn short_soak_holds_every_invariant() {
     let out = scratch("soak_short");
@@ -157,13 +202,12 @@ fn short_soak_holds_every_invariant() {
         assert!(v["rss_kib_end"][role].as_u64().unwrap() > 0, "{role}");
         assert!(v["missed_deadlines"][role].is_u64(), "{role}");
         assert_eq!(v["steady_state_allocs"][role], 0, "{role}");
-        let hlog = std::fs::read_to_string(out.join(format!("processes/{role}-0.hlog"))).unwrap();
-        let intervals = hlog
-            .lines()
-            .filter(|l| l.starts_with(&format!("Tag={role}_wakeup_latency,")))
-            .count();
-        // One per 5 s interval plus the last partial one.
-        assert!(intervals >= 8, "{role}: {intervals} intervals");
+        check_intervals(
+            &out.join(format!("processes/{role}-0.hlog")),
+            role,
+            5.0,
+            45.0,
+        );
     }
     assert!(v["rss_kib_start"]["max"].as_u64().unwrap() > 0);
     assert!(v["timing"]["master"]["wakeup_latency_us"]["p99"].is_f64());

@@ -35,6 +35,9 @@ pub mod process_loop;
 pub mod shim;
 pub mod side;
 pub mod steady;
+#[cfg(any(test, feature = "testing"))]
+#[doc(hidden)]
+pub mod testing;
 pub mod writer;
 
 pub use error::RuntimeError;

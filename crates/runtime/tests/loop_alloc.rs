@@ -8,27 +8,19 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
-use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, WirePcMode};
-use results::seqfile::Direction;
-use rt::ManualClock;
+use protocol::{CommandSample, FeedbackSample, ProcState, Role};
 use runtime::ProcessOpts;
-use runtime::codec::wire_mode;
-use runtime::control::{Beat, Control, Start};
+use runtime::control::{Beat, Control};
 use runtime::mem::{FnInbox, channel};
-use runtime::process::loop_spec;
-use runtime::process_loop::{self, Work};
-use runtime::shim::{LinkDirection, Shim};
-use runtime::side::{Side, SidePorts};
+use runtime::process_loop::Work;
 use runtime::steady::SteadyCounts;
-use telemetry::loop_timing::LoopRecorder;
+use runtime::testing::{self, T0, command, feedback};
 use telemetry::ring::ring;
 use telemetry::tap::StepRow;
-use teleop::{MasterRow, MasterSide, SlaveRow, SlaveSide};
+use teleop::{MasterRow, SlaveRow};
 
 #[global_allocator]
 static ALLOC: rtalloc::RtAlloc = rtalloc::RtAlloc::new();
-
-const T0: u64 = 1_000_000_000;
 
 /// Heartbeats every 100 ms, counted, never stored.
 #[derive(Default)]
@@ -57,7 +49,7 @@ impl Control for Beats {
 }
 
 fn exp() -> config::Experiment {
-    config::Experiment::embedded("deterministic").unwrap()
+    testing::experiment().unwrap()
 }
 
 /// Runs `work` for `secs` on the scripted clock; the steady-state counts and cycles.
@@ -66,32 +58,13 @@ fn run<W: Work>(role: Role, mut work: W, secs: f64) -> (SteadyCounts, u64) {
         alloc: Some(&ALLOC),
         ..ProcessOpts::new(ptdpc::PcMode::Ptdpc, "unit", "/nonexistent")
     };
-    let spec = loop_spec(role, &exp(), &opts).unwrap();
-    let mut timing = LoopRecorder::new(role.name()).unwrap();
-    let layout = work.counters();
-    let (side, _reader) = {
-        let mut hists: Vec<_> = timing.hists_mut().into_iter().collect();
-        hists.extend(work.hists_mut());
-        telemetry::live::live(&mut hists, layout).unwrap()
-    };
-    let mut clock = ManualClock::new(T0 - 10_000_000)
+    let mut clock = rt::ManualClock::new(T0 - 10_000_000)
         .with_latency(20_000)
         .with_read_cost(300);
     let mut ctl = Beats::default();
-    let start = Start {
-        run_id: 1,
-        start_at_ns: T0,
-        duration_ns: (secs * 1e9) as u64,
-    };
-    let end = process_loop::run(
-        &spec,
-        &start,
-        &mut clock,
-        &mut ctl,
-        &mut work,
-        &mut timing,
-        Some(&side),
-    );
+    let start = testing::start(secs);
+    let (end, timing) =
+        testing::run_loop(role, &opts, (&mut clock, &mut ctl), &mut work, &start).unwrap();
     assert!(ctl.n > 0 && ctl.last.is_some());
     (end.steady, timing.cycles())
 }
@@ -114,32 +87,12 @@ fn master() {
         polls += 1;
         polls.is_multiple_of(400).then(|| {
             seq += 1;
-            FeedbackSample {
-                seq,
-                t_send_ns: T0,
-                f_s_lbf: 10.0,
-                pc_mode: WirePcMode::Ptdpc.to_wire(),
-                ..Default::default()
-            }
+            feedback(seq, T0, 10.0)
         })
     };
     let (tx, _rx) = channel::<CommandSample>(64);
     let (rows, _drain) = ring::<StepRow<MasterRow>>(1024);
-    let work = Side::new(
-        MasterSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
-        SidePorts {
-            rx: FnInbox(feed),
-            rx_hop: Hop::ShimToMaster,
-            rx_seq_capacity: 100_000,
-            tx,
-            tx_hop: Hop::MasterToShim,
-            tx_seq_capacity: 100_000,
-        },
-        wire_mode(ptdpc::PcMode::Ptdpc),
-        "feedback_e2e",
-        Some(rows),
-    )
-    .unwrap();
+    let work = testing::master(&e, (FnInbox(feed), tx), (100_000, 100_000), Some(rows)).unwrap();
     // 3 s: the ring (1024 rows) fills and then drops, which must not allocate either.
     check(Role::Master, run(Role::Master, work, 3.0), 2_000);
 }
@@ -155,31 +108,11 @@ fn slave() {
             return None;
         }
         seq += 1;
-        Some(CommandSample {
-            seq,
-            t_send_ns: T0,
-            x_m_rad: 0.01,
-            pc_mode: WirePcMode::Ptdpc.to_wire(),
-            ..Default::default()
-        })
+        Some(command(seq, T0, 0.01))
     };
     let (tx, _rx) = channel::<FeedbackSample>(64);
     let (rows, _drain) = ring::<StepRow<SlaveRow>>(64);
-    let work = Side::new(
-        SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
-        SidePorts {
-            rx: FnInbox(feed),
-            rx_hop: Hop::ShimToSlave,
-            rx_seq_capacity: 100_000,
-            tx,
-            tx_hop: Hop::SlaveToShim,
-            tx_seq_capacity: 1_000,
-        },
-        wire_mode(ptdpc::PcMode::Ptdpc),
-        "command_e2e",
-        Some(rows),
-    )
-    .unwrap();
+    let work = testing::slave(&e, (FnInbox(feed), tx), (100_000, 1_000), Some(rows)).unwrap();
     check(Role::Slave, run(Role::Slave, work, 3.0), 10);
 }
 
@@ -196,36 +129,12 @@ fn shim() {
         }
         seq += 1;
         t += 1_000_000;
-        Some(CommandSample {
-            seq,
-            t_send_ns: t - 100_000,
-            pc_mode: 1,
-            ..Default::default()
-        })
+        Some(command(seq, t - 100_000, 0.0))
     });
     let (fwd_out, _f) = channel::<CommandSample>(64);
     let (_bp, bwd_in) = channel::<FeedbackSample>(8);
     let (bwd_out, _b) = channel::<FeedbackSample>(8);
-    let work = Shim {
-        forward: LinkDirection::new(
-            Direction::Forward,
-            (fwd_in, fwd_out),
-            &e.link_forward,
-            e.seed,
-            link::FORWARD_STREAM,
-            100_000,
-        )
-        .unwrap(),
-        backward: LinkDirection::new(
-            Direction::Backward,
-            (bwd_in, bwd_out),
-            &e.link_backward,
-            e.seed,
-            link::BACKWARD_STREAM,
-            1_000,
-        )
-        .unwrap(),
-    };
+    let work = testing::shim(&e, (fwd_in, fwd_out), (bwd_in, bwd_out), (100_000, 1_000)).unwrap();
     check(Role::Shim, run(Role::Shim, work, 3.0), 1_000);
 }
 

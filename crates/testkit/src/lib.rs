@@ -2,13 +2,15 @@
 //! benches (`benches/`) share, as a dev-dependency: the real `telepass`
 //! binary ([`bin`]), the workspace root ([`root`]), scratch folders, short
 //! deterministic configs, child processes stopped on drop, a heartbeat
-//! watcher on the `status` service, CSV readers (all at the top level), and
-//! the benches' machine facts, cyclictest and stress-ng ([`bench`]).
+//! watcher on the `status` service, CSV readers (all at the top level), the
+//! benches' machine facts, cyclictest and stress-ng ([`bench`]), and two
+//! emulated hosts with their bridges and TLS certificates ([`hosts`]).
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
 pub mod bench;
+pub mod hosts;
 mod run;
 
 use std::path::{Path, PathBuf};

@@ -220,10 +220,10 @@ impl Watcher {
 
 /// The column names of a CSV (its first line).
 pub fn csv_header(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap();
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     text.lines()
         .next()
-        .unwrap()
+        .unwrap_or_else(|| panic!("{}: empty, not even a header", path.display()))
         .split(',')
         .map(str::to_string)
         .collect()
@@ -231,7 +231,8 @@ pub fn csv_header(path: &Path) -> Vec<String> {
 
 /// A CSV's header and its numeric rows (a half-written last line dropped).
 pub fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut text = std::fs::read_to_string(path).unwrap();
+    let mut text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     // A process killed mid-write can leave half a line: not a row.
     if !text.ends_with('\n') {
         let keep = text.rfind('\n').map_or(0, |i| i + 1);
@@ -240,7 +241,7 @@ pub fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = text.lines();
     let header: Vec<String> = lines
         .next()
-        .unwrap()
+        .unwrap_or_else(|| panic!("{}: empty, not even a header", path.display()))
         .split(',')
         .map(str::to_string)
         .collect();

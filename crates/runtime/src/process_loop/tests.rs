@@ -8,26 +8,23 @@
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
-use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Wire, WirePcMode};
+use protocol::{CommandSample, FeedbackSample, ProcState, Wire};
 use results::result::StopReason;
-use results::seqfile::Direction;
 use rt::{Clock, ManualClock};
-use telemetry::live::live;
 use telemetry::loop_timing::LoopRecorder;
 use telemetry::ring::{Consumer, ring};
 use telemetry::tap::StepRow;
-use teleop::{MasterRow, MasterSide, SlaveRow, SlaveSide};
+use teleop::{MasterRow, MasterSide, SlaveRow};
 
 use super::*;
+use crate::ProcessOpts;
 use crate::control::{ScriptedControl, Start};
 use crate::mem::{FnInbox, MemInbox, MemOutbox, channel};
 use crate::process::loop_spec;
-use crate::shim::{LinkDirection, Shim};
-use crate::side::{Side, SidePorts};
-use crate::{ProcessOpts, codec::wire_mode};
+use crate::side::Side;
+use crate::testing::{self, T0, command, feedback, start};
 
 const MS: u64 = 1_000_000;
-const T0: u64 = 1_000_000_000;
 
 /// A manual clock the test's scripted peers can read while the loop owns it.
 #[derive(Debug, Clone)]
@@ -58,31 +55,13 @@ impl Clock for Shared {
 }
 
 fn exp() -> config::Experiment {
-    config::Experiment::embedded("deterministic").unwrap()
+    testing::experiment().unwrap()
 }
 
 fn opts() -> ProcessOpts {
     ProcessOpts {
         duration_s: 4.0,
         ..ProcessOpts::new(ptdpc::PcMode::Ptdpc, "unit", "/nonexistent")
-    }
-}
-
-fn start(duration_s: f64) -> Start {
-    Start {
-        run_id: 7,
-        start_at_ns: T0,
-        duration_ns: (duration_s * 1e9) as u64,
-    }
-}
-
-fn feedback(seq: u64, t_send_ns: u64, f_s_lbf: f64) -> FeedbackSample {
-    FeedbackSample {
-        seq,
-        t_send_ns,
-        f_s_lbf,
-        pc_mode: WirePcMode::Ptdpc.to_wire(),
-        ..Default::default()
     }
 }
 
@@ -95,25 +74,31 @@ fn master_work<F: FnMut() -> Option<FeedbackSample>>(
     MemInbox<CommandSample>,
     Consumer<StepRow<MasterRow>>,
 ) {
-    let e = exp();
     let (tx, sent) = channel(8192);
     let (rows_tx, rows) = ring::<StepRow<MasterRow>>(8192);
-    let work = Side::new(
-        MasterSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
-        SidePorts {
-            rx: FnInbox(feed),
-            rx_hop: Hop::ShimToMaster,
-            rx_seq_capacity: 10_000,
-            tx,
-            tx_hop: Hop::MasterToShim,
-            tx_seq_capacity: 10_000,
-        },
-        wire_mode(ptdpc::PcMode::Ptdpc),
-        "feedback_e2e",
-        Some(rows_tx),
-    )
-    .unwrap();
+    let ports = (FnInbox(feed), tx);
+    let work = testing::master(&exp(), ports, (10_000, 10_000), Some(rows_tx)).unwrap();
     (work, sent, rows)
+}
+
+/// A 1 kHz master from the start: the command of step k (seq k + 1, sent
+/// `late_ns` after its deadline) once the clock has reached its send time,
+/// with `x_m_rad` of `x(k)`.
+fn commands_at_1khz(
+    clock: &Shared,
+    late_ns: u64,
+    x: impl Fn(u64) -> f64,
+) -> impl FnMut() -> Option<CommandSample> {
+    let c2 = clock.clone();
+    let mut k = 0;
+    move || {
+        let t = T0 + late_ns + k * MS;
+        if c2.now() < t {
+            return None;
+        }
+        k += 1;
+        Some(command(k, t, x(k - 1)))
+    }
 }
 
 fn drain_rows<R: Copy>(c: &mut Consumer<StepRow<R>>) -> Vec<R> {
@@ -133,26 +118,21 @@ struct Ran<W> {
     work: W,
 }
 
+/// [`run_loop`] of `secs` with heartbeats every 100 ms and no stop.
+fn run_for<W: Work>(role: protocol::Role, clock: &Shared, work: W, secs: f64) -> Ran<W> {
+    let ctl = ScriptedControl::new(100 * MS);
+    run_loop(role, &mut clock.clone(), work, start(secs), ctl)
+}
+
 fn run_loop<W: Work>(
     role: protocol::Role,
     clock: &mut Shared,
     mut work: W,
     st: Start,
-    ctl: ScriptedControl,
+    mut ctl: ScriptedControl,
 ) -> Ran<W> {
-    let spec = loop_spec(role, &exp(), &opts()).unwrap();
-    let mut timing = LoopRecorder::new(role.name()).unwrap();
-    let mut ctl = ctl;
-    let (side, _reader) = live(&mut [], work.counters()).unwrap();
-    let end = run(
-        &spec,
-        &st,
-        clock,
-        &mut ctl,
-        &mut work,
-        &mut timing,
-        Some(&side),
-    );
+    let (end, timing) =
+        testing::run_loop(role, &opts(), (clock, &mut ctl), &mut work, &st).unwrap();
     Ran {
         end,
         timing,
@@ -174,14 +154,7 @@ fn master_overrun_skips_deadlines_and_steps_with_the_longer_dt() {
         clock.push_latency(20_000);
     }
     clock.push_latency(3 * MS + MS / 2);
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(2.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 2.0);
     let t = ran.timing.dump();
     assert_eq!(ran.end.stopped_by, StopReason::Duration);
     assert_eq!(t.missed_deadlines, 3);
@@ -233,14 +206,7 @@ fn master_watchdog_trips_without_feedback_and_clears_when_it_returns() {
         Some(feedback(s2.get(), t.saturating_sub(MS), 20.0))
     };
     let (work, sent, mut rows) = master_work(feed);
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(4.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 4.0);
     let rows = drain_rows(&mut rows);
     let timeout = exp().runtime.feedback_timeout_s;
     let tripped: Vec<f64> = rows
@@ -293,14 +259,7 @@ fn rogue_samples_are_counted_and_never_reach_the_device() {
         None
     };
     let (work, _sent, mut rows) = master_work(feed);
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 1.0);
     let rows = drain_rows(&mut rows);
     let units = teleop::UnitMap::from_experiment(&exp());
     // Only 30 lbf and then 40 lbf were ever used.
@@ -332,14 +291,7 @@ fn a_late_joiner_starts_on_the_common_grid_and_continues_the_sequence() {
     // Started 734.5 ms into the run (a restarted master).
     let clock = Shared::new(ManualClock::new(T0 + 734 * MS + MS / 2).with_latency(10_000));
     let (work, sent, mut rows) = master_work(|| None);
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 1.0);
     // The first deadline at least 2 ms ahead: 737 ms.
     assert_eq!(ran.end.joined_index, 737);
     let rows = drain_rows(&mut rows);
@@ -382,14 +334,7 @@ fn execution_time_is_wake_to_the_end_of_the_cycle_including_the_heartbeat() {
             .with_read_cost(1_000),
     );
     let (work, _sent, _rows) = master_work(|| None);
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 1.0);
     let t = ran.timing.dump();
     let exec = &t.exec_time.percentiles_us;
     // Without a heartbeat: send stamp + heartbeat check + end = 3 reads
@@ -402,50 +347,13 @@ fn execution_time_is_wake_to_the_end_of_the_cycle_including_the_heartbeat() {
 #[test]
 fn the_slave_steps_every_thousand_polls_on_the_newest_command() {
     let clock = Shared::new(ManualClock::new(T0 - 10 * MS).with_latency(5_000));
-    let c2 = clock.clone();
-    let next = Rc::new(Cell::new(T0));
     // A 1 kHz master publishing x_m = its seq as rad/1e4.
-    let feed = move || {
-        let now = c2.now();
-        if now < next.get() {
-            return None;
-        }
-        let k = (next.get() - T0) / MS;
-        next.set(next.get() + MS);
-        Some(CommandSample {
-            seq: k + 1,
-            t_send_ns: T0 + k * MS,
-            x_m_rad: (k + 1) as f64 * 1e-4,
-            pc_mode: WirePcMode::Ptdpc.to_wire(),
-            ..Default::default()
-        })
-    };
+    let feed = commands_at_1khz(&clock, 0, |k| (k + 1) as f64 * 1e-4);
     let e = exp();
     let (tx, sent) = channel(64);
     let (rows_tx, mut rows) = ring::<StepRow<SlaveRow>>(64);
-    let work = Side::new(
-        SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
-        SidePorts {
-            rx: FnInbox(feed),
-            rx_hop: Hop::ShimToSlave,
-            rx_seq_capacity: 10_000,
-            tx,
-            tx_hop: Hop::SlaveToShim,
-            tx_seq_capacity: 100,
-        },
-        wire_mode(ptdpc::PcMode::Ptdpc),
-        "command_e2e",
-        Some(rows_tx),
-    )
-    .unwrap();
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Slave,
-        &mut c,
-        work,
-        start(2.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let work = testing::slave(&e, (FnInbox(feed), tx), (10_000, 100), Some(rows_tx)).unwrap();
+    let ran = run_for(protocol::Role::Slave, &clock, work, 2.0);
     let t = ran.timing.dump();
     // Steps only are cycles: 10 in 2 s at 5 Hz, each woken on its own tick.
     assert_eq!((t.cycles, t.missed_deadlines), (10, 0));
@@ -488,54 +396,12 @@ fn the_shim_releases_each_sample_at_its_due_time_and_accounts_for_all() {
     let clock = Shared::new(ManualClock::new(T0 - 10 * MS).with_latency(30_000));
     let e = exp();
     let delay_ns = 100 * MS; // deterministic.toml: constant 0.1 s, no loss.
-    let c2 = clock.clone();
-    let next = Rc::new(Cell::new(T0 + 20_000));
-    let fwd_in = FnInbox(move || {
-        let now = c2.now();
-        if now < next.get() {
-            return None;
-        }
-        let t = next.get();
-        next.set(t + MS);
-        let k = (t - T0) / MS;
-        Some(CommandSample {
-            seq: k + 1,
-            t_send_ns: t,
-            pc_mode: 1,
-            ..Default::default()
-        })
-    });
+    let fwd_in = FnInbox(commands_at_1khz(&clock, 20_000, |_| 0.0));
     let (fwd_out, fwd_got) = channel::<CommandSample>(4096);
     let (_bwd_pub, bwd_in) = channel::<FeedbackSample>(16);
     let (bwd_out, _bwd_got) = channel::<FeedbackSample>(16);
-    let work = Shim {
-        forward: LinkDirection::new(
-            Direction::Forward,
-            (fwd_in, fwd_out),
-            &e.link_forward,
-            e.seed,
-            link::FORWARD_STREAM,
-            10_000,
-        )
-        .unwrap(),
-        backward: LinkDirection::new(
-            Direction::Backward,
-            (bwd_in, bwd_out),
-            &e.link_backward,
-            e.seed,
-            link::BACKWARD_STREAM,
-            100,
-        )
-        .unwrap(),
-    };
-    let mut c = clock.clone();
-    let mut ran = run_loop(
-        protocol::Role::Shim,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let work = testing::shim(&e, (fwd_in, fwd_out), (bwd_in, bwd_out), (10_000, 100)).unwrap();
+    let mut ran = run_for(protocol::Role::Shim, &clock, work, 1.0);
     let got = fwd_got.take_all();
     // Received at the first poll after the send: within one poll period (and
     // the scripted 30 µs wake-up latency).
@@ -572,47 +438,10 @@ fn feedback_echoes_the_newest_command_and_the_master_measures_the_round_trip() {
     // Slave: commands at 1 kHz; each feedback echoes the newest one and how
     // long the slave held it.
     let clock = Shared::new(ManualClock::new(T0 - 10 * MS).with_latency(5_000));
-    let c2 = clock.clone();
-    let next = Rc::new(Cell::new(T0));
-    let feed = move || {
-        let now = c2.now();
-        if now < next.get() {
-            return None;
-        }
-        let k = (next.get() - T0) / MS;
-        next.set(next.get() + MS);
-        Some(CommandSample {
-            seq: k + 1,
-            t_send_ns: T0 + k * MS,
-            pc_mode: WirePcMode::Ptdpc.to_wire(),
-            ..Default::default()
-        })
-    };
-    let e = exp();
+    let feed = commands_at_1khz(&clock, 0, |_| 0.0);
     let (tx, sent) = channel(64);
-    let work = Side::new(
-        SlaveSide::new(&e, ptdpc::PcMode::Ptdpc).unwrap(),
-        SidePorts {
-            rx: FnInbox(feed),
-            rx_hop: Hop::ShimToSlave,
-            rx_seq_capacity: 10_000,
-            tx,
-            tx_hop: Hop::SlaveToShim,
-            tx_seq_capacity: 100,
-        },
-        wire_mode(ptdpc::PcMode::Ptdpc),
-        "command_e2e",
-        None,
-    )
-    .unwrap();
-    let mut c = clock.clone();
-    run_loop(
-        protocol::Role::Slave,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let work = testing::slave(&exp(), (FnInbox(feed), tx), (10_000, 100), None).unwrap();
+    run_for(protocol::Role::Slave, &clock, work, 1.0);
     for f in sent.take_all() {
         let (seq, t_send, hold) = f.echo().unwrap();
         assert_eq!(
@@ -642,14 +471,7 @@ fn feedback_echoes_the_newest_command_and_the_master_measures_the_round_trip() {
         f.stamp_echo(seq * 100, t - 100 * MS, 30 * MS);
         Some(f)
     });
-    let mut c = clock.clone();
-    let ran = run_loop(
-        protocol::Role::Master,
-        &mut c,
-        work,
-        start(1.0),
-        ScriptedControl::new(100 * MS),
-    );
+    let ran = run_for(protocol::Role::Master, &clock, work, 1.0);
     let rt = ran.work.round_trip_dump().unwrap();
     assert_eq!(rt.count(), 4);
     let p = rt.percentiles_us;
