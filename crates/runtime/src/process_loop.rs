@@ -25,11 +25,11 @@
 //! the unit tests. It allocates nothing and takes no lock.
 
 use protocol::{Counters, ProcState};
+use results::result::StopReason;
+use rt::{Clock, OverrunPolicy, PeriodicTimer, Wake};
 use telemetry::Hist;
 use telemetry::live::LiveSide;
 use telemetry::loop_timing::LoopRecorder;
-use results::result::StopReason;
-use rt::{Clock, OverrunPolicy, PeriodicTimer, Wake};
 
 use crate::control::{Beat, Control, Start};
 use crate::steady::{Steady, SteadyCounts};
