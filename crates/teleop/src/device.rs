@@ -1,16 +1,16 @@
 //! The seam between a loop and what it drives, for the simulator and the
 //! real-time processes alike: one step per period, from the newest sample
 //! received since the previous step (if any) to the telemetry row and the
-//! sample to send. The simulated plants implement it; a real wheel or
-//! vehicle driver implements the same contract (read sensors, run the
-//! side's controller, drive the actuator), with no allocation and no
-//! blocking.
+//! sample to send, with no allocation and no blocking. The vehicle's sides
+//! implement it over any [`crate::hardware`]: a real wheel or vehicle
+//! implements a hardware trait, not this one.
 //!
 //! Every master-side device takes [`FeedbackIn`] and gives [`CommandOut`],
 //! every slave-side device the reverse, so the loops and the wire carry any
 //! device without code of their own for it; only the row type is the
 //! device's.
 
+use crate::hardware::{VehicleHardware, WheelHardware};
 use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
 use crate::vehicle::master::MasterSide;
 use crate::vehicle::rows::{MasterRow, SlaveRow};
@@ -27,7 +27,7 @@ pub trait Device {
     fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&Self::In>) -> (Self::Row, Self::Out);
 }
 
-impl Device for MasterSide {
+impl<W: WheelHardware> Device for MasterSide<W> {
     type In = FeedbackIn;
     type Out = CommandOut;
     type Row = MasterRow;
@@ -37,7 +37,7 @@ impl Device for MasterSide {
     }
 }
 
-impl Device for SlaveSide {
+impl<V: VehicleHardware> Device for SlaveSide<V> {
     type In = CommandIn;
     type Out = FeedbackOut;
     type Row = SlaveRow;

@@ -1,19 +1,22 @@
-//! The master side: operator model, haptic wheel and master passivity
-//! controller, one step per master period (1 kHz by default).
+//! The master side: the master passivity controller, unit coupling and
+//! feedback watchdog around a haptic wheel ([`WheelHardware`]; by default
+//! the simulated wheel with the operator model's hand on it), one step per
+//! master period (1 kHz by default).
 
 use super::rows::MasterRow;
+use crate::hardware::{SimWheel, WheelHardware};
 use crate::ports::{CommandOut, FeedbackIn};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
 use config::Experiment;
-use plant::{Operator, PlantError, Reference, Wheel};
+use plant::{PlantError, Reference};
 use ptdpc::{MasterPc, MasterPcInput, PcMode};
 
 #[derive(Debug, Clone)]
-pub struct MasterSide {
+pub struct MasterSide<W = SimWheel> {
+    /// The task x_hd, for the rows (the hardware's human follows it).
     reference: Reference,
-    operator: Operator,
-    wheel: Wheel,
+    wheel: W,
     pc: MasterPc,
     units: UnitMap,
     watchdog: Watchdog,
@@ -21,16 +24,30 @@ pub struct MasterSide {
 }
 
 impl MasterSide {
+    /// The simulated wheel and operator of `exp`.
     pub fn new(exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
-        Ok(Self {
-            reference: Reference::new(exp.reference.clone())?,
-            operator: Operator::new(exp.operator)?,
-            wheel: Wheel::new(exp.wheel)?,
+        // The side's reference first: a bad config fails as it always did.
+        let reference = Reference::new(exp.reference.clone())?;
+        Ok(Self::assemble(reference, SimWheel::new(exp)?, exp, mode))
+    }
+}
+
+impl<W: WheelHardware> MasterSide<W> {
+    /// This side on the wheel `wheel`.
+    pub fn with_hardware(wheel: W, exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
+        let reference = Reference::new(exp.reference.clone())?;
+        Ok(Self::assemble(reference, wheel, exp, mode))
+    }
+
+    fn assemble(reference: Reference, wheel: W, exp: &Experiment, mode: PcMode) -> Self {
+        Self {
+            reference,
+            wheel,
             pc: MasterPc::new(mode, exp.master_pc),
             units: UnitMap::from_experiment(exp),
             watchdog: Watchdog::feedback(&exp.runtime),
             latest: None,
-        })
+        }
     }
 
     pub fn mode(&self) -> PcMode {
@@ -40,6 +57,11 @@ impl MasterSide {
     /// Reference angle x_hd at `t_s` (for the slave's ideal path as well).
     pub fn reference(&self) -> &Reference {
         &self.reference
+    }
+
+    /// The wheel this side drives.
+    pub fn hardware(&self) -> &W {
+        &self.wheel
     }
 
     /// One master period ending at `t_s`. `feedback` is a sample that arrived
@@ -60,11 +82,10 @@ impl MasterSide {
             self.watchdog.heard(t_s);
         }
         let hold = self.watchdog.factor(t_s, dt_s);
-        let (x_hd, x_hd_rate) = self.reference.at_and_rate(t_s);
-        let state = self.wheel.state();
-        let f_h = self
-            .operator
-            .step(x_hd, x_hd_rate, state.x_rad, state.v_rad_s, dt_s);
+        let x_hd = self.reference.at(t_s);
+        let state = self.wheel.read(t_s, dt_s);
+        // No rim sensor: the row says 0 (NaN would void the metrics).
+        let f_h = state.human_torque_nm.unwrap_or(0.0);
 
         let fb = self.latest.unwrap_or_default();
         let f_mc = fb.f_s_lbf * hold * self.units.master_force_per_lbf;
@@ -76,7 +97,7 @@ impl MasterSide {
             remote_energy_in_j: remote_energy,
         });
         let f_fb_nm = pc.f_fb * self.units.master_nm_per_obs;
-        let (_, motor_torque_nm) = self.wheel.step(f_h, f_fb_nm, dt_s);
+        let motor_torque_nm = self.wheel.write(f_fb_nm, dt_s);
 
         let row = MasterRow {
             t_s,

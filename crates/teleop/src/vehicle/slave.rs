@@ -1,24 +1,26 @@
-//! The slave side: slave passivity controller, vehicle steering servo and
-//! load cell, one step per slave period (5 Hz by default).
+//! The slave side: the slave passivity controller, unit coupling and
+//! command watchdog around a vehicle ([`VehicleHardware`]; by default the
+//! simulated steering servo, road and load cell), one step per slave period
+//! (5 Hz by default).
 //!
-//! The vehicle itself is continuous: each step first advances the steering
-//! from the previous step's time to this one under the command held since
-//! then (zero-order hold), then reads the load cell, takes the newest
-//! command, runs the observer/controller and sets the next command.
+//! Each step reads the vehicle (the simulated one first moves from the
+//! previous step to this one under the setpoints held since), takes the
+//! newest command, runs the observer/controller and writes the next
+//! setpoints.
 
 use super::rows::SlaveRow;
+use crate::hardware::{SimVehicle, VehicleHardware};
 use crate::ports::{CommandIn, FeedbackOut};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
 use config::Experiment;
-use plant::{LoadCell, PlantError, Reference, Steering};
+use plant::{PlantError, Reference};
 use ptdpc::{PcMode, SlavePc, SlavePcInput};
 
 #[derive(Debug, Clone)]
-pub struct SlaveSide {
+pub struct SlaveSide<V = SimVehicle> {
     reference: Reference,
-    steering: Steering,
-    load_cell: LoadCell,
+    vehicle: V,
     pc: SlavePc,
     units: UnitMap,
     ratio: f64,
@@ -29,16 +31,28 @@ pub struct SlaveSide {
     /// The controller's contribution to this step's command (rad, vehicle).
     pc_offset_rad: f64,
     x_sc_rad: f64,
-    speed_cmd_m_s: f64,
-    last_t_s: Option<f64>,
 }
 
 impl SlaveSide {
+    /// The simulated vehicle of `exp`.
     pub fn new(exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
-        Ok(Self {
-            reference: Reference::new(exp.reference.clone())?,
-            steering: Steering::new(exp.steering)?,
-            load_cell: LoadCell::new(exp.road, exp.seed)?,
+        // The side's reference first: a bad config fails as it always did.
+        let reference = Reference::new(exp.reference.clone())?;
+        Ok(Self::assemble(reference, SimVehicle::new(exp)?, exp, mode))
+    }
+}
+
+impl<V: VehicleHardware> SlaveSide<V> {
+    /// This side on the vehicle `vehicle`.
+    pub fn with_hardware(vehicle: V, exp: &Experiment, mode: PcMode) -> Result<Self, PlantError> {
+        let reference = Reference::new(exp.reference.clone())?;
+        Ok(Self::assemble(reference, vehicle, exp, mode))
+    }
+
+    fn assemble(reference: Reference, vehicle: V, exp: &Experiment, mode: PcMode) -> Self {
+        Self {
+            reference,
+            vehicle,
             pc: SlavePc::new(mode, exp.slave_pc),
             units: UnitMap::from_experiment(exp),
             ratio: exp.steering_ratio,
@@ -49,13 +63,16 @@ impl SlaveSide {
             latest: None,
             pc_offset_rad: 0.0,
             x_sc_rad: 0.0,
-            speed_cmd_m_s: exp.steering.speed_m_s,
-            last_t_s: None,
-        })
+        }
     }
 
     pub fn mode(&self) -> PcMode {
         self.pc.mode()
+    }
+
+    /// The vehicle this side drives.
+    pub fn hardware(&self) -> &V {
+        &self.vehicle
     }
 
     /// One slave step at `t_s`. `command` is a sample that arrived since the
@@ -66,12 +83,8 @@ impl SlaveSide {
         dt_s: f64,
         command: Option<&CommandIn>,
     ) -> (SlaveRow, FeedbackOut) {
-        let elapsed = self.last_t_s.map_or(0.0, |last| (t_s - last).max(0.0));
-        self.last_t_s = Some(t_s);
-        let state = self
-            .steering
-            .advance(self.x_sc_rad, self.speed_cmd_m_s, elapsed);
-        let f_s_lbf = self.load_cell.read(&state);
+        let state = self.vehicle.read(t_s);
+        let f_s_lbf = state.load_cell_lbf;
 
         if let Some(c) = command {
             self.latest = Some(*c);
@@ -113,7 +126,10 @@ impl SlaveSide {
             self.x_sc_rad =
                 (x_sc_without_pc + self.pc_offset_rad).clamp(-self.limit_rad, self.limit_rad);
         }
-        self.speed_cmd_m_s = if stale { 0.0 } else { self.cruise_speed_m_s };
+        // The setpoints are validated here (clamped, finite), not by the
+        // vehicle: see `crate::hardware`.
+        let speed_cmd_m_s = if stale { 0.0 } else { self.cruise_speed_m_s };
+        self.vehicle.write(self.x_sc_rad, speed_cmd_m_s);
 
         let row = SlaveRow {
             t_s,

@@ -1,0 +1,60 @@
+//! The hardware seam: what a side reads from and writes to its device, apart
+//! from what telepass owns (passivity observer and controller, scaling and
+//! coupling, watchdog and safe state, rows). `MasterSide<W: WheelHardware>`
+//! and `SlaveSide<V: VehicleHardware>` default to the simulated devices
+//! ([`SimWheel`], [`SimVehicle`]), so the simulator's numbers are those of
+//! the models themselves.
+//!
+//! Contract, both traits (checked by `tests/hardware_conformance.rs`):
+//! - one `read` then one `write` per side step, never blocking, never
+//!   allocating; reads are finite;
+//! - the side validates commands before writing them (finite, steering
+//!   within the mechanical limit), yet an implementation must survive a bad
+//!   one: a non-finite torque counts as none, a non-finite steering setpoint
+//!   holds the angle, a non-finite speed setpoint stops the vehicle; nothing
+//!   non-finite ever comes back in a read.
+
+mod sim;
+
+pub use sim::{SimVehicle, SimWheel};
+
+/// What the wheel's sensors give at the start of a master period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelReading {
+    pub x_rad: f64,
+    pub v_rad_s: f64,
+    /// The human's torque on the rim (Nm) where a sensor measures it.
+    pub human_torque_nm: Option<f64>,
+}
+
+/// The haptic wheel (master).
+pub trait WheelHardware {
+    /// Sensors for the period of length `dt_s` ending at `t_s`. Takes
+    /// `&mut self` and the time because a simulated wheel moves its
+    /// simulated hand here; a driver ignores both times.
+    fn read(&mut self, t_s: f64, dt_s: f64) -> WheelReading;
+    /// Motor torque for that period (Nm; positive resists positive
+    /// motion, the paper's feedback sign). Returns the torque the motor
+    /// applies, after its own limit.
+    fn write(&mut self, motor_torque_nm: f64, dt_s: f64) -> f64;
+}
+
+/// What the vehicle's sensors give at a slave step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VehicleReading {
+    /// Steering angle and rate at the wheels.
+    pub x_a_rad: f64,
+    pub v_a_rad_s: f64,
+    /// The tie-rod load cell (lbf; positive resists positive steering).
+    pub load_cell_lbf: f64,
+    pub speed_m_s: f64,
+}
+
+/// The drive-by-wire vehicle (slave).
+pub trait VehicleHardware {
+    /// Sensors at `t_s`; a simulated vehicle first moves under the
+    /// setpoints held since the previous read.
+    fn read(&mut self, t_s: f64) -> VehicleReading;
+    /// Setpoints held until the next write.
+    fn write(&mut self, steering_rad: f64, speed_m_s: f64);
+}
