@@ -13,9 +13,19 @@
 //! Frame`: user header then payload), on a key naming the service and a
 //! fingerprint of its types, so a peer with other types never exchanges
 //! samples with it (the link reports it as a type error).
+//!
+//! Each frame a bridge sends carries, as its Zenoh attachment, the sending
+//! crossing's token and a counter ([`Stamp`]); the receiving crossing counts
+//! the gaps ([`Gaps`]): a frame lost between the bridges is reported even
+//! when no layer below knew it was lost (Zenoh's TLS link lost single
+//! frames without a trace until third_party/zenoh-link-tls was patched, and
+//! its low-latency transport has no drop counter of its own). The frame
+//! itself stays the link's, so another Zenoh client can still publish on
+//! the key (its frames, without a stamp, are delivered but not counted).
 
-use std::sync::Arc;
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::Node;
@@ -25,7 +35,7 @@ use iceoryx2::prelude::{
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::static_config::message_type_details::TypeVariant;
 use iceoryx2_link_backend::service_description::{
-    PublishSubscribeTypes, ServiceDescriptor, ServiceTypes,
+    PublishSubscribeTypes, ServiceDescription, ServiceDescriptor, ServiceTypes,
 };
 use iceoryx2_link_backend::wire::publish_subscribe::{
     Header, Payload, Publisher, Subscriber, initialize_sample, payload_bytes, user_header_bytes,
@@ -45,13 +55,134 @@ pub(crate) type S = ipc_threadsafe::Service;
 /// threads, the data path's) and reported once a second by the bridge.
 #[derive(Debug, Default)]
 pub(crate) struct Counters {
-    /// Inbound frames not delivered locally (malformed, or no sample to
-    /// loan).
+    /// Inbound frames not delivered locally: no sample to loan, or the
+    /// local send failed.
     pub dropped_in: AtomicU64,
+    /// Inbound frames rejected before any local port saw them: their size
+    /// does not fit the service's types (a header or payload too short, too
+    /// long, or not whole elements).
+    pub malformed_in: AtomicU64,
     /// Outbound frames Zenoh refused.
     pub failed_out: AtomicU64,
     /// Local receives that failed.
     pub receive_errors: AtomicU64,
+    /// Per service, frames of the peers' bridges that never arrived (gaps
+    /// in their counters).
+    lost: Mutex<BTreeMap<String, Arc<AtomicU64>>>,
+}
+
+impl Counters {
+    /// The lost-frame counter of `service` (one per service, however often
+    /// its crossing subscribes again).
+    fn lost_of(&self, service: &str) -> Arc<AtomicU64> {
+        self.lost
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .entry(service.to_string())
+            .or_default()
+            .clone()
+    }
+
+    /// The frames lost per service since the last call, those with any.
+    pub(crate) fn take_lost(&self) -> Vec<(String, u64)> {
+        self.lost
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .iter()
+            .map(|(s, n)| (s.clone(), n.swap(0, Ordering::Relaxed)))
+            .filter(|(_, n)| *n > 0)
+            .collect()
+    }
+}
+
+/// The attachment of a crossing's frames: the sending crossing's token and
+/// its frame counter (from 1), little-endian.
+const STAMP_LEN: usize = 16;
+
+/// A crossing's outbound frame counter.
+#[derive(Debug)]
+pub(crate) struct Stamp {
+    /// Tells this crossing's frames from any other sender's on the key:
+    /// the session's id and the crossing's number in this process, hashed.
+    token: u64,
+    sent: u64,
+}
+
+impl Stamp {
+    fn new(session: &zenoh::Session) -> Self {
+        static OPENED: AtomicU64 = AtomicU64::new(0);
+        let n = OPENED.fetch_add(1, Ordering::Relaxed);
+        let id = format!("{}/{n}", session.zid());
+        Self {
+            token: fnv1a(id.as_bytes()),
+            sent: 0,
+        }
+    }
+
+    /// The attachment of the next frame.
+    fn next(&mut self) -> [u8; STAMP_LEN] {
+        self.sent += 1;
+        frame_stamp(self.token, self.sent)
+    }
+}
+
+/// The attachment a bridge puts on the `n`-th frame (from 1) of the
+/// crossing `token` (what a test posing as a bridge sends).
+pub fn frame_stamp(token: u64, n: u64) -> [u8; STAMP_LEN] {
+    let mut a = [0; STAMP_LEN];
+    a[..8].copy_from_slice(&token.to_le_bytes());
+    a[8..].copy_from_slice(&n.to_le_bytes());
+    a
+}
+
+/// What an inbound crossing has seen of each sender's counter.
+#[derive(Debug, Default)]
+pub(crate) struct Gaps {
+    last: BTreeMap<u64, u64>,
+}
+
+/// More senders than a key ever has (a bridge per peer host, each crossing
+/// reopened now and then): beyond, the oldest tokens are forgotten.
+const SENDERS_KEPT: usize = 64;
+
+impl Gaps {
+    /// Takes in one frame's attachment; how many of that sender's frames
+    /// went missing just before it. A sender's first frame counts none
+    /// (what it sent before this crossing subscribed was never due here);
+    /// an attachment that is not a stamp counts none.
+    pub(crate) fn observe(&mut self, attachment: &[u8]) -> u64 {
+        let Ok(stamp) = <[u8; STAMP_LEN]>::try_from(attachment) else {
+            return 0;
+        };
+        let mut half = [0; 8];
+        half.copy_from_slice(&stamp[..8]);
+        let token = u64::from_le_bytes(half);
+        half.copy_from_slice(&stamp[8..]);
+        let n = u64::from_le_bytes(half);
+        match self.last.get_mut(&token) {
+            Some(prev) if n > *prev => {
+                let missing = n - *prev - 1;
+                *prev = n;
+                missing
+            }
+            // Zenoh's links deliver in order: nothing behind, count nothing.
+            Some(_) => 0,
+            None => {
+                if self.last.len() >= SENDERS_KEPT {
+                    self.last.pop_first();
+                }
+                self.last.insert(token, n);
+                0
+            }
+        }
+    }
+}
+
+/// FNV-1a, 64 bits.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 /// The half the discovery thread keeps: the Zenoh subscriber whose
@@ -121,15 +252,31 @@ impl Inbound {
             publisher,
             types: self.types.clone(),
         };
-        let dropped = counters.clone();
+        let counted = counters.clone();
+        let lost = counters.lost_of(&self.name);
+        // Zenoh calls back from one receive thread per peer: a lock no one
+        // else waits for, in the common case of one peer.
+        let gaps = Mutex::new(Gaps::default());
         let sub = session
             .declare_subscriber(self.key.clone())
             .allowed_origin(Locality::Remote)
             .callback(move |sample| {
-                let bytes = sample.payload().to_bytes();
-                if !inlet.deliver(&bytes) {
-                    dropped.dropped_in.fetch_add(1, Ordering::Relaxed);
+                if let Some(a) = sample.attachment() {
+                    let missing = gaps
+                        .lock()
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .observe(&a.to_bytes());
+                    if missing > 0 {
+                        lost.fetch_add(missing, Ordering::Relaxed);
+                    }
                 }
+                let bytes = sample.payload().to_bytes();
+                let counter = match inlet.deliver(&bytes) {
+                    Ok(()) => return,
+                    Err(Undelivered::Malformed) => &counted.malformed_in,
+                    Err(Undelivered::NoSample) => &counted.dropped_in,
+                };
+                counter.fetch_add(1, Ordering::Relaxed);
             })
             .wait()
             .map_err(|e| BridgeError::Crossing {
@@ -149,6 +296,7 @@ pub(crate) struct Outbound {
     /// The link's node, which published what came in.
     own: UniqueNodeId,
     counters: Arc<Counters>,
+    stamp: Stamp,
 }
 
 impl Outbound {
@@ -177,7 +325,14 @@ impl Outbound {
                     return sent;
                 }
             };
-            if self.publisher.put(bytes).wait().is_err() {
+            let stamp = self.stamp.next();
+            if self
+                .publisher
+                .put(bytes)
+                .attachment(&stamp[..])
+                .wait()
+                .is_err()
+            {
                 self.counters.failed_out.fetch_add(1, Ordering::Relaxed);
             }
             sent += 1;
@@ -185,13 +340,24 @@ impl Outbound {
     }
 }
 
+/// The Zenoh key on which the frames of the local service `config` cross
+/// (what another Zenoh client would have to publish on to reach it; the
+/// garbage-peer test, `tests/bridge_garbage.rs`, does).
+pub fn frame_key(
+    config: &iceoryx2::service::static_config::StaticConfig,
+) -> Result<String, BridgeError> {
+    let description = ServiceDescription::try_from(config).map_err(|e| BridgeError::Crossing {
+        service: config.name().to_string(),
+        reason: e.to_string(),
+    })?;
+    key(&ServiceDescriptor::from(&description)).map(|k| k.to_string())
+}
+
 /// The Zenoh key of a service's frames: its hash and a fingerprint of its
 /// types (FNV-1a of their JSON: the same on every host of one build).
 pub(crate) fn key(d: &ServiceDescriptor) -> Result<OwnedKeyExpr, BridgeError> {
     let types = serde_json::to_vec(&d.types).map_err(|e| crossing_error(d, &e))?;
-    let fp = types.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-        (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
-    });
+    let fp = fnv1a(&types);
     OwnedKeyExpr::try_from(format!("telepass/bridge/v1/{}/{fp:016x}", d.hash.as_str()))
         .map_err(|e| crossing_error(d, &e))
 }
@@ -213,6 +379,14 @@ pub struct FrameQos {
 /// them waits 1 ms and is dropped, silently (commands lost in bursts of 2–5
 /// under load, seen in `tests/bridge_two_hosts.rs`); batched, a frame goes
 /// out as soon as the writer is free all the same.
+///
+/// All three matter only on Zenoh's default transport, which a bridge does
+/// not use (`zconfig`: the low-latency transport has no queues, no
+/// priorities and no drop: `put` writes to the socket, and waits while it
+/// is full). The TLS losses of 2026-12-22 were not these queues: two Zenoh
+/// sessions over TLS lost 2 % of 1 kHz frames each way with `Block` as with
+/// `Drop`, none over TCP, none one way only; it was the TLS link itself
+/// (third_party/zenoh-link-tls).
 pub fn frame_qos(service: &str) -> FrameQos {
     FrameQos {
         priority: if is_hop(service) {
@@ -295,6 +469,7 @@ pub(crate) fn open(
             header_size: types_header_size(&d.types),
             own: *node.id(),
             counters: counters.clone(),
+            stamp: Stamp::new(session),
         },
     ))
 }
@@ -314,14 +489,21 @@ struct Inlet {
     types: PublishSubscribeTypes,
 }
 
+/// Why an inbound frame was not delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Undelivered {
+    /// Its size does not fit the service's types: nothing was copied.
+    Malformed,
+    /// No sample to loan, or the send failed.
+    NoSample,
+}
+
 impl Inlet {
-    /// Publishes one inbound frame into the local service; false if it
-    /// does not fit the service or no sample could be loaned.
-    fn deliver(&self, bytes: &[u8]) -> bool {
+    /// Publishes one inbound frame into the local service, unless it does
+    /// not fit the service's types or no sample could be loaned.
+    fn deliver(&self, bytes: &[u8]) -> Result<(), Undelivered> {
         let types = &self.types;
-        let Ok(frame) = Frame::parse(bytes, types) else {
-            return false;
-        };
+        let frame = Frame::parse(bytes, types).map_err(|_| Undelivered::Malformed)?;
         let publisher = &self.publisher;
         let elements = match types.payload.variant {
             TypeVariant::FixedSize => 1,
@@ -330,13 +512,12 @@ impl Inlet {
         };
         // SAFETY: the publisher was created for the untyped payload marker
         // with this service's type details.
-        let Ok(slot) = (unsafe { publisher.loan_custom_payload(elements) }) else {
-            return false;
-        };
+        let slot = unsafe { publisher.loan_custom_payload(elements) }
+            .map_err(|_| Undelivered::NoSample)?;
         // SAFETY: `parse` checked the header is the service's user header
         // size and the payload whole elements; the loan holds that many.
         let sample = unsafe { initialize_sample(slot, frame.header, frame.payload) };
-        sample.send().is_ok()
+        sample.send().map(|_| ()).map_err(|_| Undelivered::NoSample)
     }
 }
 
@@ -351,5 +532,61 @@ mod tests {
         assert!(!q.express);
         assert_eq!(q.congestion, CongestionControl::Drop);
         assert_eq!(frame_qos("ns/status").priority, Priority::DEFAULT);
+    }
+
+    fn stamp(token: u64, n: u64) -> Vec<u8> {
+        frame_stamp(token, n).to_vec()
+    }
+
+    #[test]
+    fn gaps_count_each_senders_missing_frames_and_nothing_else() {
+        let mut g = Gaps::default();
+        // A sender first seen mid-stream: nothing was due here before.
+        assert_eq!(g.observe(&stamp(7, 40)), 0);
+        assert_eq!(g.observe(&stamp(7, 41)), 0);
+        assert_eq!(g.observe(&stamp(7, 44)), 2);
+        // Another sender on the key has its own counter.
+        assert_eq!(g.observe(&stamp(9, 1)), 0);
+        assert_eq!(g.observe(&stamp(9, 3)), 1);
+        assert_eq!(g.observe(&stamp(7, 45)), 0);
+        // Behind or again: counted as nothing, and the newest is kept.
+        assert_eq!(g.observe(&stamp(7, 45)), 0);
+        assert_eq!(g.observe(&stamp(7, 10)), 0);
+        assert_eq!(g.observe(&stamp(7, 46)), 0);
+        // Not a stamp (another Zenoh client's attachment).
+        assert_eq!(g.observe(b"hello"), 0);
+        assert_eq!(g.observe(&[]), 0);
+    }
+
+    #[test]
+    fn a_stamp_counts_from_one_and_gaps_read_it() {
+        let mut s = Stamp { token: 5, sent: 0 };
+        let mut g = Gaps::default();
+        let first = s.next();
+        assert_eq!(first[..], stamp(5, 1)[..]);
+        assert_eq!(g.observe(&first), 0);
+        let _lost = s.next();
+        assert_eq!(g.observe(&s.next()), 1);
+    }
+
+    #[test]
+    fn the_oldest_senders_are_forgotten_beyond_the_bound() {
+        let mut g = Gaps::default();
+        for t in 0..(SENDERS_KEPT as u64 + 10) {
+            assert_eq!(g.observe(&stamp(t, 1)), 0);
+        }
+        assert_eq!(g.last.len(), SENDERS_KEPT);
+        // Token 0 was forgotten: seen again, it is a new sender.
+        assert_eq!(g.observe(&stamp(0, 5)), 0);
+    }
+
+    #[test]
+    fn lost_frames_are_taken_per_service_once() {
+        let c = Counters::default();
+        c.lost_of("ns/a").fetch_add(3, Ordering::Relaxed);
+        c.lost_of("ns/a").fetch_add(1, Ordering::Relaxed);
+        let _quiet = c.lost_of("ns/b");
+        assert_eq!(c.take_lost(), vec![("ns/a".to_string(), 4)]);
+        assert!(c.take_lost().is_empty());
     }
 }

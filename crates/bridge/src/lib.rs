@@ -72,7 +72,7 @@ pub mod zconfig;
 mod error;
 
 #[cfg(feature = "link")]
-pub use crossing::{FrameQos, frame_qos};
+pub use crossing::{FrameQos, frame_key, frame_qos, frame_stamp};
 pub use endpoint::{Endpoint, Scheme};
 pub use error::BridgeError;
 #[cfg(feature = "link")]

@@ -62,6 +62,12 @@ const DISCOVER_CHECK: Duration = Duration::from_millis(100);
 /// Discovery runs at least this often anyway (what the checks cannot see:
 /// the last local user of a service leaving it to the bridge alone).
 const DISCOVER_EVERY: Duration = Duration::from_secs(10);
+/// After this bridge was stalled for a lease or longer, how long it takes
+/// no peer from Zenoh: its own session needs a moment after the resume to
+/// close the transports the peers have given up on (their lease timers fire
+/// at once, their peers' close messages wait in the sockets), and until
+/// then Zenoh still lists those peers.
+const AFTER_STALL: Duration = Duration::from_millis(300);
 /// Ready only this long after the last change a check saw (two checks):
 /// processes that have just appeared make each bridge discover, and the
 /// services they bring are carried only after that.
@@ -230,6 +236,8 @@ fn carry(spec: &BridgeSpec, session: &zenoh::Session, cleaned: usize) -> Result<
     status::beat(&beats, ProcState::Done, looped.carried.len() as u64);
     data.stop();
     discovery.stop();
+    // What the last second counted, now that no frame comes in any more.
+    status::losses(&counters);
     drop(beats);
     drop(beat_node);
     Ok(())
@@ -270,6 +278,12 @@ impl Loop<'_> {
         let mut next_losses = began + Duration::from_secs(1);
         let mut next_status = began + status_every;
         let mut last_change = began;
+        // Since when no peer has been connected: the start, or the last
+        // peer's going.
+        let mut alone_since = began;
+        let mut awake_at = began;
+        // Until when, after a stall, the peers Zenoh lists are not believed.
+        let mut stalled_until: Option<Instant> = None;
         while !signals::stop_requested() {
             let wake_at = next_check.min(next_beat).min(next_losses);
             match discovery
@@ -287,7 +301,36 @@ impl Loop<'_> {
                 }
             }
             let now = Instant::now();
-            if now >= next_check {
+            // The loop never sleeps more than DISCOVER_CHECK: a long gap
+            // since the last wake means this process was stopped (or
+            // starved), and Zenoh, stalled too, may still list peers that
+            // have dropped this bridge meanwhile. Handled before any
+            // heartbeat goes out with what was true before the stall: half
+            // a lease, and the peers are not believed until Zenoh has had
+            // AFTER_STALL to catch up; a whole lease (no word from here for
+            // that long), and they have certainly dropped this bridge.
+            let stalled = now.duration_since(awake_at);
+            awake_at = now;
+            if stalled >= crate::zconfig::LEASE / 2 {
+                say!(
+                    "bridge: stalled for {:.1} s (the lease is {} s): checking the peers again",
+                    stalled.as_secs_f64(),
+                    crate::zconfig::LEASE.as_secs()
+                );
+                if stalled >= crate::zconfig::LEASE {
+                    for p in std::mem::take(&mut self.changes.peers) {
+                        say!("bridge: peer {p} gone (0 peer(s)): it has dropped this bridge");
+                    }
+                    alone_since = now;
+                    next_status = now + status_every;
+                }
+                last_change = now;
+                stalled_until = Some(now + AFTER_STALL);
+            }
+            if stalled_until.is_some_and(|t| now < t) {
+                next_check = now + DISCOVER_CHECK;
+            } else if now >= next_check {
+                stalled_until = None;
                 next_check = now + DISCOVER_CHECK;
                 let check = self.changes.check(session);
                 let peers = self.changes.peers.len();
@@ -297,6 +340,9 @@ impl Loop<'_> {
                 for p in &check.gone {
                     say!("bridge: peer {p} gone ({peers} peer(s))");
                     next_status = now + status_every;
+                    if peers == 0 {
+                        alone_since = now;
+                    }
                 }
                 if let Some(why) = check.why {
                     self.due = Some(why);
@@ -317,7 +363,9 @@ impl Loop<'_> {
             }
             if now >= next_beat {
                 next_beat = now + BEAT_EVERY;
-                self.beat(beats, now.duration_since(last_change) >= SETTLE);
+                // Not ready while the peers are not believed (after a stall).
+                let settled = now.duration_since(last_change) >= SETTLE && stalled_until.is_none();
+                self.beat(beats, settled);
                 // Sent now, not at the data path's next poll.
                 data.ring();
             }
@@ -334,7 +382,7 @@ impl Loop<'_> {
                 };
                 say!(
                     "bridge: no peer connected ({waiting}; {:.0} s so far)",
-                    began.elapsed().as_secs_f64()
+                    now.duration_since(alone_since).as_secs_f64()
                 );
             }
         }

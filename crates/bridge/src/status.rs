@@ -76,9 +76,10 @@ pub(crate) fn beat(p: &Publisher<ipc::Service, StatusSample, ()>, state: ProcSta
     );
 }
 
-/// The frames lost in the last second, one line per kind: on a hop that
-/// crosses, the inbound ones are what `telepass account` counts as lost
-/// in transit.
+/// The frames lost in the last second, one line per kind (and per service
+/// for those lost between the bridges): on a hop that crosses, these are
+/// what `telepass account` counts as lost in transit, said where they
+/// happened.
 pub(crate) fn losses(c: &Counters) {
     let dropped = c.dropped_in.swap(0, Ordering::Relaxed)
         + crate::log::INBOX_DROPS.swap(0, Ordering::Relaxed);
@@ -88,9 +89,22 @@ pub(crate) fn losses(c: &Counters) {
              put them in (or, on an event service, the carrier's inbox was full)"
         );
     }
+    let malformed = c.malformed_in.swap(0, Ordering::Relaxed);
+    if malformed > 0 {
+        eprintln!(
+            "bridge: {malformed} malformed inbound frame(s) rejected in the last second: their \
+             size does not fit the service's types"
+        );
+    }
     let refused = c.failed_out.swap(0, Ordering::Relaxed);
     if refused > 0 {
         eprintln!("bridge: {refused} outbound frame(s) refused by Zenoh in the last second");
+    }
+    for (service, lost) in c.take_lost() {
+        eprintln!(
+            "bridge: {lost} frame(s) of {service} lost between the bridges in the last second: \
+             gaps in the peer's frame counter"
+        );
     }
     let failed = c.receive_errors.swap(0, Ordering::Relaxed);
     if failed > 0 {

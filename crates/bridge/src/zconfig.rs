@@ -21,12 +21,17 @@
 //!   during the handshake, before any Zenoh message.
 
 use std::path::Path;
+use std::time::Duration;
 
 use serde_json::{Value, json};
 
 use crate::endpoint::Endpoint;
 use crate::error::{BridgeError, one_line};
 use crate::spec::TlsFiles;
+
+/// Zenoh's lease: a peer silent this long is dropped (and, as the bridge
+/// knows, a bridge frozen this long has been dropped by its peers).
+pub(crate) const LEASE: Duration = Duration::from_secs(4);
 
 /// The session configuration for these endpoints.
 pub fn build(
@@ -57,7 +62,7 @@ pub fn build(
             "connect/retry",
             json!({ "period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0 }),
         ),
-        ("transport/link/tx/lease", json!(4000)),
+        ("transport/link/tx/lease", json!(LEASE.as_millis() as u64)),
         // No writer task; and no priorities, hence no QoS.
         ("transport/unicast/lowlatency", json!(true)),
         ("transport/unicast/qos/enabled", json!(false)),
