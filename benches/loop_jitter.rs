@@ -11,6 +11,11 @@
 //!   attached (in tmux, 80×24, 250 ms refresh, unpinned, as a user runs it)
 //!   and without: the master's wake-up with vs without, pooled and per pair
 //!   of rounds, beside each round's cyclictest.
+//! - `viewer`: the same, alternately with the live Foxglove server
+//!   (`telepass run --foxglove`) and the official npm client
+//!   (`tests/foxglove/check_live.mjs`, subscribed to every channel for the
+//!   whole run) attached and without: the writers publish every row and
+//!   sample, the server serves them, the loops must not notice.
 //! - `idle`, `stress_other_core`, `stress_same_core`: the one process loop
 //!   (`runtime::process_loop::run` with the master's `Side` work over the real
 //!   `MasterSide`, its telemetry ring and writer thread, on in-memory ports with
@@ -26,7 +31,7 @@
 //! without (cyclictest with `--laptop`).
 //!
 //! `cargo bench --bench loop_jitter` (about 20 s per tool per case), `-- --quick`
-//! (about 3 s), `-- --secs N`, `-- --case NAME`, `-- --no-pm-qos`. Writes
+//! (about 3 s), `-- --secs N`, `-- --case NAME` (system, monitor, viewer, reference, or a loop case), `-- --no-pm-qos`. Writes
 //! target/telepass-bench/loop_jitter.json and .hlog files. Needs root (or
 //! RLIMIT_RTPRIO/MEMLOCK) for real figures; without them it still runs and
 //! says what was not applied.
@@ -61,6 +66,16 @@ use teleop::MasterSide;
 use testkit::bench::{self, CtRound, Stress, UsHist};
 
 const PERIOD_NS: u64 = 1_000_000;
+
+/// What watches a `system` round's run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Attach {
+    Nothing,
+    /// `telepass monitor` in tmux.
+    Monitor,
+    /// `--foxglove` on the run and the npm client subscribed to everything.
+    Viewer,
+}
 const INTERVAL_US: u64 = PERIOD_NS / 1_000;
 /// The loop thread's stack: room for the 256 KiB prefault plus the margin rt keeps.
 const LOOP_STACK_BYTES: usize = 2 * 1024 * 1024;
@@ -174,6 +189,8 @@ fn loop_round(
                     // No IPC in this case: the system case has the real one.
                     stats: None,
                     recording: None,
+                    taps: Vec::new(),
+                    frames: None,
                     rt: RtRequest {
                         core: exp.realtime.writer_core,
                         ..RtRequest::default()
@@ -238,12 +255,17 @@ fn system_round(
     secs: u64,
     round: u64,
     dir: &Path,
-    monitor: bool,
+    attach: Attach,
 ) -> Result<(Sample, Sample, ProcessResult)> {
+    let monitor = attach == Attach::Monitor;
     let ns = format!(
         "lj_{}_{round}{}",
         std::process::id(),
-        if monitor { "m" } else { "" }
+        match attach {
+            Attach::Nothing => "",
+            Attach::Monitor => "m",
+            Attach::Viewer => "v",
+        }
     );
     let out = dir.join(format!("run{round}"));
     // Our node watches the control service before the run exists.
@@ -263,11 +285,32 @@ fn system_round(
     if let Some(c) = config {
         cmd.arg("--config").arg(c);
     }
+    let viewer = attach == Attach::Viewer;
+    if viewer {
+        cmd.args(["--foxglove", "127.0.0.1:0"]);
+    }
     let mut run = cmd
-        .stdout(std::process::Stdio::null())
+        .stdout(if viewer {
+            std::process::Stdio::piped()
+        } else {
+            std::process::Stdio::null()
+        })
         .stderr(std::process::Stdio::inherit())
         .spawn()
         .context("spawn telepass run")?;
+    // The server's address line (its readiness signal); the rest of the
+    // run's stdout is drained so the run never blocks on it.
+    let (url_tx, url_rx) = std::sync::mpsc::channel();
+    let drain = run.stdout.take().map(|out| {
+        std::thread::spawn(move || {
+            use std::io::BufRead as _;
+            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                if let Some((_, rest)) = line.split_once("on ws://") {
+                    let _ = url_tx.send(format!("ws://{}", rest.split(' ').next().unwrap_or("")));
+                }
+            }
+        })
+    });
     let start_at = match wait_start(&node, &ns, Duration::from_secs(30)) {
         Ok(t) => t,
         Err(e) => {
@@ -278,6 +321,23 @@ fn system_round(
     };
     // Only the start was needed: the run cleans its namespace at the end.
     drop(node);
+    // The npm client, subscribed to every channel for the whole run.
+    let client = if viewer {
+        let url = url_rx
+            .recv_timeout(Duration::from_secs(10))
+            .context("the viewer's address line")?;
+        let child = std::process::Command::new("node")
+            .current_dir(testkit::root().join("tests/foxglove"))
+            .args(["check_live.mjs", &url, "--topics", "/ptdpc/master/rows"])
+            .args(["--window-s", &secs.to_string()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .context("start the npm client (node)")?;
+        Some(child)
+    } else {
+        None
+    };
     // The dashboard as a user runs it: in a terminal (tmux, 80×24),
     // unpinned, refreshing every 250 ms for the whole run.
     let tmux = monitor.then(|| format!("lj_monitor_{}_{round}", std::process::id()));
@@ -309,6 +369,13 @@ fn system_round(
     let ct = bench::spawn_cyclictest(&args)?;
     let status = run.wait().context("wait for telepass run")?;
     let ct = bench::finish_cyclictest(ct)?;
+    if let Some(mut c) = client {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+    if let Some(d) = drain {
+        let _ = d.join();
+    }
     if let Some(session) = &tmux {
         // The monitor leaves on the hangup and drops its node; clean the
         // namespace only once it is gone, or its files would stay behind.
@@ -514,6 +581,10 @@ fn main() -> Result<()> {
     if only_case.is_none_or(|c| c == "monitor") {
         bench.monitor_case()?;
     }
+    // ---- viewer: the same, with the Foxglove server and a client.
+    if only_case.is_none_or(|c| c == "viewer") {
+        bench.viewer_case()?;
+    }
     if have_ct && only_case.is_none_or(|c| c == "reference" || c == "system") {
         bench.reference_case()?;
     }
@@ -717,12 +788,12 @@ impl Bench {
     }
 
     /// One `telepass run` of `pair_secs` with cyclictest beside its master;
-    /// `monitor`: with `telepass monitor` attached.
+    /// `attach`: what watches it.
     fn system_round(
         &self,
         bin: &Path,
         round: u64,
-        monitor: bool,
+        attach: Attach,
     ) -> Result<(Sample, Sample, ProcessResult)> {
         system_round(
             bin,
@@ -731,7 +802,7 @@ impl Bench {
             self.settings.pair_secs,
             round,
             self.scratch.path(),
-            monitor,
+            attach,
         )
     }
 
@@ -781,7 +852,7 @@ impl Bench {
         let mut rounds = Vec::new();
         let mut realtime = Value::Null;
         for round in 0..self.settings.pair_rounds {
-            let (tp, ct, master) = self.system_round(&bin, round, false)?;
+            let (tp, ct, master) = self.system_round(&bin, round, Attach::Nothing)?;
             print_table(&[(format!("  round {round}"), &tp.us, &ct.us)]);
             rounds.push(json!({
                 "round": round,
@@ -827,11 +898,37 @@ impl Bench {
             );
             return Ok(());
         }
+        self.attached_case("monitor", Attach::Monitor)
+    }
+
+    /// `viewer`: as `monitor`, with the Foxglove server beside the run and
+    /// the npm client subscribed to every channel.
+    fn viewer_case(&mut self) -> Result<()> {
+        println!(
+            "\n== viewer: system rounds alternately with and without `--foxglove` and the npm \
+             client (tests/foxglove/check_live.mjs, every channel) attached; {} rounds of {} s",
+            2 * self.settings.pair_rounds,
+            self.settings.pair_secs,
+        );
+        let client = testkit::root().join("tests/foxglove/node_modules/@foxglove/ws-protocol");
+        if !self.have_ct || !bench::has_cmd("node") || !client.exists() {
+            self.cases_json.insert(
+                "viewer".into(),
+                json!({"skipped": "cyclictest, node or `npm ci --prefix tests/foxglove` missing"}),
+            );
+            return Ok(());
+        }
+        self.attached_case("viewer", Attach::Viewer)
+    }
+
+    /// Rounds alternately without and with `attach`.
+    fn attached_case(&mut self, case: &str, attach: Attach) -> Result<()> {
         let bin = bench::telepass_binary()?;
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for round in 0..2 * self.settings.pair_rounds {
             let attached = round % 2 == 1;
-            let (tp, ct, _) = self.system_round(&bin, round, attached)?;
+            let a = if attached { attach } else { Attach::Nothing };
+            let (tp, ct, _) = self.system_round(&bin, round, a)?;
             let label = if attached { "with" } else { "without" };
             print_table(&[(format!("  round {round} {label}"), &tp.us, &ct.us)]);
             if attached {
@@ -840,13 +937,14 @@ impl Bench {
                 without.push((tp.us, ct.us));
             }
         }
-        self.add_monitor_case(&with, &without)
+        self.add_attached_case(case, &with, &without)
     }
 
-    /// The monitor case's JSON (with, without, the master with vs without,
+    /// An attached case's JSON (with, without, the master with vs without,
     /// cyclictest with vs without) and its two table rows.
-    fn add_monitor_case(
+    fn add_attached_case(
         &mut self,
+        case: &str,
         with: &[(UsHist, UsHist)],
         without: &[(UsHist, UsHist)],
     ) -> Result<()> {
@@ -859,8 +957,8 @@ impl Bench {
             .collect();
         let (out_dir, bench_start) = (&self.out_dir, self.bench_start);
         let v = json!({
-            "with_monitor": pair_json(with, ("telepass", "cyclictest"), out_dir, "monitor_with", bench_start)?,
-            "without_monitor": pair_json(without, ("telepass", "cyclictest"), out_dir, "monitor_without", bench_start)?,
+            format!("with_{case}"): pair_json(with, ("telepass", "cyclictest"), out_dir, &format!("{case}_with"), bench_start)?,
+            format!("without_{case}"): pair_json(without, ("telepass", "cyclictest"), out_dir, &format!("{case}_without"), bench_start)?,
             "master_with_vs_without": {
                 "ratios": ratios(&mw, &mo),
                 "per_round_pair_ratio": {
@@ -870,14 +968,14 @@ impl Bench {
             },
             "cyclictest_with_vs_without": ratios(&cw, &co),
         });
-        println!("  pooled, master with monitor / master without:");
+        println!("  pooled, master with {case} / master without:");
         print_table(&[
             ("master w/wo".into(), &mw, &mo),
             ("cyclictest w/wo".into(), &cw, &co),
         ]);
-        self.cases_json.insert("monitor".into(), v);
-        self.table.push(("monitor: with".into(), mw, cw));
-        self.table.push(("monitor: without".into(), mo, co));
+        self.cases_json.insert(case.into(), v);
+        self.table.push((format!("{case}: with"), mw, cw));
+        self.table.push((format!("{case}: without"), mo, co));
         Ok(())
     }
 

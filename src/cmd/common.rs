@@ -218,3 +218,31 @@ pub fn check_namespace(ns: &str) -> Result<()> {
     }
     Ok(())
 }
+
+/// `--foxglove [ADDR]` of `run` and `soak`, else the config's `[monitor]
+/// foxglove`: the live Foxglove server beside the run, in this process (a
+/// thread reading iceoryx2, never a loop's).
+pub fn viewer_beside(
+    flag: Option<&str>,
+    exp: &Experiment,
+    namespace: &str,
+) -> Result<Option<viewer::Server>> {
+    let Some(a) = flag.or(exp.monitor.foxglove.as_deref()) else {
+        return Ok(None);
+    };
+    let spec = viewer::ViewerSpec {
+        namespace: namespace.to_string(),
+        addr: viewer::parse_addr(a)?,
+    };
+    Ok(Some(viewer::Server::start(&spec)?))
+}
+
+/// Stops what [`viewer_beside`] started (after the run's own cleanup: the
+/// viewer's node leaves last and removes the namespace's leftovers).
+pub fn stop_viewer(server: Option<viewer::Server>) {
+    if let Some(s) = server
+        && let Err(e) = s.stop()
+    {
+        eprintln!("warning: {e}");
+    }
+}

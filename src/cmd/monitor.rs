@@ -21,6 +21,12 @@ pub struct MonitorArgs {
     /// With `--once`: the snapshot as JSON, for scripts.
     #[arg(long, requires = "once")]
     json: bool,
+    /// Serve the run to Foxglove or Lichtblick instead of drawing it: the
+    /// recording's topics over the Foxglove WebSocket protocol on ADDR
+    /// (HOST:PORT or PORT; default 127.0.0.1:8765, loopback only). A build
+    /// with `--features foxglove`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765", conflicts_with = "once")]
+    foxglove: Option<String>,
     /// With `--once`: how long to wait for the namespace to appear.
     #[arg(long, default_value = "5s", requires = "once")]
     wait: String,
@@ -32,6 +38,16 @@ fn duration(flag: &str, text: &str) -> Result<Duration> {
 }
 
 pub fn run(args: MonitorArgs) -> Result<ExitCode> {
+    if let Some(addr) = &args.foxglove {
+        super::common::check_namespace(&args.namespace)?;
+        let spec = viewer::ViewerSpec {
+            namespace: args.namespace.clone(),
+            addr: viewer::parse_addr(addr)?,
+        };
+        rt::signals::install();
+        viewer::run(&spec)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let interval = duration("interval", &args.interval)?;
     if interval < monitor::MIN_INTERVAL {
         bail!("--interval {}: must be at least 50ms", args.interval);

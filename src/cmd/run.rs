@@ -38,6 +38,13 @@ pub struct RunArgs {
     /// into FILE.mcap (Foxglove, PlotJuggler; `telepass replay`, `plot`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Serve the run live to Foxglove or Lichtblick beside it (the
+    /// recording's topics over the Foxglove WebSocket protocol) on ADDR
+    /// (HOST:PORT or PORT; default 127.0.0.1:8765). A build with
+    /// `--features foxglove`. Without the flag, the config's `[monitor]
+    /// foxglove`, if set.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    foxglove: Option<String>,
 }
 
 /// The report's run summary of one real-time mode (same keys as `sim`, plus `timing`).
@@ -107,10 +114,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         record: args.record.is_some(),
     };
     let record = args.record.as_deref();
+    let viewer = super::common::viewer_beside(args.foxglove.as_deref(), &exp, &opts.namespace)?;
     let interrupted = teleop::with_scenario!(
         exp.scenario,
         S => run_all::<S>(&exp, &opts, &modes, &out, record)
-    )?;
+    );
+    super::common::stop_viewer(viewer);
+    let interrupted = interrupted?;
     let interrupted = interrupted || rt::signals::stop_requested();
     let final_dir = out.finish()?;
     println!("wrote {}", final_dir.display());

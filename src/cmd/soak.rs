@@ -40,6 +40,13 @@ pub struct SoakArgs {
     /// statistics into FILE.mcap (merged from the processes' recordings).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Serve the run live to Foxglove or Lichtblick beside it (the
+    /// recording's topics over the Foxglove WebSocket protocol) on ADDR
+    /// (HOST:PORT or PORT; default 127.0.0.1:8765). A build with
+    /// `--features foxglove`. Without the flag, the config's `[monitor]
+    /// foxglove`, if set.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    foxglove: Option<String>,
 }
 
 pub fn run(args: SoakArgs) -> Result<ExitCode> {
@@ -85,10 +92,12 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         opts.namespace,
         out.display()
     );
+    let viewer = super::common::viewer_beside(args.foxglove.as_deref(), &exp, &opts.namespace)?;
     let outcome = supervise::soak::run(&exp, &opts, &|v| {
         println!("{}", supervise::soak::progress_line(v));
-    })
-    .context("running the soak")?;
+    });
+    super::common::stop_viewer(viewer);
+    let outcome = outcome.context("running the soak")?;
     print_summary(&outcome);
     println!("wrote {}", out.join("soak.json").display());
     if let Some(r) = &args.record {

@@ -175,7 +175,9 @@ impl Discoverer {
                 &s.mirror_config,
             ),
         )
-        .with_filter(move |name: &ServiceName| name.as_str().starts_with(&prefix));
+        .with_filter(move |name: &ServiceName| {
+            name.as_str().starts_with(&prefix) && !protocol::stays_on_host(name.as_str())
+        });
         let listeners = crate::wake::listeners(link.node(), &s.wake)?;
         s.data.send(Command::Listen(listeners));
         Ok(Self {

@@ -25,6 +25,7 @@ pub(crate) struct File {
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
+    pub monitor: Monitor,
     pub deploy: Deploy,
     pub bridge: BridgeSection,
     pub two_mass_pd: TwoMassPd,
@@ -475,6 +476,16 @@ impl Default for Output {
             plots: true,
         }
     }
+}
+
+/// `[monitor]`: what watches a run live.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Monitor {
+    /// `run`/`soak` serve the run to Foxglove on this address (`HOST:PORT`
+    /// or `PORT`), as `--foxglove ADDR` does; the flag wins. None: no server.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub foxglove: Option<String>,
 }
 
 /// `[scenario]`: which pair of devices the experiment runs.

@@ -27,7 +27,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::{ConfigError, Location};
 pub use file::{
-    Bridge, Deploy, Output, OverrunPolicy, Realtime, RestartPolicy, Runtime, ShimPlacement, Tls,
+    Bridge, Deploy, Monitor, Output, OverrunPolicy, Realtime, RestartPolicy, Runtime,
+    ShimPlacement, Tls,
 };
 pub use scenario::{ScenarioKind, TwoMassPdParams, WallContactParams};
 pub use units::{MasterForceUnit, ObserverUnits, SlaveForceUnit, SlaveVelocityUnit};
@@ -152,6 +153,8 @@ pub struct Experiment {
     pub realtime: Realtime,
     pub runtime: Runtime,
     pub output: Output,
+    /// `[monitor]`: the live Foxglove server `run`/`soak` start.
+    pub monitor: Monitor,
     pub deploy: Deploy,
     pub bridge: Bridge,
     provenance: Provenance,

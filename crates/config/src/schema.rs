@@ -256,6 +256,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("plots", Leaf(Bool)),
         ]),
     ),
+    ("monitor", Node::Table(&[("foxglove", Leaf(Str))])),
     (
         "two_mass_pd",
         Node::Table(&[
@@ -567,6 +568,7 @@ mod tests {
         file.bridge.tls_cert = Some("c.pem".into());
         file.bridge.tls_key = Some("k.pem".into());
         file.bridge.core = Some(0);
+        file.monitor.foxglove = Some("8765".into());
         let table = Table::try_from(&file).unwrap();
         let mut from_file = Vec::new();
         value_keys(&table, "", &mut from_file);

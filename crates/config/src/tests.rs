@@ -751,3 +751,25 @@ fn scenario_errors_name_the_key() {
         "{e}"
     );
 }
+
+#[test]
+fn monitor_foxglove_is_an_address_or_an_error_at_its_line() {
+    let e = parse("[monitor]\nfoxglove = \"127.0.0.1:9000\"\n").unwrap();
+    assert_eq!(e.monitor.foxglove.as_deref(), Some("127.0.0.1:9000"));
+    for ok in ["8765", "localhost:8765", "0.0.0.0:1", "[::1]:8765"] {
+        let e = parse(&format!("[monitor]\nfoxglove = \"{ok}\"\n")).unwrap();
+        assert_eq!(e.monitor.foxglove.as_deref(), Some(ok));
+    }
+    assert_eq!(parse("").unwrap().monitor.foxglove, None);
+    for bad in ["", "localhost", "host:99999", ":8765", "a b:1"] {
+        let msg = err(&format!("[monitor]\nfoxglove = \"{bad}\"\n"));
+        assert!(
+            msg.starts_with("x.toml:2:") && msg.contains("monitor.foxglove:"),
+            "{bad:?}: {msg}"
+        );
+    }
+    let msg = err("[monitor]\nfoxglove = 8765\n");
+    assert!(msg.contains("monitor.foxglove"), "{msg}");
+    let msg = err("[monitor]\nfoxglve = \"1\"\n");
+    assert!(msg.contains("foxglve"), "{msg}");
+}

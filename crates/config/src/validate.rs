@@ -109,6 +109,14 @@ pub(crate) fn experiment(
         return Err(ctx.invalid("output.dir", "must not be empty"));
     }
     ctx.positive("output.flush_interval_s", f.output.flush_interval_s)?;
+    if let Some(addr) = &f.monitor.foxglove
+        && let Err(why) = listen_addr(addr)
+    {
+        return Err(ctx.invalid(
+            "monitor.foxglove",
+            format!("{why} (expected HOST:PORT or PORT, e.g. \"127.0.0.1:8765\"; got {addr:?})"),
+        ));
+    }
     deploy_paths(f, ctx)?;
     let bridge = bridge(&f.bridge, ctx, base_dir)?;
 
@@ -138,6 +146,7 @@ pub(crate) fn experiment(
         realtime: f.realtime.clone(),
         runtime: f.runtime.clone(),
         output: f.output.clone(),
+        monitor: f.monitor.clone(),
         deploy: f.deploy.clone(),
         bridge,
         provenance: Provenance { file, ..provenance },
@@ -288,6 +297,26 @@ fn realtime(f: &File, ctx: &Ctx<'_>, master_hz: f64) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// A listening address as written: `PORT`, or `HOST:PORT` with a port
+/// number (the host, a name or an address, is resolved when the server
+/// binds).
+fn listen_addr(text: &str) -> std::result::Result<(), &'static str> {
+    let t = text.trim();
+    if t.parse::<u16>().is_ok() || t.parse::<std::net::SocketAddr>().is_ok() {
+        return Ok(());
+    }
+    match t.rsplit_once(':') {
+        None => Err("no port"),
+        Some((host, _)) if host.is_empty() || host.contains(char::is_whitespace) => {
+            Err("no host before the port")
+        }
+        Some((_, port)) => port
+            .parse::<u16>()
+            .map(|_| ())
+            .map_err(|_| "the port is not 0..=65535"),
+    }
 }
 
 /// `[runtime]`: the namespace, timeouts and intervals.

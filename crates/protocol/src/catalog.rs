@@ -8,9 +8,12 @@ use core::mem::{align_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::Serialize;
 
+use crate::frame::TelemetryFrame;
 use crate::ipc::{ProtocolError, namespace_prefix};
-use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatusSample};
-use crate::services::{Hop, SERVICE_CONTROL, SERVICE_STATUS, service_name};
+use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatsSample, StatusSample};
+use crate::services::{
+    Hop, SERVICE_CONTROL, SERVICE_STATS, SERVICE_STATUS, SERVICE_TELEMETRY, service_name,
+};
 
 /// One publish-subscribe service of a namespace.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -70,6 +73,16 @@ pub fn catalog(namespace: &str) -> Result<Catalog, ProtocolError> {
         SERVICE_CONTROL,
         "supervisor → every process",
     ));
+    services.push(entry::<StatsSample>(
+        namespace,
+        SERVICE_STATS,
+        "every process's writer thread → monitors",
+    ));
+    services.push(entry::<TelemetryFrame>(
+        namespace,
+        SERVICE_TELEMETRY,
+        "every process's writer thread → live viewers (this host only)",
+    ));
     Ok(Catalog {
         namespace: namespace.to_string(),
         prefix,
@@ -85,7 +98,7 @@ mod tests {
     fn lists_every_service_with_its_type() {
         let c = catalog("demo").unwrap();
         assert_eq!(c.prefix, namespace_prefix("demo").unwrap());
-        assert_eq!(c.services.len(), Hop::ALL.len() + 2);
+        assert_eq!(c.services.len(), Hop::ALL.len() + 4);
         let m2s = &c.services[0];
         assert_eq!(m2s.name, "demo/command/master_to_shim");
         assert_eq!(m2s.type_name, "telepass::CommandSample::v1");
@@ -95,6 +108,9 @@ mod tests {
                 .iter()
                 .any(|s| s.name == "demo/control" && s.type_name == "telepass::ControlSample::v2")
         );
+        assert!(c.services.iter().any(|s| s.name == "demo/telemetry"
+            && s.type_name == "telepass::TelemetryFrame::v1"
+            && s.size == 4096));
         assert!(catalog("").is_err());
     }
 }

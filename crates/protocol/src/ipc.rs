@@ -127,6 +127,19 @@ impl ServiceQos {
         max_subscribers: 8,
         max_nodes: 24,
     };
+    /// Telemetry frames of every process's writer thread (about 2000 a
+    /// second from the master and the shim, read by live viewers): 1024
+    /// frames is 0.5 s of a viewer's stall (a loaded machine starves it);
+    /// a viewer that falls further behind loses the oldest (the frames'
+    /// `seq` says how many). The segment is 4 KiB × subscribers × buffer:
+    /// ~8 MiB per process.
+    pub const TELEMETRY: Self = Self {
+        history_size: 0,
+        buffer_size: 1024,
+        max_publishers: 8,
+        max_subscribers: 2,
+        max_nodes: 24,
+    };
     /// Supervisor commands; history 1 so a process that subscribes after the
     /// start command still receives it.
     pub const CONTROL: Self = Self {
@@ -318,6 +331,30 @@ pub fn open_publisher<T: Debug + ZeroCopySend + 'static>(
         .publisher_builder()
         .create()
         .map_err(|source| ProtocolError::Publisher { name: full, source })
+}
+
+/// A publisher's service, kept beside it: its dynamic config says how
+/// many subscribers read (a writer that encodes only for readers asks).
+pub type PubSubService<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// A publisher and its service.
+pub type PublisherWithService<T> = (Publisher<ipc::Service, T, ()>, PubSubService<T>);
+
+/// [`open_publisher`], returning the service too.
+pub fn open_publisher_with_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    namespace: &str,
+    service: &str,
+    qos: &ServiceQos,
+) -> Result<PublisherWithService<T>, ProtocolError> {
+    let full = service_name(namespace, service);
+    let factory = open_service::<T>(node, &full, qos)?;
+    let publisher = factory
+        .publisher_builder()
+        .create()
+        .map_err(|source| ProtocolError::Publisher { name: full, source })?;
+    Ok((publisher, factory))
 }
 
 /// Subscriber for `{namespace}/{service}` with buffer `qos.buffer_size` and

@@ -5,9 +5,10 @@
 
 use core::fmt::Write as _;
 
+use crate::frame::TelemetryFrame;
 use crate::layout::write_table;
 use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatsSample, StatusSample};
-use crate::services::{Hop, SERVICE_CONTROL, SERVICE_STATS, SERVICE_STATUS};
+use crate::services::{Hop, SERVICE_CONTROL, SERVICE_STATS, SERVICE_STATUS, SERVICE_TELEMETRY};
 
 /// The whole `LAYOUT.md` document: service names, then one table per sample.
 pub fn layout_markdown() -> String {
@@ -44,7 +45,11 @@ pub fn layout_markdown() -> String {
     );
     let _ = writeln!(
         out,
-        "| `{SERVICE_STATS}` | every process's writer thread → monitors | `StatsSample` |\n"
+        "| `{SERVICE_STATS}` | every process's writer thread → monitors | `StatsSample` |"
+    );
+    let _ = writeln!(
+        out,
+        "| `{SERVICE_TELEMETRY}` | every process's writer thread → live viewers (not carried by a bridge) | `TelemetryFrame` |\n"
     );
     out.push_str("## Payloads\n\n");
     write_table::<CommandSample>(&mut out, "CommandSample");
@@ -52,6 +57,7 @@ pub fn layout_markdown() -> String {
     write_table::<StatusSample>(&mut out, "StatusSample");
     write_table::<ControlSample>(&mut out, "ControlSample");
     write_table::<StatsSample>(&mut out, "StatsSample");
+    write_table::<TelemetryFrame>(&mut out, "TelemetryFrame");
     out
 }
 

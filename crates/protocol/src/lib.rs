@@ -14,6 +14,8 @@
 //!   and [`TestNamespace`], the guard that makes a test clean up its namespace.
 //! - [`catalog`]: a namespace's prefix, services and type names (`ns-info`).
 //! - [`layout`]: field tables; [`layout_doc`]: the `LAYOUT.md` generator.
+//! - [`frame`]: `TelemetryFrame`, the writer threads' JSON frames for live
+//!   viewers.
 //! - [`counters`]: a process's live counters, typed, and their flat names
 //!   in files.
 //! - [`clock`]: which CLOCK_MONOTONIC a start command was issued on, and
@@ -24,6 +26,7 @@ pub mod catalog;
 pub mod cleanup;
 pub mod clock;
 pub mod counters;
+pub mod frame;
 pub mod ipc;
 pub mod layout;
 pub mod layout_doc;
@@ -37,9 +40,11 @@ pub use cleanup::{
     NamespaceCleanup, TestNamespace, cleanup_namespace, listed_nodes, namespace_leftovers,
 };
 pub use counters::{CounterName, Counters, LinkCounts, PerHop, RxCounts, RxSlot};
+pub use frame::{FRAME_BYTES, FrameKind, TelemetryFrame, split_message};
 pub use ipc::{
-    CleanupReport, DATA_BUFFER, ProtocolError, ServiceQos, cleanup_dead_nodes, ipc_config,
-    make_node, namespace_prefix, open_publisher, open_subscriber, preflight, publish,
+    CleanupReport, DATA_BUFFER, ProtocolError, PubSubService, ServiceQos, cleanup_dead_nodes,
+    ipc_config, make_node, namespace_prefix, open_publisher, open_publisher_with_service,
+    open_subscriber, preflight, publish,
 };
 pub use layout::{FieldDoc, WireLayout, json_schema};
 pub use layout_doc::layout_markdown;
@@ -50,7 +55,7 @@ pub use samples::{
 pub use services::{
     Direction, Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_MASTER_TO_SLAVE,
     SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE, SERVICE_SLAVE_TO_MASTER, SERVICE_SLAVE_TO_SHIM,
-    SERVICE_STATS, SERVICE_STATUS, service_name,
+    SERVICE_STATS, SERVICE_STATUS, SERVICE_TELEMETRY, service_name, stays_on_host,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
 pub use wire::{AnySample, Wire};

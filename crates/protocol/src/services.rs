@@ -11,6 +11,17 @@ pub const SERVICE_SLAVE_TO_MASTER: &str = "feedback/slave_to_master";
 pub const SERVICE_STATUS: &str = "status";
 pub const SERVICE_CONTROL: &str = "control";
 pub const SERVICE_STATS: &str = "stats";
+/// Rows, tapped samples, statistics and config as JSON frames, from every
+/// process's writer thread to live viewers (`telepass monitor --foxglove`).
+pub const SERVICE_TELEMETRY: &str = "telemetry";
+
+/// Services that stay on their host: a bridge does not carry them (the
+/// telemetry is a viewer's on the processes' own host, megabytes a second).
+pub fn stays_on_host(full_name: &str) -> bool {
+    full_name
+        .rsplit_once('/')
+        .is_some_and(|(_, service)| service == SERVICE_TELEMETRY)
+}
 
 /// The full iceoryx2 service name of `hop` (one of the `SERVICE_*` names) in `namespace`.
 pub fn service_name(namespace: &str, hop: &str) -> String {
@@ -175,6 +186,12 @@ mod tests {
             "run42/command/shim_to_slave"
         );
         assert_eq!(service_name("t", SERVICE_STATUS), "t/status");
+        assert!(stays_on_host(&service_name("t", SERVICE_TELEMETRY)));
+        assert!(!stays_on_host(&service_name("t", SERVICE_STATS)));
+        assert!(!stays_on_host(&service_name(
+            "t",
+            Hop::MasterToShim.service()
+        )));
         // Outside the namespace's names, which are all a bridge carries.
         let wake = bridge_wake_service(&service_name("t", SERVICE_STATUS));
         assert!(!wake.starts_with("t/"), "{wake}");

@@ -22,22 +22,19 @@
 //! `kill -9` leaves a file readable up to its last complete chunk (no
 //! summary: readers scan it linearly, `mcap recover` rebuilds the index).
 
+pub mod channels;
 mod error;
 mod merge;
 mod out;
 mod read;
 mod stream;
 
+pub use channels::{rows_topic, sample_topic, stats_topic};
 pub use error::RecordingError;
 pub use merge::{MergeReport, merge};
 pub use out::{Recorder, RecordingMeta};
 pub use read::{AttachmentData, Message, Recording, read};
 pub use stream::{AttachmentRef, Channel, Ended, Item, MessageRef, RECORD_LIMIT, stream};
-
-use protocol::{Hop, Role};
-use ptdpc::PcMode;
-
-use telemetry::tap::TapEnd;
 
 /// A chunk is closed (and reaches the disk) at least this often.
 pub const CHUNK_S: f64 = 1.0;
@@ -47,23 +44,12 @@ pub const CONFIG_ATTACHMENT: &str = "config.toml";
 pub const META_PROCESS: &str = "telepass.process";
 pub const META_END: &str = "telepass.end";
 
-pub fn sample_topic(mode: PcMode, hop: Hop, end: TapEnd) -> String {
-    format!("/{mode}/{}/{}", hop.name(), end.name())
-}
-
-pub fn rows_topic(mode: PcMode, role: Role) -> String {
-    format!("/{mode}/{}/rows", role.name())
-}
-
-pub fn stats_topic(mode: PcMode, role: Role) -> String {
-    format!("/{mode}/{}/stats", role.name())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use telemetry::tap::{SampleEvent, TapEnd};
     use protocol::{AnySample, CommandSample, Hop, Role};
+    use ptdpc::PcMode;
+    use telemetry::tap::{SampleEvent, TapEnd};
 
     fn meta(role: Role, incarnation: u32) -> RecordingMeta {
         RecordingMeta {

@@ -7,13 +7,13 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions, Writer};
-use protocol::{AnySample, CommandSample, FeedbackSample, Hop, Role, StatsSample, json_schema};
+use protocol::{Hop, Role, StatsSample};
 use serde::Serialize;
-use serde_json::{Map, Value, json};
+use serde_json::Value;
 
 use super::{CHUNK_S, CONFIG_ATTACHMENT, META_END, META_PROCESS};
-use super::{rows_topic, sample_topic, stats_topic};
 use crate::RecordingError;
+use crate::channels::{self, rows_topic, sample_topic, stats_topic};
 use telemetry::tap::{SampleEvent, TapEnd, TapRx};
 
 /// Who writes a recording, and the run it belongs to.
@@ -55,56 +55,6 @@ fn mcap_err(path: &Path, e: impl std::fmt::Display) -> RecordingError {
         path: path.to_path_buf(),
         reason: e.to_string(),
     }
-}
-
-/// A JSON Schema of what `value` serialises to (rows: numbers and integers).
-fn schema_of_value(title: &str, value: &Value) -> Value {
-    let props: Map<String, Value> = value
-        .as_object()
-        .map(|o| {
-            o.iter()
-                .map(|(k, v)| {
-                    let ty = match v {
-                        Value::Number(n) if n.is_f64() => "number",
-                        Value::Number(_) => "integer",
-                        Value::Bool(_) => "boolean",
-                        Value::String(_) => "string",
-                        _ => "number",
-                    };
-                    (k.clone(), json!({ "type": ty }))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "type": "object",
-        "properties": props,
-    })
-}
-
-/// The sample's schema plus what its receiver adds.
-fn received_schema(mut sent: Value) -> Value {
-    if let Some(p) = sent.get_mut("properties").and_then(Value::as_object_mut) {
-        p.insert(
-            "rx_ns".into(),
-            json!({"type": "integer", "description": "receive time, CLOCK_MONOTONIC [ns]"}),
-        );
-        p.insert(
-            "accepted".into(),
-            json!({"type": "boolean", "description": "passed validation (only accepted samples reach the device)"}),
-        );
-    }
-    sent
-}
-
-fn sample_json(s: &AnySample) -> Value {
-    match s {
-        AnySample::Command(c) => serde_json::to_value(c),
-        AnySample::Feedback(f) => serde_json::to_value(f),
-    }
-    .unwrap_or(Value::Null)
 }
 
 impl Recorder {
@@ -247,37 +197,22 @@ impl Recorder {
         }
     }
 
-    fn sample_schema(&mut self, s: &AnySample, end: TapEnd) -> Option<u16> {
-        let (base, schema): (&str, fn() -> Value) = match s {
-            AnySample::Command(_) => ("telepass.CommandSample", json_schema::<CommandSample>),
-            AnySample::Feedback(_) => ("telepass.FeedbackSample", json_schema::<FeedbackSample>),
-        };
-        match end {
-            TapEnd::Sent => self.schema(base, schema),
-            TapEnd::Received => {
-                self.schema(&format!("{base}.received"), || received_schema(schema()))
-            }
-        }
+    fn sample_schema(&mut self, hop: Hop, end: TapEnd) -> Option<u16> {
+        let (name, schema) = channels::sample_schema(hop, end);
+        self.schema(&name, || schema)
     }
 
     /// One tapped sample.
     pub fn sample(&mut self, hop: Hop, end: TapEnd, ev: &SampleEvent) {
-        let Some(schema) = self.sample_schema(&ev.sample, end) else {
+        let Some(schema) = self.sample_schema(hop, end) else {
             return;
         };
         let topic = sample_topic(self.meta.mode, hop, end);
         let Some(ch) = self.channel(&topic, schema) else {
             return;
         };
-        let mut v = sample_json(&ev.sample);
-        if end == TapEnd::Received
-            && let Some(o) = v.as_object_mut()
-        {
-            o.insert("rx_ns".into(), ev.t_ns.into());
-            o.insert("accepted".into(), ev.accepted.into());
-        }
-        let data = serde_json::to_vec(&v).unwrap_or_default();
-        self.write(ch, ev.t_ns, &data);
+        let v = channels::sample_json(&ev.sample, end, ev.t_ns, ev.accepted);
+        self.write(ch, ev.t_ns, &channels::to_bytes(&v));
     }
 
     /// Every event waiting in `taps`; returns how many.
@@ -293,34 +228,21 @@ impl Recorder {
     /// One step's row; `default` gives the row schema's fields.
     pub fn row<R: Serialize + Default>(&mut self, wake_ns: u64, index: u64, row: &R) {
         let role = self.meta.role;
-        let with_stamps = |v: Value| {
-            let mut v = v;
-            if let Some(o) = v.as_object_mut() {
-                o.insert("wake_ns".into(), wake_ns.into());
-                o.insert("step".into(), index.into());
-            }
-            v
-        };
-        let title = format!("telepass.{}.row", role.name());
-        let Some(schema) = self.schema(&title, || {
-            schema_of_value(
-                &title,
-                &with_stamps(serde_json::to_value(R::default()).unwrap_or(Value::Null)),
-            )
+        let Some(schema) = self.schema(&channels::row_schema_name(role), || {
+            channels::row_schema(role, &channels::row_json(0, 0, &R::default()))
         }) else {
             return;
         };
         let Some(ch) = self.channel(&rows_topic(self.meta.mode, role), schema) else {
             return;
         };
-        let v = with_stamps(serde_json::to_value(row).unwrap_or(Value::Null));
-        let data = serde_json::to_vec(&v).unwrap_or_default();
-        self.write(ch, wake_ns, &data);
+        let v = channels::row_json(wake_ns, index, row);
+        self.write(ch, wake_ns, &channels::to_bytes(&v));
     }
 
     /// One interval's statistics.
     pub fn stats(&mut self, s: &StatsSample) {
-        let Some(schema) = self.schema("telepass.StatsSample", json_schema::<StatsSample>) else {
+        let Some(schema) = self.schema(channels::STATS_SCHEMA, channels::stats_schema) else {
             return;
         };
         let Some(ch) = self.channel(&stats_topic(self.meta.mode, self.meta.role), schema) else {

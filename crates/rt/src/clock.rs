@@ -40,12 +40,23 @@ impl Clock for Monotonic {
 
 /// CLOCK_MONOTONIC now, in ns.
 pub fn now_ns() -> u64 {
+    clock_ns(libc::CLOCK_MONOTONIC)
+}
+
+/// The CPU time the calling thread has used, in ns (CLOCK_THREAD_CPUTIME_ID:
+/// what a budget of a thread's own work is measured in, blind to the time
+/// it spent preempted).
+pub fn thread_cpu_ns() -> u64 {
+    clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
+}
+
+fn clock_ns(id: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    // SAFETY: `ts` is a valid, writable timespec; both clock ids always exist on Linux.
+    let rc = unsafe { libc::clock_gettime(id, &mut ts) };
     if rc != 0 {
         // Cannot happen with a valid clock id and pointer; 0 keeps callers panic-free.
         return 0;

@@ -20,7 +20,7 @@ pub mod signals;
 pub mod timer;
 
 pub use check::{RtCheckItem, RtCheckReport, rt_check};
-pub use clock::{Clock, ManualClock, Monotonic, now_ns, sleep_until_ns};
+pub use clock::{Clock, ManualClock, Monotonic, now_ns, sleep_until_ns, thread_cpu_ns};
 pub use error::RtError;
 pub use hist::{HlogWriter, IntervalRecorder, LatencyHistogram, Percentiles, render_table};
 pub use pm_qos::CpuDmaLatency;

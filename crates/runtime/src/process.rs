@@ -7,7 +7,7 @@
 
 use crate::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use config::Experiment;
-use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role};
+use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, TelemetryFrame};
 use recording::{Recorder, RecordingMeta};
 use results::files::{result_path, write_json_atomic};
 use results::result::{ProcessResult, RowsRecord, RtRecord};
@@ -168,18 +168,17 @@ where
         (None, None)
     };
     let mut work = Side::new(dev, ports, wire_mode(opts.pc), e2e, producer)?;
+    // Tapped always: for the recording, if any, and for live viewers.
+    let taps = vec![
+        work.rx.tap(ring_len(peer_hz)),
+        work.tx.tap(ring_len(own_hz)),
+    ];
     let recording = match &opts.record {
-        Some(path) => {
-            let taps = vec![
-                work.rx.tap(ring_len(peer_hz)),
-                work.tx.tap(ring_len(own_hz)),
-            ];
-            Some((recorder(path, role, exp, opts)?, taps))
-        }
+        Some(path) => Some(recorder(path, role, exp, opts)?),
         None => None,
     };
     let spec = loop_spec(role, exp, opts)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, drain, recording)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, drain, (recording, taps))?;
     let mut result = ran.result(&shell, opts, &spec);
     result.rx = vec![work.rx.dump()];
     result.tx = vec![work.tx.stats.clone()];
@@ -244,21 +243,19 @@ pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, R
             SeqMap::capacity_for(opts.duration_s, exp.slave_hz),
         )?,
     };
+    let (f, b) = (&mut work.forward, &mut work.backward);
+    let taps = vec![
+        f.rx.tap(ring_len(exp.master_hz)),
+        f.tx.tap(ring_len(exp.master_hz)),
+        b.rx.tap(ring_len(exp.slave_hz)),
+        b.tx.tap(ring_len(exp.slave_hz)),
+    ];
     let recording = match &opts.record {
-        Some(path) => {
-            let (f, b) = (&mut work.forward, &mut work.backward);
-            let taps = vec![
-                f.rx.tap(ring_len(exp.master_hz)),
-                f.tx.tap(ring_len(exp.master_hz)),
-                b.rx.tap(ring_len(exp.slave_hz)),
-                b.tx.tap(ring_len(exp.slave_hz)),
-            ];
-            Some((recorder(path, role, exp, opts)?, taps))
-        }
+        Some(path) => Some(recorder(path, role, exp, opts)?),
         None => None,
     };
     let spec = loop_spec(role, exp, opts)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, None, recording)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, None, (recording, taps))?;
     let mut result = ran.result(&shell, opts, &spec);
     let (link, shim) = work.finish();
     result.rx = vec![work.forward.rx.dump(), work.backward.rx.dump()];
@@ -370,7 +367,7 @@ impl Shell {
         spec: &LoopSpec,
         work: &mut W,
         rows: Option<Box<dyn RowDrain>>,
-        recording: Option<(Recorder, Vec<TapRx>)>,
+        (recording, taps): (Option<Recorder>, Vec<TapRx>),
     ) -> Result<Ran, RuntimeError> {
         let role = self.role;
         let mut timing = LoopRecorder::new(role.name())?;
@@ -394,6 +391,12 @@ impl Shell {
                     .max(exp.runtime.stats_interval_s),
                 stats: Some(stats_publisher(&opts.namespace, role)),
                 recording,
+                taps,
+                frames: Some(crate::writer::FrameSpec {
+                    mode: opts.pc,
+                    config_toml: exp.resolved_toml(),
+                    open: frame_publisher(&opts.namespace, role),
+                }),
                 rt: RtRequest {
                     core: r.writer_core,
                     priority: (r.writer_priority > 0).then_some(r.writer_priority),
@@ -532,6 +535,47 @@ impl crate::writer::StatsSink for StatsPublisher {
     fn publish(&mut self, s: &protocol::StatsSample) {
         // A lost interval is only a gap in a monitor's view.
         let _ = crate::iox::publish(&self.publisher, *s);
+    }
+}
+
+/// Opens, inside the writer thread, a node of its own and the `telemetry`
+/// publisher for live viewers.
+fn frame_publisher(namespace: &str, role: Role) -> crate::writer::FrameFactory {
+    let ns = namespace.to_string();
+    Box::new(move || {
+        let name = format!("{}_{}_frames", role.name(), std::process::id());
+        let node = protocol::make_node(&ns, &name).map_err(|e| e.to_string())?;
+        let (publisher, service) = protocol::open_publisher_with_service::<TelemetryFrame>(
+            &node,
+            &ns,
+            protocol::SERVICE_TELEMETRY,
+            &protocol::ServiceQos::TELEMETRY,
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(Box::new(FramePublisher {
+            publisher,
+            service,
+            _node: node,
+        }) as Box<dyn crate::writer::FrameSink>)
+    })
+}
+
+/// The writer thread's `telemetry` publisher, its service (whose dynamic
+/// config counts the viewers) and the node they live on.
+struct FramePublisher {
+    publisher: crate::iox::Pub<TelemetryFrame>,
+    service: protocol::PubSubService<TelemetryFrame>,
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+}
+
+impl crate::writer::FrameSink for FramePublisher {
+    fn wanted(&self) -> bool {
+        use iceoryx2::prelude::PortFactory as _;
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+
+    fn send(&mut self, f: &TelemetryFrame) -> bool {
+        crate::iox::publish(&self.publisher, *f)
     }
 }
 

@@ -3,7 +3,8 @@
 //! - drains the telemetry ring into the process's CSV every flush interval
 //!   (so a `kill -9` loses at most the rows of one flush interval plus what
 //!   the ring held), and hands the same rows and the tapped samples to a
-//!   recording, if any;
+//!   recording, if any, and to the live frames while a viewer is subscribed
+//!   (`frames`);
 //! - every stats interval takes the interval histograms and publishes the
 //!   interval statistics (`protocol::StatsSample`) for monitors;
 //! - every live interval (a whole number of stats intervals) appends the
@@ -15,6 +16,7 @@
 //! lower SCHED_FIFO priority) on the core the config names, so its IO never
 //! competes with the loop. Its allocations bypass the loop's pool.
 
+pub mod frames;
 pub mod rows;
 pub mod stats;
 
@@ -28,6 +30,7 @@ use protocol::Role;
 use rt::{LatencyHistogram, RtRequest};
 
 use crate::RuntimeError;
+pub use frames::{FrameFactory, FrameSink, FrameSpec, Frames};
 use recording::Recorder;
 use results::files::{result_path, snapshot_path};
 use results::result::{RecordingEnd, WriterRt};
@@ -54,8 +57,12 @@ pub struct WriterSpec {
     pub live_interval_s: f64,
     /// Where the interval statistics go (None: not published).
     pub stats: Option<StatsFactory>,
-    /// The process's recording and the lanes' taps (None: not recording).
-    pub recording: Option<(Recorder, Vec<TapRx>)>,
+    /// The process's recording (None: not recording).
+    pub recording: Option<Recorder>,
+    /// The lanes' taps: drained into the recording and the live frames.
+    pub taps: Vec<TapRx>,
+    /// The live frames on `{namespace}/telemetry` (None: not published).
+    pub frames: Option<FrameSpec>,
     /// The writer thread's scheduling: core, and a SCHED_FIFO priority
     /// below the loop's (None: SCHED_OTHER).
     pub rt: RtRequest,
@@ -68,7 +75,8 @@ impl std::fmt::Debug for WriterSpec {
             .field("incarnation", &self.incarnation)
             .field("dir", &self.dir)
             .field("stats", &self.stats.is_some())
-            .field("recording", &self.recording.as_ref().map(|r| r.0.path()))
+            .field("recording", &self.recording.as_ref().map(|r| r.path()))
+            .field("frames", &self.frames.is_some())
             .finish_non_exhaustive()
     }
 }
@@ -189,6 +197,7 @@ struct Run<'a> {
     stats: Option<Box<dyn StatsSink>>,
     rec: Option<Recorder>,
     taps: Vec<TapRx>,
+    frames: Option<Frames>,
     tid: u64,
     t0: u64,
     /// Start of the pending `.hlog` interval and of the last stats interval.
@@ -225,10 +234,8 @@ fn writer_main(
             .collect()
     };
     let factory = spec.stats.take();
-    let (rec, taps) = match spec.recording.take() {
-        Some((r, t)) => (Some(r), t),
-        None => (None, Vec::new()),
-    };
+    let (rec, taps) = (spec.recording.take(), std::mem::take(&mut spec.taps));
+    let frame_spec = spec.frames.take();
     let mut run = Run {
         spec: &spec,
         live,
@@ -240,6 +247,7 @@ fn writer_main(
         stats: None,
         rec,
         taps,
+        frames: None,
         tid: 0,
         t0: 0,
         hlog_from_t_s: 0.0,
@@ -258,6 +266,15 @@ fn writer_main(
     };
     for n in applied.not_applied {
         run.error(format!("writer thread: not applied: {n}"));
+    }
+    if let Some(f) = frame_spec {
+        match (f.open)() {
+            Ok(sink) => {
+                let (role, inc) = (spec.role, spec.incarnation);
+                run.frames = Some(Frames::new(sink, role, inc, f.mode, &f.config_toml));
+            }
+            Err(e) => run.error(format!("live frames not published: {e}")),
+        }
     }
     if let Some(f) = factory {
         match f() {
@@ -374,8 +391,16 @@ impl Run<'_> {
     }
 
     fn drain_rows(&mut self) {
+        // The live frames get half a flush interval of this thread's CPU
+        // time each flush (not of the clock: a preempted writer is not a
+        // slow one); the rest is shed (`frames`), never the CSV's.
+        let budget_ns = secs_ns(self.spec.flush_interval_s) / 2;
+        if let Some(f) = self.frames.as_mut() {
+            f.refresh(rt::now_ns(), budget_ns);
+        }
+        let live = self.frames.as_mut().filter(|f| f.wanted());
         if let Some(r) = self.rows.as_mut()
-            && let Err(e) = r.drain(self.rec.as_mut())
+            && let Err(e) = r.drain(self.rec.as_mut(), live)
         {
             let msg = e.to_string();
             self.error(msg);
@@ -384,8 +409,22 @@ impl Run<'_> {
         // was pushed before that row, so it is written in the same chunk or
         // an earlier one, and a recording cut by a crash never holds a row
         // without its inputs.
-        if let Some(rec) = self.rec.as_mut() {
-            rec.drain_taps(&mut self.taps);
+        // Drained whether or not anyone wants them, so a full tap means a
+        // slow writer, never an idle one.
+        let mut live = self.frames.as_mut().filter(|f| f.wanted());
+        let mut rec = self.rec.as_mut();
+        for t in self.taps.iter_mut() {
+            let (hop, end) = (t.hop, t.end);
+            t.events.drain(|ev| {
+                if let Some(r) = rec.as_deref_mut() {
+                    r.sample(hop, end, ev);
+                }
+                if let Some(f) = live.as_deref_mut() {
+                    f.sample(hop, end, ev);
+                }
+            });
+        }
+        if let Some(rec) = rec {
             rec.maybe_close_chunk(rt::now_ns());
         }
     }
@@ -431,7 +470,7 @@ impl Run<'_> {
         let now_ns = rt::now_ns();
         let t_s = now_ns.saturating_sub(self.t0) as f64 * 1e-9;
         let cycles = self.live.counters.cycles();
-        if self.stats.is_none() && self.rec.is_none() {
+        if self.stats.is_none() && self.rec.is_none() && self.frames.is_none() {
             self.cycles_at_last_stats = cycles;
             self.stats_from_t_s = t_s;
             return;
@@ -456,6 +495,9 @@ impl Run<'_> {
         }
         if let Some(rec) = self.rec.as_mut() {
             rec.stats(&sample);
+        }
+        if let Some(f) = self.frames.as_mut() {
+            f.stats(&sample);
         }
         self.cycles_at_last_stats = cycles;
         self.stats_from_t_s = t_s;
@@ -622,7 +664,9 @@ mod tests {
             stats_interval_s: 0.01,
             live_interval_s: 0.02,
             stats: Some(Box::new(move || Ok(Box::new(sink) as Box<dyn StatsSink>))),
-            recording: Some((recorder, vec![tap])),
+            recording: Some(recorder),
+            taps: vec![tap],
+            frames: None,
             rt: RtRequest::default(),
         };
         let w = Writer::start(spec, reader, Some(Box::new(rows))).unwrap();

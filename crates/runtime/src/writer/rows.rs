@@ -9,6 +9,8 @@ use teleop::Probes;
 
 use crate::RuntimeError;
 use recording::Recorder;
+
+use super::frames::Frames;
 use results::csv::CsvSink;
 use telemetry::ring::Consumer;
 use telemetry::tap::StepRow;
@@ -52,8 +54,12 @@ impl ProbeStat {
 /// Something the writer drains periodically.
 pub trait RowDrain: Send {
     /// Moves every row waiting in the ring to the file (and to `rec`, the
-    /// recording, if any); returns how many.
-    fn drain(&mut self, rec: Option<&mut Recorder>) -> Result<u64, RuntimeError>;
+    /// recording, and `live`, the live frames, if any); returns how many.
+    fn drain(
+        &mut self,
+        rec: Option<&mut Recorder>,
+        live: Option<&mut Frames>,
+    ) -> Result<u64, RuntimeError>;
     /// Rows written, rows the loop dropped (ring full).
     fn counts(&self) -> (u64, u64);
     fn capacity(&self) -> u64;
@@ -81,7 +87,11 @@ impl<R: Copy + Serialize + Default + Send + Probes> CsvRows<R> {
 }
 
 impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
-    fn drain(&mut self, mut rec: Option<&mut Recorder>) -> Result<u64, RuntimeError> {
+    fn drain(
+        &mut self,
+        mut rec: Option<&mut Recorder>,
+        mut live: Option<&mut Frames>,
+    ) -> Result<u64, RuntimeError> {
         let mut err = None;
         let (sink, probes) = (&mut self.sink, &mut self.probes);
         let n = self.ring.drain(|s| {
@@ -90,6 +100,9 @@ impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
             }
             if let Some(r) = rec.as_deref_mut() {
                 r.row(s.wake_ns, s.index, &s.row);
+            }
+            if let Some(f) = live.as_deref_mut() {
+                f.row(s.wake_ns, s.index, &s.row);
             }
             if err.is_none()
                 && let Err(e) = sink.push(&s.row)
