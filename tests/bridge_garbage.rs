@@ -288,17 +288,19 @@ fn a_peer_with_a_valid_certificate_sending_garbage_is_rejected_and_counted() {
     let (ca, cb) = (cfg_a.to_str().unwrap(), cfg_b.to_str().unwrap());
     let namespace = ns("garb");
     let to_b = h.b.endpoint("tls");
-    let (mut bb, _b_lines) = start_bridge(
-        &h.b,
-        &bridge_args(&namespace, cb, "--listen", &to_b),
-        &dir.join("bridge-b.log"),
+    let Bridges {
+        a: mut ba,
+        b: mut bb,
+        ..
+    } = Bridges::start_each(
+        &h,
+        &namespace,
+        [ca, cb],
+        "tls",
+        &[],
+        &dir,
+        Duration::from_secs(30),
     );
-    let (mut ba, mut a_lines) = start_bridge(
-        &h.a,
-        &bridge_args(&namespace, ca, "--connect", &to_b),
-        &dir.join("bridge-a.log"),
-    );
-    a_lines.wait_for("A's peer", Duration::from_secs(30), peer_connected);
     let (mut st, mut watch) = start_status(&h.b, &namespace, &dir.join("status-b.log"));
     let (ra, rb) = (dir.join("a"), dir.join("b"));
     let mut slave = spawn_side(&h.b, "slave", cb, &namespace, &rb, &dir);

@@ -128,18 +128,21 @@ fn two_host_soak_accounts_every_sample_through_a_one_sided_lease_expiry() {
     let cfg_b = soak_config(&dir, "host-b", duration_s, "host-b");
     let (ca, cb) = (cfg_a.to_str().unwrap(), cfg_b.to_str().unwrap());
     let namespace = ns("soak2");
-    let to_b = h.b.endpoint("tls");
-    let (mut bb, mut b_lines) = start_bridge(
-        &h.b,
-        &bridge_args(&namespace, cb, "--listen", &to_b),
-        &dir.join("bridge-b.log"),
+    let Bridges {
+        a: mut ba,
+        b: mut bb,
+        mut a_lines,
+        mut b_lines,
+        ..
+    } = Bridges::start_each(
+        &h,
+        &namespace,
+        [ca, cb],
+        "tls",
+        &[],
+        &dir,
+        Duration::from_secs(30),
     );
-    let (mut ba, mut a_lines) = start_bridge(
-        &h.a,
-        &bridge_args(&namespace, ca, "--connect", &to_b),
-        &dir.join("bridge-a.log"),
-    );
-    a_lines.wait_for("A's peer", Duration::from_secs(30), peer_connected);
     // Taken in, so that "B: peer again" below is a line after the resume.
     b_lines.wait_for("B's peer", Duration::from_secs(30), peer_connected);
     let (mut st_a, mut watch_a) = start_status(&h.a, &namespace, &dir.join("status-a.log"));

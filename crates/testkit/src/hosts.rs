@@ -449,8 +449,9 @@ pub fn peer_connected(line: &str) -> bool {
 }
 
 /// One `telepass bridge` per host for a namespace: B listens, A connects to
-/// B (both over TCP), started in that order and returned once A has its peer.
-/// Their stderr goes to `bridge-a.log`/`bridge-b.log` in the test's folder.
+/// B (over TCP, or TLS with [`Bridges::start_each`]), started in that order
+/// and returned once A has its peer. Their stderr goes to
+/// `bridge-a.log`/`bridge-b.log` in the test's folder.
 #[derive(Debug)]
 pub struct Bridges {
     pub a: Child,
@@ -473,12 +474,35 @@ impl Bridges {
         dir: &Path,
         connect_timeout: Duration,
     ) -> Bridges {
-        let args = |flag: &str| {
-            let mut v = bridge_args(namespace, config, flag, &h.b.endpoint("tcp"));
+        Self::start_each(
+            h,
+            namespace,
+            [config, config],
+            "tcp",
+            extra,
+            dir,
+            connect_timeout,
+        )
+    }
+
+    /// As [`start`](Self::start) with a config per host (`[a, b]`, e.g. each
+    /// with its own TLS files) and the endpoints' `scheme` (`tcp`, `tls`).
+    pub fn start_each(
+        h: &Hosts,
+        namespace: &str,
+        configs: [&str; 2],
+        scheme: &str,
+        extra: &[String],
+        dir: &Path,
+        connect_timeout: Duration,
+    ) -> Bridges {
+        let to_b = h.b.endpoint(scheme);
+        let args = |config: &str, flag: &str| {
+            let mut v = bridge_args(namespace, config, flag, &to_b);
             v.extend_from_slice(extra);
             v
         };
-        let (b_args, a_args) = (args("--listen"), args("--connect"));
+        let (b_args, a_args) = (args(configs[1], "--listen"), args(configs[0], "--connect"));
         let (b, b_lines) = start_bridge(&h.b, &b_args, &dir.join("bridge-b.log"));
         let (a, mut a_lines) = start_bridge(&h.a, &a_args, &dir.join("bridge-a.log"));
         a_lines.wait_for("A's peer", connect_timeout, peer_connected);
