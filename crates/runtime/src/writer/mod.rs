@@ -635,7 +635,9 @@ mod tests {
         let (side, reader) = live(&mut [&mut h], protocol::Counters::default()).unwrap();
         let published = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = Collect(published.clone());
-        let (mut tx, rx) = ring::<telemetry::tap::StepRow<Row>>(64);
+        // Room for every row of the 120 ms run (at most 240): a loaded
+        // machine may delay the writer, never make it drop here.
+        let (mut tx, rx) = ring::<telemetry::tap::StepRow<Row>>(1024);
         let csv = result_path(&dir, Role::Master, 0, "csv");
         let rows = CsvRows::open(rx, csv.clone()).unwrap();
         // A recording of the rows, the stats and one tapped hop.
