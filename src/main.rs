@@ -49,6 +49,8 @@ enum Command {
     Slave(cmd::process::ProcessArgs),
     /// The delay/loss link process between master and slave.
     Shim(cmd::process::ProcessArgs),
+    /// The simulated wheel or vehicle served as a device process (hardware in the loop).
+    Plant(cmd::process::PlantArgs),
     /// Carry a namespace's services to and from another host over Zenoh.
     Bridge(cmd::bridge::BridgeArgs),
     /// Print a namespace's iceoryx2 prefix, services and type names (for foreign clients).
@@ -77,6 +79,7 @@ fn main() -> ExitCode {
         Command::Master(a) => cmd::process::run(protocol::Role::Master, a),
         Command::Slave(a) => cmd::process::run(protocol::Role::Slave, a),
         Command::Shim(a) => cmd::process::run(protocol::Role::Shim, a),
+        Command::Plant(a) => cmd::process::run(a.role.plant_role(), a.process),
         Command::Bridge(a) => cmd::bridge::run(a),
         Command::NsInfo(a) => cmd::ns_info::run(a),
         Command::Deploy(c) => cmd::deploy::run(c),

@@ -44,6 +44,26 @@ pub struct ProcessArgs {
     /// interval statistics into FILE.mcap (opens in Foxglove; `telepass replay`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Hardware in the loop: this side drives its hardware as a device
+    /// process (`telepass plant`, or a driver), as `[hardware] wheel` /
+    /// `vehicle` = "device" would (set by `telepass run --hil`).
+    #[arg(long)]
+    hil: bool,
+}
+
+/// `telepass plant`: the simulated hardware of one side as a device.
+#[derive(Debug, clap::Args)]
+pub struct PlantArgs {
+    /// Which device: wheel (the master's, with the operator's hand on it) or vehicle.
+    #[arg(long, value_name = "wheel|vehicle", value_parser = device_kind)]
+    pub role: protocol::DeviceKind,
+    #[command(flatten)]
+    pub process: ProcessArgs,
+}
+
+fn device_kind(s: &str) -> Result<protocol::DeviceKind, String> {
+    protocol::DeviceKind::from_name(s)
+        .ok_or_else(|| format!("expected wheel or vehicle, got {s:?}"))
 }
 
 /// Allocator pool for the loop's remaining small allocations (iceoryx2's
@@ -57,7 +77,17 @@ fn reserve_pool(role: Role) {
 /// `role`: master, slave or shim (the subcommand).
 pub fn run(role: Role, args: ProcessArgs) -> Result<ExitCode> {
     reserve_pool(role);
-    let exp = load_experiment(args.config.as_deref())?;
+    let mut exp = load_experiment(args.config.as_deref())?;
+    if args.hil {
+        exp.hardware.wheel = config::HardwareSource::Device;
+        exp.hardware.vehicle = config::HardwareSource::Device;
+    }
+    if exp.hardware.uses_devices() && exp.scenario != config::ScenarioKind::Vehicle {
+        anyhow::bail!(
+            "--hil: scenario {} has no hardware seam (its masses are models); use a vehicle config",
+            exp.scenario
+        );
+    }
     let pc = match args.pc {
         None => *exp
             .pc_modes
@@ -91,6 +121,8 @@ pub fn run(role: Role, args: ProcessArgs) -> Result<ExitCode> {
     };
     let outcome = match role {
         Role::Shim => runtime::run_shim(&exp, &opts),
+        Role::Wheel => runtime::run_plant(&exp, &opts, protocol::DeviceKind::Wheel),
+        Role::Vehicle => runtime::run_plant(&exp, &opts, protocol::DeviceKind::Vehicle),
         side => teleop::with_scenario!(exp.scenario, S => side_process::<S>(&exp, &opts, side)),
     };
     match outcome {
@@ -112,10 +144,27 @@ fn side_process<S: teleop::Scenario>(
     exp: &config::Experiment,
     opts: &ProcessOpts,
     role: Role,
-) -> Result<ProcessResult, RuntimeError> {
-    match role {
-        Role::Master => runtime::run_side(exp, opts, role, S::master(exp, opts.pc)?),
-        _ => runtime::run_side(exp, opts, role, S::slave(exp, opts.pc)?),
+) -> Result<ProcessResult, RuntimeError>
+where
+    S::Master: runtime::device::HardwareIo,
+    S::Slave: runtime::device::HardwareIo,
+{
+    use config::HardwareSource::Device;
+    let hw = &exp.hardware;
+    let timeout_s = exp.runtime.device_timeout_s;
+    let ns = opts.namespace.as_str();
+    // Only the vehicle's sides have the hardware seam (config checks it).
+    match (role, hw.wheel, hw.vehicle) {
+        (Role::Master, Device, _) => runtime::run_side(exp, opts, role, |node| {
+            let wheel = runtime::device::iox_wheel(node, ns, timeout_s)?;
+            Ok(teleop::MasterSide::with_hardware(wheel, exp, opts.pc)?)
+        }),
+        (Role::Slave, _, Device) => runtime::run_side(exp, opts, role, |node| {
+            let vehicle = runtime::device::iox_vehicle(node, ns, timeout_s)?;
+            Ok(teleop::SlaveSide::with_hardware(vehicle, exp, opts.pc)?)
+        }),
+        (Role::Master, ..) => runtime::run_side(exp, opts, role, |_| Ok(S::master(exp, opts.pc)?)),
+        _ => runtime::run_side(exp, opts, role, |_| Ok(S::slave(exp, opts.pc)?)),
     }
 }
 

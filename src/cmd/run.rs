@@ -38,6 +38,11 @@ pub struct RunArgs {
     /// into FILE.mcap (Foxglove, PlotJuggler; `telepass replay`, `plot`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Hardware in the loop: serve the wheel and the vehicle as `telepass
+    /// plant` processes beside shim, slave and master, the sides driving
+    /// them over the device protocol (`{ns}/device/...`).
+    #[arg(long)]
+    hil: bool,
     /// Serve the run live to Foxglove or Lichtblick beside it (the
     /// recording's topics over the Foxglove WebSocket protocol) on ADDR
     /// (HOST:PORT or PORT; default 127.0.0.1:8765). A build with
@@ -112,6 +117,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
         duration_s: exp.duration_s,
         live_interval_s: None,
         record: args.record.is_some(),
+        hil: args.hil,
     };
     let record = args.record.as_deref();
     let viewer = super::common::viewer_beside(args.foxglove.as_deref(), &exp, &opts.namespace)?;

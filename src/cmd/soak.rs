@@ -40,6 +40,9 @@ pub struct SoakArgs {
     /// statistics into FILE.mcap (merged from the processes' recordings).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Hardware in the loop, as `telepass run --hil`.
+    #[arg(long)]
+    hil: bool,
     /// Serve the run live to Foxglove or Lichtblick beside it (the
     /// recording's topics over the Foxglove WebSocket protocol) on ADDR
     /// (HOST:PORT or PORT; default 127.0.0.1:8765). A build with
@@ -82,6 +85,7 @@ pub fn run(args: SoakArgs) -> Result<ExitCode> {
         pc,
         rss_tolerance_kib: args.rss_tolerance_kib,
         record: args.record.clone(),
+        hil: args.hil,
     };
     // Before anything is created or spawned (see `telepass run`).
     protocol::preflight(&opts.namespace)?;

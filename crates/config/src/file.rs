@@ -26,6 +26,7 @@ pub(crate) struct File {
     pub runtime: Runtime,
     pub output: Output,
     pub monitor: Monitor,
+    pub hardware: Hardware,
     pub deploy: Deploy,
     pub bridge: BridgeSection,
     pub two_mass_pd: TwoMassPd,
@@ -425,6 +426,11 @@ pub struct Runtime {
     /// Interval statistics for monitors (`{namespace}/stats`), this often.
     pub stats_interval_s: f64,
     pub startup_timeout_s: f64,
+    /// Both sides on `[hardware]` devices: no valid state newer than this
+    /// puts the side in its safe state (no torque; hold the steering and
+    /// stop the vehicle). The activation before the start waits up to
+    /// `startup_timeout_s`.
+    pub device_timeout_s: f64,
 }
 
 impl Default for Runtime {
@@ -441,6 +447,7 @@ impl Default for Runtime {
             hlog_interval_s: 1.0,
             stats_interval_s: 0.25,
             startup_timeout_s: 10.0,
+            device_timeout_s: 0.05,
         }
     }
 }
@@ -487,6 +494,75 @@ pub struct Monitor {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub foxglove: Option<String>,
 }
+
+/// `[hardware]`: what each side of the vehicle scenario drives, and how
+/// `telepass plant` serves the simulated hardware as a device.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Hardware {
+    /// The master's wheel: the model inside the master, or a device process.
+    pub wheel: HardwareSource,
+    /// The slave's vehicle: the model inside the slave, or a device process.
+    pub vehicle: HardwareSource,
+    /// `telepass plant --role wheel`: its loop rate.
+    pub wheel_hz: f64,
+    /// `telepass plant --role vehicle`: its loop rate.
+    pub vehicle_hz: f64,
+    /// The plants' grid sits this far after each whole period of
+    /// CLOCK_MONOTONIC, off the master's and the slave's instants.
+    pub phase_us: u64,
+    /// The wheel plant's core (none: `realtime.shim_core`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wheel_core: Option<usize>,
+    /// The vehicle plant's core (none: `realtime.slave_core`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicle_core: Option<usize>,
+    /// SCHED_FIFO priority of both plants.
+    pub plant_priority: u8,
+    /// The wheel plant's own watchdog: no valid command newer than this →
+    /// zero torque.
+    pub wheel_command_timeout_s: f64,
+    /// The vehicle plant's own watchdog: no valid command newer than this →
+    /// hold the steering, stop (commands come at the slave's 5 Hz).
+    pub vehicle_command_timeout_s: f64,
+}
+
+impl Default for Hardware {
+    fn default() -> Self {
+        Self {
+            wheel: HardwareSource::Model,
+            vehicle: HardwareSource::Model,
+            wheel_hz: 1000.0,
+            vehicle_hz: 100.0,
+            phase_us: 250,
+            wheel_core: None,
+            vehicle_core: None,
+            plant_priority: 72,
+            wheel_command_timeout_s: 0.05,
+            vehicle_command_timeout_s: 1.0,
+        }
+    }
+}
+
+impl Hardware {
+    /// Whether any side drives a device process.
+    pub fn uses_devices(&self) -> bool {
+        self.wheel == HardwareSource::Device || self.vehicle == HardwareSource::Device
+    }
+}
+
+/// Where a side's hardware is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HardwareSource {
+    /// The simulated model, inside the side's process (today's runs).
+    #[default]
+    Model,
+    /// A device process on the device protocol (`{ns}/device/...`): a
+    /// driver, or `telepass plant`.
+    Device,
+}
+
+names::names!(HardwareSource { Model => "model", Device => "device" }, serde);
 
 /// `[scenario]`: which pair of devices the experiment runs.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

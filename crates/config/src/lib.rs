@@ -27,8 +27,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::{ConfigError, Location};
 pub use file::{
-    Bridge, Deploy, Monitor, Output, OverrunPolicy, Realtime, RestartPolicy, Runtime,
-    ShimPlacement, Tls,
+    Bridge, Deploy, Hardware, HardwareSource, Monitor, Output, OverrunPolicy, Realtime,
+    RestartPolicy, Runtime, ShimPlacement, Tls,
 };
 pub use scenario::{ScenarioKind, TwoMassPdParams, WallContactParams};
 pub use units::{MasterForceUnit, ObserverUnits, SlaveForceUnit, SlaveVelocityUnit};
@@ -155,6 +155,8 @@ pub struct Experiment {
     pub output: Output,
     /// `[monitor]`: the live Foxglove server `run`/`soak` start.
     pub monitor: Monitor,
+    /// `[hardware]`: model or device per side, and the plants' loops.
+    pub hardware: Hardware,
     pub deploy: Deploy,
     pub bridge: Bridge,
     provenance: Provenance,

@@ -46,6 +46,7 @@ const OVERRUN_POLICIES: &[&str] = &["skip", "catch_up"];
 const RESTART_POLICIES: &[&str] = &["never", "on_failure"];
 const SCENARIOS: &[&str] = crate::ScenarioKind::NAMES;
 const SHIM_PLACEMENTS: &[&str] = crate::ShimPlacement::NAMES;
+const HARDWARE_SOURCES: &[&str] = crate::HardwareSource::NAMES;
 
 const PRIORITY: Kind = Int { min: 1, max: 99 };
 const CORE: Kind = Int { min: 0, max: 4095 };
@@ -245,6 +246,7 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
             ("hlog_interval_s", Leaf(Float)),
             ("stats_interval_s", Leaf(Float)),
             ("startup_timeout_s", Leaf(Float)),
+            ("device_timeout_s", Leaf(Float)),
         ]),
     ),
     (
@@ -257,6 +259,27 @@ pub(crate) const ROOT: &[(&str, Node)] = &[
         ]),
     ),
     ("monitor", Node::Table(&[("foxglove", Leaf(Str))])),
+    (
+        "hardware",
+        Node::Table(&[
+            ("wheel", Leaf(Enum(HARDWARE_SOURCES))),
+            ("vehicle", Leaf(Enum(HARDWARE_SOURCES))),
+            ("wheel_hz", Leaf(Float)),
+            ("vehicle_hz", Leaf(Float)),
+            (
+                "phase_us",
+                Leaf(Int {
+                    min: 0,
+                    max: 10_000_000,
+                }),
+            ),
+            ("wheel_core", Optional(CORE)),
+            ("vehicle_core", Optional(CORE)),
+            ("plant_priority", Leaf(PRIORITY)),
+            ("wheel_command_timeout_s", Leaf(Float)),
+            ("vehicle_command_timeout_s", Leaf(Float)),
+        ]),
+    ),
     (
         "two_mass_pd",
         Node::Table(&[
@@ -569,6 +592,8 @@ mod tests {
         file.bridge.tls_key = Some("k.pem".into());
         file.bridge.core = Some(0);
         file.monitor.foxglove = Some("8765".into());
+        file.hardware.wheel_core = Some(0);
+        file.hardware.vehicle_core = Some(0);
         let table = Table::try_from(&file).unwrap();
         let mut from_file = Vec::new();
         value_keys(&table, "", &mut from_file);
@@ -597,6 +622,7 @@ mod tests {
         all::<crate::RestartPolicy>(RESTART_POLICIES);
         all::<crate::ScenarioKind>(SCENARIOS);
         all::<crate::ShimPlacement>(SHIM_PLACEMENTS);
+        all::<crate::HardwareSource>(HARDWARE_SOURCES);
         all::<ptdpc::PcMode>(PC_MODES);
     }
 

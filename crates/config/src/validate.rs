@@ -117,6 +117,7 @@ pub(crate) fn experiment(
             format!("{why} (expected HOST:PORT or PORT, e.g. \"127.0.0.1:8765\"; got {addr:?})"),
         ));
     }
+    hardware(f, ctx, scenario)?;
     deploy_paths(f, ctx)?;
     let bridge = bridge(&f.bridge, ctx, base_dir)?;
 
@@ -147,6 +148,7 @@ pub(crate) fn experiment(
         runtime: f.runtime.clone(),
         output: f.output.clone(),
         monitor: f.monitor.clone(),
+        hardware: f.hardware.clone(),
         deploy: f.deploy.clone(),
         bridge,
         provenance: Provenance { file, ..provenance },
@@ -319,6 +321,37 @@ fn listen_addr(text: &str) -> std::result::Result<(), &'static str> {
     }
 }
 
+/// `[hardware]`: rates and watchdogs; devices only where the hardware seam
+/// is (the vehicle's sides; the other scenarios' masses are their models).
+fn hardware(f: &File, ctx: &Ctx<'_>, scenario: crate::ScenarioKind) -> Result<()> {
+    let h = &f.hardware;
+    ctx.positive("hardware.wheel_hz", h.wheel_hz)?;
+    ctx.positive("hardware.vehicle_hz", h.vehicle_hz)?;
+    ctx.positive(
+        "hardware.wheel_command_timeout_s",
+        h.wheel_command_timeout_s,
+    )?;
+    ctx.positive(
+        "hardware.vehicle_command_timeout_s",
+        h.vehicle_command_timeout_s,
+    )?;
+    if h.uses_devices() && scenario != crate::ScenarioKind::Vehicle {
+        let key = if h.wheel == crate::HardwareSource::Device {
+            "hardware.wheel"
+        } else {
+            "hardware.vehicle"
+        };
+        return Err(ctx.invalid(
+            key,
+            format!(
+                "\"device\" needs [scenario] kind = \"vehicle\" (got {:?}: its masses are models)",
+                scenario.name()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `[runtime]`: the namespace, timeouts and intervals.
 fn runtime(f: &File, ctx: &Ctx<'_>) -> Result<()> {
     let rt = &f.runtime;
@@ -332,6 +365,7 @@ fn runtime(f: &File, ctx: &Ctx<'_>) -> Result<()> {
     ctx.positive("runtime.feedback_timeout_s", rt.feedback_timeout_s)?;
     ctx.non_negative("runtime.feedback_ramp_s", rt.feedback_ramp_s)?;
     ctx.positive("runtime.command_timeout_s", rt.command_timeout_s)?;
+    ctx.positive("runtime.device_timeout_s", rt.device_timeout_s)?;
     ctx.positive("runtime.heartbeat_hz", rt.heartbeat_hz)?;
     ctx.positive("runtime.hlog_interval_s", rt.hlog_interval_s)?;
     ctx.positive("runtime.stats_interval_s", rt.stats_interval_s)?;

@@ -127,6 +127,9 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
         // Not real-time: its own core setting, else the writer's, away from the loops.
         // (`units` refuses the supervisor.)
         Role::Bridge | Role::Supervisor => (exp.bridge.core.or(r.writer_core), None),
+        // `units` refuses the plants: on an RT box the device is the lab's
+        // own driver, a service of its own.
+        Role::Wheel | Role::Vehicle => (None, None),
     };
     let mut t = String::new();
     let _ = writeln!(t, "# Written by `telepass deploy systemd` from {config}.");
@@ -136,6 +139,7 @@ fn unit(spec: &UnitSpec<'_>, role: Role, roles: &[Role], config: &str) -> String
         Role::Slave => "5 Hz slave (vehicle side)",
         Role::Shim => "delay/loss shim",
         Role::Bridge | Role::Supervisor => "bridge to the other host (Zenoh)",
+        Role::Wheel | Role::Vehicle => "simulated device",
     };
     let _ = writeln!(
         t,

@@ -94,8 +94,9 @@ impl Deployment {
             Role::Master => Some(&self.master),
             Role::Slave => Some(&self.slave),
             Role::Shim => Some(&self.shim),
-            // Neither has stats of its own; a bridge's heartbeats are not shown.
-            Role::Supervisor | Role::Bridge => None,
+            // Neither has stats of its own; a bridge's heartbeats are not
+            // shown; the plants' panels are not drawn yet.
+            Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
         }
     }
 
@@ -104,8 +105,9 @@ impl Deployment {
             Role::Master => Some(&mut self.master),
             Role::Slave => Some(&mut self.slave),
             Role::Shim => Some(&mut self.shim),
-            // Neither has stats of its own; a bridge's heartbeats are not shown.
-            Role::Supervisor | Role::Bridge => None,
+            // Neither has stats of its own; a bridge's heartbeats are not
+            // shown; the plants' panels are not drawn yet.
+            Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
         }
     }
 

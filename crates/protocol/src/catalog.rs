@@ -8,6 +8,10 @@ use core::mem::{align_of, size_of};
 use iceoryx2::prelude::ZeroCopySend;
 use serde::Serialize;
 
+use crate::device::{
+    DeviceKind, DeviceStatusSample, VehicleCommandSample, VehicleStateSample, WheelCommandSample,
+    WheelStateSample,
+};
 use crate::frame::TelemetryFrame;
 use crate::ipc::{ProtocolError, namespace_prefix};
 use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatsSample, StatusSample};
@@ -83,6 +87,18 @@ pub fn catalog(namespace: &str) -> Result<Catalog, ProtocolError> {
         SERVICE_TELEMETRY,
         "every process's writer thread → live viewers (this host only)",
     ));
+    for kind in DeviceKind::ALL {
+        let [(st, st_dir, _), (cmd, cmd_dir, _), (status, status_dir, _)] = kind.services();
+        services.push(match kind {
+            DeviceKind::Wheel => entry::<WheelStateSample>(namespace, st, st_dir),
+            DeviceKind::Vehicle => entry::<VehicleStateSample>(namespace, st, st_dir),
+        });
+        services.push(match kind {
+            DeviceKind::Wheel => entry::<WheelCommandSample>(namespace, cmd, cmd_dir),
+            DeviceKind::Vehicle => entry::<VehicleCommandSample>(namespace, cmd, cmd_dir),
+        });
+        services.push(entry::<DeviceStatusSample>(namespace, status, status_dir));
+    }
     Ok(Catalog {
         namespace: namespace.to_string(),
         prefix,
@@ -98,7 +114,7 @@ mod tests {
     fn lists_every_service_with_its_type() {
         let c = catalog("demo").unwrap();
         assert_eq!(c.prefix, namespace_prefix("demo").unwrap());
-        assert_eq!(c.services.len(), Hop::ALL.len() + 4);
+        assert_eq!(c.services.len(), Hop::ALL.len() + 4 + 6);
         let m2s = &c.services[0];
         assert_eq!(m2s.name, "demo/command/master_to_shim");
         assert_eq!(m2s.type_name, "telepass::CommandSample::v1");
@@ -111,6 +127,13 @@ mod tests {
         assert!(c.services.iter().any(|s| s.name == "demo/telemetry"
             && s.type_name == "telepass::TelemetryFrame::v1"
             && s.size == 4096));
+        assert!(
+            c.services
+                .iter()
+                .any(|s| s.name == "demo/device/wheel/state"
+                    && s.type_name == "telepass::WheelStateSample::v1"
+                    && s.size == 56)
+        );
         assert!(catalog("").is_err());
     }
 }

@@ -5,6 +5,10 @@
 
 use core::fmt::Write as _;
 
+use crate::device::{
+    DeviceKind, DeviceStatusSample, VehicleCommandSample, VehicleStateSample, WheelCommandSample,
+    WheelStateSample,
+};
 use crate::frame::TelemetryFrame;
 use crate::layout::write_table;
 use crate::samples::{CommandSample, ControlSample, FeedbackSample, StatsSample, StatusSample};
@@ -49,8 +53,12 @@ pub fn layout_markdown() -> String {
     );
     let _ = writeln!(
         out,
-        "| `{SERVICE_TELEMETRY}` | every process's writer thread → live viewers (not carried by a bridge) | `TelemetryFrame` |\n"
+        "| `{SERVICE_TELEMETRY}` | every process's writer thread → live viewers (not carried by a bridge) | `TelemetryFrame` |"
     );
+    for (service, direction, payload) in DeviceKind::ALL.iter().flat_map(|k| k.services()) {
+        let _ = writeln!(out, "| `{service}` | {direction} | `{payload}` |");
+    }
+    out.push('\n');
     out.push_str("## Payloads\n\n");
     write_table::<CommandSample>(&mut out, "CommandSample");
     write_table::<FeedbackSample>(&mut out, "FeedbackSample");
@@ -58,6 +66,11 @@ pub fn layout_markdown() -> String {
     write_table::<ControlSample>(&mut out, "ControlSample");
     write_table::<StatsSample>(&mut out, "StatsSample");
     write_table::<TelemetryFrame>(&mut out, "TelemetryFrame");
+    write_table::<WheelStateSample>(&mut out, "WheelStateSample");
+    write_table::<WheelCommandSample>(&mut out, "WheelCommandSample");
+    write_table::<VehicleStateSample>(&mut out, "VehicleStateSample");
+    write_table::<VehicleCommandSample>(&mut out, "VehicleCommandSample");
+    write_table::<DeviceStatusSample>(&mut out, "DeviceStatusSample");
     out
 }
 

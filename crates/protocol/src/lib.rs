@@ -16,6 +16,8 @@
 //! - [`layout`]: field tables; [`layout_doc`]: the `LAYOUT.md` generator.
 //! - [`frame`]: `TelemetryFrame`, the writer threads' JSON frames for live
 //!   viewers.
+//! - [`device`]: the device protocol (a wheel's and a vehicle's state,
+//!   command and status services, their lifecycle and validation).
 //! - [`counters`]: a process's live counters, typed, and their flat names
 //!   in files.
 //! - [`clock`]: which CLOCK_MONOTONIC a start command was issued on, and
@@ -26,6 +28,7 @@ pub mod catalog;
 pub mod cleanup;
 pub mod clock;
 pub mod counters;
+pub mod device;
 pub mod frame;
 pub mod ipc;
 pub mod layout;
@@ -40,6 +43,10 @@ pub use cleanup::{
     NamespaceCleanup, TestNamespace, cleanup_namespace, listed_nodes, namespace_leftovers,
 };
 pub use counters::{CounterName, Counters, LinkCounts, PerHop, RxCounts, RxSlot};
+pub use device::{
+    DeviceKind, DeviceLimits, DeviceStatusSample, DeviceValidator, Lifecycle, VehicleCommandSample,
+    VehicleStateSample, WheelCommandSample, WheelStateSample,
+};
 pub use frame::{FRAME_BYTES, FrameKind, TelemetryFrame, split_message};
 pub use ipc::{
     CleanupReport, DATA_BUFFER, ProtocolError, PubSubService, ServiceQos, cleanup_dead_nodes,

@@ -79,7 +79,7 @@ wire_struct! {
         cycle: u64 ["count"],
         /// OS process id of the publisher.
         pid: u32 ["-"],
-        /// 1 master, 2 slave, 3 shim, 4 supervisor.
+        /// 1 master, 2 slave, 3 shim, 4 supervisor, 5 bridge, 6 wheel plant, 7 vehicle plant.
         role: u32 ["enum"],
         /// 0 starting, 1 ready, 2 running, 3 safe_state, 4 stopping, 5 done.
         state: u32 ["enum"],
@@ -311,6 +311,8 @@ macro_rules! wire_enum {
     };
 }
 
+pub(crate) use wire_enum;
+
 wire_enum! {
     /// `pc_mode` on the wire: `ptdpc::PcMode` as a `u32` (the one place they map).
     WirePcMode { Off = 0 => "off", Ptdpc = 1 => "ptdpc", Tdpa = 2 => "tdpa" }
@@ -341,6 +343,10 @@ wire_enum! {
         Shim = 3 => "shim",
         Supervisor = 4 => "supervisor",
         Bridge = 5 => "bridge",
+        /// `telepass plant --role wheel`: the simulated wheel as a device.
+        Wheel = 6 => "wheel",
+        /// `telepass plant --role vehicle`: the simulated vehicle as a device.
+        Vehicle = 7 => "vehicle",
     }
 }
 impl Role {

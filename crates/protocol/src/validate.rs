@@ -46,6 +46,10 @@ pub enum Reject {
     Duplicate { seq: u64 },
     #[error("unknown passivity mode")]
     BadMode,
+    /// A device's own clock did not advance (counted with `seq_backwards`:
+    /// both say the stream went backwards).
+    #[error("device stamp went backwards: got {got} ns, last accepted {last} ns")]
+    StampBackwards { got: u64, last: u64 },
 }
 
 /// Rejections per reason.
@@ -63,7 +67,7 @@ impl RejectCounts {
         let c = match r {
             Reject::NonFinite { .. } => &mut self.non_finite,
             Reject::OutOfRange { .. } => &mut self.out_of_range,
-            Reject::SeqBackwards { .. } => &mut self.seq_backwards,
+            Reject::SeqBackwards { .. } | Reject::StampBackwards { .. } => &mut self.seq_backwards,
             Reject::Duplicate { .. } => &mut self.duplicate,
             Reject::BadMode => &mut self.bad_mode,
         };
@@ -100,7 +104,7 @@ fn finite(v: f64, field: &'static str) -> Result<(), Reject> {
     }
 }
 
-fn within(v: f64, max_abs: f64, field: &'static str) -> Result<(), Reject> {
+pub(crate) fn within(v: f64, max_abs: f64, field: &'static str) -> Result<(), Reject> {
     finite(v, field)?;
     if v.abs() <= max_abs {
         Ok(())
@@ -176,7 +180,7 @@ impl Validator {
         self.conclude(s.seq, r)
     }
 
-    fn sequence(&self, seq: u64) -> Result<(), Reject> {
+    pub(crate) fn sequence(&self, seq: u64) -> Result<(), Reject> {
         match self.last_seq {
             Some(last) if seq == last => Err(Reject::Duplicate { seq }),
             Some(last) if seq < last => Err(Reject::SeqBackwards { got: seq, last }),
@@ -184,7 +188,7 @@ impl Validator {
         }
     }
 
-    fn conclude(&mut self, seq: u64, r: Result<(), Reject>) -> Result<(), Reject> {
+    pub(crate) fn conclude(&mut self, seq: u64, r: Result<(), Reject>) -> Result<(), Reject> {
         match &r {
             Ok(()) => {
                 self.last_seq = Some(seq);

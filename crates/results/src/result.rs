@@ -174,6 +174,54 @@ pub struct ProcessResult {
     /// The process's recording (`--record`), if it made one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingEnd>,
+    /// A side on `[hardware] ... = "device"`: what it received from its
+    /// device and sent to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device: Option<DeviceRecord>,
+    /// `telepass plant`: the simulated device's own account.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantRecord>,
+}
+
+/// A side's account of its device (`{ns}/device/{kind}/...`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DeviceRecord {
+    pub device: protocol::DeviceKind,
+    /// State samples taken from the service.
+    pub states_received: u64,
+    pub states_accepted: u64,
+    /// Of the received, rejected per reason (never used).
+    pub rejected: telemetry::hops::Rejects,
+    pub receive_errors: u64,
+    pub commands_sent: u64,
+    pub send_errors: u64,
+    /// Steps without a valid state newer than `runtime.device_timeout_s`
+    /// (the side's safe state), and how often it entered it.
+    pub stale_steps: u64,
+    pub stale_trips: u64,
+    /// The driver's pids seen in its status, in order (a restart adds one).
+    pub driver_pids: Vec<u32>,
+    /// From the activation request to the device's `active` heartbeat.
+    pub activation_s: f64,
+}
+
+/// A plant's account: commands it took and refused, its own watchdog, and
+/// sensing → actuation (its state's stamp → the command computed from it
+/// received), all on its own clock.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantRecord {
+    pub device: protocol::DeviceKind,
+    pub states_sent: u64,
+    pub commands_received: u64,
+    pub commands_accepted: u64,
+    pub rejected: telemetry::hops::Rejects,
+    /// Lifecycle requests (`seq` 0) taken.
+    pub requests: u64,
+    /// Times its command watchdog put the hardware safe (no torque; hold, stop).
+    pub watchdog_trips: u64,
+    /// Cycles it spent safe while active.
+    pub safe_cycles: u64,
+    pub sense_to_actuate: HistDump,
 }
 
 /// A finished recording.

@@ -119,6 +119,7 @@ impl Ctl {
         opts: &ProcessOpts,
         deploy: &config::Deploy,
         timeout_s: f64,
+        idle: &mut dyn FnMut(u64),
     ) -> Result<(Start, Option<Pub<ControlSample>>), RuntimeError> {
         let default_duration_ns = (opts.duration_s.max(0.0) * 1e9) as u64;
         let peers = if opts.start_now {
@@ -141,6 +142,7 @@ impl Ctl {
                 return Err(RuntimeError::Interrupted);
             }
             let now = rt::now_ns();
+            idle(now);
             if now >= self.next_ns {
                 self.publish_beat(&Beat {
                     t_ns: now,
@@ -269,7 +271,7 @@ fn role_index(role: u32) -> Option<usize> {
         Role::Master => Some(0),
         Role::Slave => Some(1),
         Role::Shim => Some(2),
-        Role::Supervisor | Role::Bridge => None,
+        Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
     }
 }
 

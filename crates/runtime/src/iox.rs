@@ -99,12 +99,7 @@ pub fn inbox<T: Debug + ZeroCopySend + Copy + 'static>(
     namespace: &str,
     hop: Hop,
 ) -> Result<IoxInbox<T>, RuntimeError> {
-    Ok(IoxInbox(open_subscriber(
-        node,
-        namespace,
-        hop.service(),
-        &ServiceQos::DATA,
-    )?))
+    inbox_of(node, namespace, hop.service(), &ServiceQos::DATA)
 }
 
 /// The publisher of `hop` in `namespace`.
@@ -113,9 +108,30 @@ pub fn outbox<T: Debug + ZeroCopySend + Copy + 'static>(
     namespace: &str,
     hop: Hop,
 ) -> Result<IoxOutbox<T>, RuntimeError> {
+    outbox_of(node, namespace, hop.service(), &ServiceQos::DATA)
+}
+
+/// The subscriber of any `service` in `namespace` (the device protocol's).
+pub fn inbox_of<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<ipc::Service>,
+    namespace: &str,
+    service: &str,
+    qos: &ServiceQos,
+) -> Result<IoxInbox<T>, RuntimeError> {
+    Ok(IoxInbox(open_subscriber(node, namespace, service, qos)?))
+}
+
+/// The publisher of any `service` in `namespace`, waking a bridge that
+/// carries it.
+pub fn outbox_of<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<ipc::Service>,
+    namespace: &str,
+    service: &str,
+    qos: &ServiceQos,
+) -> Result<IoxOutbox<T>, RuntimeError> {
     Ok(IoxOutbox(
-        open_publisher(node, namespace, hop.service(), &ServiceQos::DATA)?,
-        Wake::open(node, namespace, hop.service()),
+        open_publisher(node, namespace, service, qos)?,
+        Wake::open(node, namespace, service),
     ))
 }
 

@@ -18,17 +18,21 @@
 //! - [`control`]: heartbeats, start and stop ([`bridge_watch`]: when the
 //!   bridges of a two-host deployment let it start);
 //! - [`process_loop`]: the loop;
-//! - [`codec`], [`side`], [`shim`]: what the roles do in it;
+//! - [`codec`], [`side`], [`shim`]: what the roles do in it; [`device`]:
+//!   a side's hardware as a device process; [`plant`]: the simulated
+//!   hardware served as one;
 //! - [`process`]: a whole process over iceoryx2.
 
 pub mod bridge_watch;
 pub mod codec;
 pub mod control;
+pub mod device;
 mod error;
 pub mod iox;
 pub mod lanes;
 pub mod mem;
 mod opts;
+pub mod plant;
 pub mod port;
 pub mod process;
 pub mod process_loop;
@@ -42,4 +46,4 @@ pub mod writer;
 
 pub use error::RuntimeError;
 pub use opts::ProcessOpts;
-pub use process::{period_ns, run_shim, run_side};
+pub use process::{IoxNode, period_ns, run_plant, run_shim, run_side};

@@ -7,7 +7,10 @@
 
 use crate::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use config::Experiment;
-use protocol::{CommandSample, FeedbackSample, Hop, ProcState, Role, TelemetryFrame};
+use protocol::{
+    CommandSample, DeviceKind, DeviceStatusSample, FeedbackSample, Hop, ProcState, Role,
+    TelemetryFrame,
+};
 use recording::{Recorder, RecordingMeta};
 use results::files::{result_path, write_json_atomic};
 use results::result::{ProcessResult, RowsRecord, RtRecord};
@@ -24,12 +27,15 @@ use teleop::Device;
 
 use crate::codec::{FromWire, ToWire, wire_mode};
 use crate::control::{Beat, Control, Ctl, Start};
+use crate::device::HardwareIo;
 use crate::iox::{self, IoxInbox, IoxOutbox};
+use crate::plant::{Plant, PlantPorts, VehiclePlant, WheelPlant};
 use crate::process_loop::{self, LoopEnd, LoopSpec, Schedule, Work};
 use crate::shim::{LinkDirection, Shim};
 use crate::side::{Side, SidePorts};
 use crate::{ProcessOpts, RuntimeError};
 use rt::signals;
+use std::time::Duration;
 
 /// How long before a release the shim stops sleeping and spins. Timer
 /// wake-ups on a stock kernel in a VM land 15-100 µs late (p50-p99);
@@ -100,6 +106,15 @@ pub fn schedule_for(role: Role, exp: &Experiment) -> Result<Schedule, RuntimeErr
                 step_every: step / tick,
             }
         }
+        Role::Wheel | Role::Vehicle => Schedule {
+            tick_ns: period_ns(if role == Role::Wheel {
+                exp.hardware.wheel_hz
+            } else {
+                exp.hardware.vehicle_hz
+            })?,
+            phase_ns: exp.hardware.phase_us.saturating_mul(1_000),
+            step_every: 1,
+        },
         Role::Shim | Role::Supervisor | Role::Bridge => Schedule {
             tick_ns: r.shim_poll_us.saturating_mul(1_000).max(1),
             phase_ns: offset,
@@ -128,17 +143,22 @@ pub fn loop_spec(
     })
 }
 
+/// The process's iceoryx2 node, for what a side builds its device on.
+pub type IoxNode = iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>;
+
 /// Runs a side process (`role` master or slave) over any device. The
 /// runtime knows no scenario: the caller picks the device (the CLI does,
-/// from the config's `[scenario] kind`, through `teleop::with_scenario!`).
+/// from the config's `[scenario] kind` and `[hardware]`, through
+/// `teleop::with_scenario!`) and builds it on the process's node (a device
+/// process's ports live there).
 pub fn run_side<D>(
     exp: &Experiment,
     opts: &ProcessOpts,
     role: Role,
-    dev: D,
+    make: impl FnOnce(&IoxNode) -> Result<D, RuntimeError>,
 ) -> Result<ProcessResult, RuntimeError>
 where
-    D: Device,
+    D: Device + HardwareIo,
     D::In: FromWire,
     D::Out: ToWire,
     D::Row: Serialize + Send + teleop::Probes + 'static,
@@ -167,6 +187,11 @@ where
     } else {
         (None, None)
     };
+    let mut dev = make(&shell.node)?;
+    // Before `Ready`: the run starts only with the hardware active.
+    dev.activate(Duration::from_secs_f64(
+        exp.runtime.startup_timeout_s.max(0.0),
+    ))?;
     let mut work = Side::new(dev, ports, wire_mode(opts.pc), e2e, producer)?;
     // Tapped always: for the recording, if any, and for live viewers.
     let taps = vec![
@@ -178,8 +203,11 @@ where
         None => None,
     };
     let spec = loop_spec(role, exp, opts)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, drain, (recording, taps))?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, drain, (recording, taps));
+    work.device_mut().deactivate();
+    let ran = ran?;
     let mut result = ran.result(&shell, opts, &spec);
+    result.device = work.device().hardware_record();
     result.rx = vec![work.rx.dump()];
     result.tx = vec![work.tx.stats.clone()];
     result.e2e = Some(work.e2e_dump());
@@ -282,6 +310,81 @@ pub fn run_shim(exp: &Experiment, opts: &ProcessOpts) -> Result<ProcessResult, R
     write_results(opts, &result, &seqs)?;
     shell.close(opts);
     Ok(result)
+}
+
+/// Runs `telepass plant --role wheel|vehicle`: the simulated device of
+/// `exp` on the device protocol in `opts.namespace`, for the run it is
+/// started with (`opts.run_id`) or, by hand, for the next start command.
+pub fn run_plant(
+    exp: &Experiment,
+    opts: &ProcessOpts,
+    kind: DeviceKind,
+) -> Result<ProcessResult, RuntimeError> {
+    let role = kind.plant_role();
+    let mut shell = Shell::open(role, exp, opts)?;
+    let spec = loop_spec(role, exp, opts)?;
+    let h = &exp.hardware;
+    let result = match kind {
+        DeviceKind::Wheel => {
+            let model = WheelPlant::new(teleop::hardware::SimWheel::new(exp)?);
+            let ports = plant_ports(&shell.node, opts, kind)?;
+            let mut work = Plant::new(model, ports, h.wheel_command_timeout_s)?;
+            finish_plant(&mut shell, exp, opts, &spec, &mut work, |w| w.record())?
+        }
+        DeviceKind::Vehicle => {
+            let model = VehiclePlant::new(teleop::hardware::SimVehicle::new(exp)?);
+            let ports = plant_ports(&shell.node, opts, kind)?;
+            let mut work = Plant::new(model, ports, h.vehicle_command_timeout_s)?;
+            finish_plant(&mut shell, exp, opts, &spec, &mut work, |w| w.record())?
+        }
+    };
+    shell.close(opts);
+    Ok(result)
+}
+
+fn finish_plant<W: Work>(
+    shell: &mut Shell,
+    exp: &Experiment,
+    opts: &ProcessOpts,
+    spec: &LoopSpec,
+    work: &mut W,
+    record: impl Fn(&W) -> results::result::PlantRecord,
+) -> Result<ProcessResult, RuntimeError> {
+    let ran = shell.execute(exp, opts, spec, work, None, (None, Vec::new()))?;
+    let mut result = ran.result(shell, opts, spec);
+    result.plant = Some(record(work));
+    let seqs = SeqFile {
+        role: shell.role,
+        incarnation: opts.incarnation,
+        pid: std::process::id(),
+        tx: Vec::new(),
+        rx: Vec::new(),
+        link: Vec::new(),
+        live: Some(ran.writer.live.clone()),
+    };
+    write_results(opts, &result, &seqs)?;
+    Ok(result)
+}
+
+type IoxPlantPorts<C, S> = PlantPorts<IoxInbox<C>, IoxOutbox<S>, IoxOutbox<DeviceStatusSample>>;
+
+fn plant_ports<C, S>(
+    node: &IoxNode,
+    opts: &ProcessOpts,
+    kind: DeviceKind,
+) -> Result<IoxPlantPorts<C, S>, RuntimeError>
+where
+    C: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
+    S: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
+{
+    use crate::iox::{inbox_of, outbox_of};
+    use protocol::ServiceQos;
+    let ns = opts.namespace.as_str();
+    Ok(PlantPorts {
+        command: inbox_of(node, ns, kind.command_service(), &ServiceQos::DATA)?,
+        state: outbox_of(node, ns, kind.state_service(), &ServiceQos::DATA)?,
+        status: outbox_of(node, ns, kind.status_service(), &ServiceQos::STATUS)?,
+    })
 }
 
 fn write_results(
@@ -415,6 +518,7 @@ impl Shell {
             opts,
             &exp.deploy,
             exp.runtime.startup_timeout_s,
+            &mut |now| work.before_start(now),
         )?;
         let wall_start = wall_time_of(start.start_at_ns);
         writer.started(start.start_at_ns);
@@ -486,6 +590,8 @@ impl Ran {
             watchdog_trips: 0,
             wall_start_unix_s: self.wall_start_unix_s,
             recording: self.writer.recording.clone(),
+            device: None,
+            plant: None,
         }
     }
 
@@ -588,6 +694,14 @@ fn apply_rt(role: Role, exp: &Experiment) -> (RtRecord, Option<CpuDmaLatency>) {
         Role::Master => (r.master_core, r.master_priority),
         Role::Slave => (r.slave_core, r.slave_priority),
         Role::Shim | Role::Supervisor | Role::Bridge => (r.shim_core, r.shim_priority),
+        Role::Wheel => (
+            exp.hardware.wheel_core.or(r.shim_core),
+            exp.hardware.plant_priority,
+        ),
+        Role::Vehicle => (
+            exp.hardware.vehicle_core.or(r.slave_core),
+            exp.hardware.plant_priority,
+        ),
     };
     let req = RtRequest {
         core,

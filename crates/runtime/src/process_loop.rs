@@ -92,6 +92,11 @@ pub struct Ctx<'a, C> {
 
 /// What a role does inside the loop.
 pub trait Work {
+    /// While the process waits for the start (about every millisecond, not
+    /// real-time): a device answers lifecycle requests here.
+    fn before_start(&mut self, now_ns: u64) {
+        let _ = now_ns;
+    }
     /// Before the first wake: samples already queued (a restarted process
     /// joining a run in progress) waited for the process, not for IPC; take
     /// them without measuring their latency.

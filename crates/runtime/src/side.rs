@@ -13,6 +13,7 @@ use teleop::Device;
 use crate::RuntimeError;
 use crate::codec::{FromWire, ToWire};
 use crate::control::Start;
+use crate::device::HardwareIo;
 use crate::lanes::{RxLane, TxLane};
 use crate::port::{Inbox, Outbox};
 use crate::process_loop::{Ctx, Work};
@@ -105,6 +106,10 @@ where
         &self.dev
     }
 
+    pub fn device_mut(&mut self) -> &mut D {
+        &mut self.dev
+    }
+
     pub fn e2e_dump(&self) -> HistDump {
         HistDump::of(self.e2e.cum())
     }
@@ -122,7 +127,7 @@ where
 
 impl<D, I, O> Work for Side<D, I, O>
 where
-    D: Device,
+    D: Device + HardwareIo,
     D::In: FromWire,
     D::Out: ToWire,
     I: Inbox<RxOf<D>>,
@@ -188,7 +193,7 @@ where
     }
 
     fn rejected(&self) -> u64 {
-        self.rx.rejected()
+        self.rx.rejected() + self.dev.hardware_rejected()
     }
 
     #[inline]
@@ -206,5 +211,6 @@ where
     fn connect(&mut self) {
         self.rx.connect();
         self.tx.connect::<TxOf<D>>();
+        self.dev.connect_hardware();
     }
 }

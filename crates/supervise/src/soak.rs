@@ -62,6 +62,8 @@ pub struct SoakOpts {
     pub rss_tolerance_kib: u64,
     /// Record the soak into this MCAP file.
     pub record: Option<PathBuf>,
+    /// Hardware in the loop (`telepass soak --hil`): see `SupervisorOpts::hil`.
+    pub hil: bool,
 }
 
 /// A value per loop process, keyed by role name in `soak.json`.
@@ -87,7 +89,7 @@ impl<T> PerRole<T> {
             Role::Master => Some(&self.master),
             Role::Slave => Some(&self.slave),
             Role::Shim => Some(&self.shim),
-            Role::Supervisor | Role::Bridge => None,
+            Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
         }
     }
 
@@ -180,6 +182,7 @@ fn run_as<S: Scenario>(
         duration_s: opts.duration_s,
         live_interval_s: Some(opts.interval_s),
         record: opts.record.is_some(),
+        hil: opts.hil,
     };
     let began = Instant::now();
     let done = AtomicBool::new(false);

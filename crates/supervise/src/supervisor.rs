@@ -41,6 +41,10 @@ pub struct SupervisorOpts {
     /// Every child records into `<result dir>/<role>-<incarnation>.mcap`
     /// ([`crate::recordings`] merges them).
     pub record: bool,
+    /// Hardware in the loop: the wheel and the vehicle are `telepass
+    /// plant` processes of their own, started first, and the sides drive
+    /// them over the device protocol (`--hil`).
+    pub hil: bool,
 }
 
 /// Lead time of the common start after the last readiness heartbeat.
@@ -202,8 +206,15 @@ impl Spawner<'_> {
         let log = dir.join(format!("{}-{incarnation}.log", role.name()));
         let out = std::fs::File::create(&log).map_err(|e| SuperviseError::io(&log, e))?;
         let mut cmd = Command::new(&opts.exe);
-        cmd.arg(role.name())
-            .args(["--pc", self.mode.name()])
+        if matches!(role, Role::Wheel | Role::Vehicle) {
+            cmd.args(["plant", "--role", role.name()]);
+        } else {
+            cmd.arg(role.name());
+        }
+        if opts.hil && matches!(role, Role::Master | Role::Slave) {
+            cmd.arg("--hil");
+        }
+        cmd.args(["--pc", self.mode.name()])
             .args(["--namespace", &opts.namespace])
             .args(["--run-id", &self.run_id.to_string()])
             .arg("--result-dir")
@@ -218,7 +229,8 @@ impl Spawner<'_> {
         if let Some(s) = opts.live_interval_s {
             cmd.args(["--live-interval", &format!("{s}s")]);
         }
-        if opts.record {
+        // A plant records nothing yet: its samples are in the sides' rows.
+        if opts.record && !matches!(role, Role::Wheel | Role::Vehicle) {
             cmd.arg("--record")
                 .arg(results::result_path(dir, role, incarnation, "mcap"));
         }
@@ -229,10 +241,17 @@ impl Spawner<'_> {
     }
 
     /// The first incarnation of every process, in [`Role::PROCESSES`]
-    /// order; when one cannot start, those already started are killed.
+    /// order after the plants (`--hil`: the sides activate them before
+    /// they are ready); when one cannot start, those already started are
+    /// killed.
     fn spawn_all(&self) -> Result<Vec<Proc>, SuperviseError> {
         let mut procs = Vec::new();
-        for role in Role::PROCESSES {
+        let plants: &[Role] = if self.opts.hil {
+            &[Role::Wheel, Role::Vehicle]
+        } else {
+            &[]
+        };
+        for &role in plants.iter().chain(Role::PROCESSES.iter()) {
             let child = match self.spawn(role, 0) {
                 Ok(c) => c,
                 Err(e) => {

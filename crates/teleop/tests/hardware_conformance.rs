@@ -42,18 +42,18 @@ fn wheel_suite<W: WheelHardware>(make: impl Fn() -> W, spec: &WheelSpec) {
     let dt = spec.dt_s;
     let steps = |w: &mut W, torque: f64, n: usize| {
         for k in 0..n {
-            let r = w.read(k as f64 * dt, dt);
+            let r = w.read(k as f64 * dt, dt).unwrap();
             assert!(finite_wheel(&r), "read {r:?}");
             let applied = w.write(torque, dt);
             assert!(applied.abs() <= spec.torque_limit_nm, "applied {applied}");
         }
-        w.read(n as f64 * dt, dt).v_rad_s
+        w.read(n as f64 * dt, dt).unwrap().v_rad_s
     };
 
     // Zero torque from rest stays at rest.
     let mut w = make();
     for k in 0..1000 {
-        let r = w.read(k as f64 * dt, dt);
+        let r = w.read(k as f64 * dt, dt).unwrap();
         assert_eq!((r.x_rad, r.v_rad_s), (0.0, 0.0), "moved at step {k}");
         assert_eq!(w.write(0.0, dt), 0.0);
     }
@@ -65,7 +65,7 @@ fn wheel_suite<W: WheelHardware>(make: impl Fn() -> W, spec: &WheelSpec) {
 
     // Beyond the limit, the motor applies the limit.
     let mut w = make();
-    w.read(0.0, dt);
+    w.read(0.0, dt).unwrap();
     assert_eq!(
         w.write(10.0 * spec.torque_limit_nm, dt),
         spec.torque_limit_nm
@@ -75,7 +75,7 @@ fn wheel_suite<W: WheelHardware>(make: impl Fn() -> W, spec: &WheelSpec) {
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let mut w = make();
         for k in 0..100 {
-            let r = w.read(k as f64 * dt, dt);
+            let r = w.read(k as f64 * dt, dt).unwrap();
             assert!(finite_wheel(&r), "{bad}: read {r:?}");
             assert_eq!((r.x_rad, r.v_rad_s), (0.0, 0.0), "{bad} moved the wheel");
             assert!(w.write(bad, dt).is_finite());
@@ -87,10 +87,10 @@ fn wheel_suite<W: WheelHardware>(make: impl Fn() -> W, spec: &WheelSpec) {
 fn vehicle_suite<V: VehicleHardware>(make: impl Fn() -> V, spec: &VehicleSpec) {
     let dt = spec.dt_s;
     let run = |v: &mut V, steer: f64, speed: f64, from: usize, n: usize| {
-        let mut prev = v.read(from as f64 * dt);
+        let mut prev = v.read(from as f64 * dt).unwrap();
         for k in from + 1..=from + n {
             v.write(steer, speed);
-            let r = v.read(k as f64 * dt);
+            let r = v.read(k as f64 * dt).unwrap();
             assert!(finite_vehicle(&r), "read {r:?}");
             assert!(r.x_a_rad.abs() <= spec.limit_rad, "angle {}", r.x_a_rad);
             let tol = spec.rate_limit_rad_s * 1e-9;
@@ -109,7 +109,7 @@ fn vehicle_suite<V: VehicleHardware>(make: impl Fn() -> V, spec: &VehicleSpec) {
         prev
     };
 
-    let first = make().read(0.0);
+    let first = make().read(0.0).unwrap();
     assert!(finite_vehicle(&first), "read {first:?}");
 
     // A setpoint beyond the mechanical limit ends at the limit, at the
@@ -194,7 +194,7 @@ fn sim_wheel_reports_the_operators_torque() {
     let dt = exp.master_dt_s();
     let torques: Vec<f64> = (0..500)
         .map(|k| {
-            let r = w.read(k as f64 * dt, dt);
+            let r = w.read(k as f64 * dt, dt).unwrap();
             w.write(0.0, dt);
             r.human_torque_nm.unwrap()
         })
@@ -202,15 +202,32 @@ fn sim_wheel_reports_the_operators_torque() {
     assert!(torques.iter().any(|t| *t != 0.0));
 }
 
-/// Records what a side writes: the side's half of the contract.
+/// Records what a side writes (the side's half of the contract), and
+/// gives no reading on the reads numbered in `dead` (from 1), as a device
+/// that stopped would.
 struct Recording<H> {
     inner: H,
     writes: Vec<(f64, f64)>,
+    reads: usize,
+    dead: std::ops::Range<usize>,
+}
+
+impl<H> Recording<H> {
+    fn new(inner: H) -> Self {
+        Self {
+            inner,
+            writes: Vec::new(),
+            reads: 0,
+            dead: 0..0,
+        }
+    }
 }
 
 impl<W: WheelHardware> WheelHardware for Recording<W> {
-    fn read(&mut self, t_s: f64, dt_s: f64) -> WheelReading {
-        self.inner.read(t_s, dt_s)
+    fn read(&mut self, t_s: f64, dt_s: f64) -> Option<WheelReading> {
+        let r = self.inner.read(t_s, dt_s);
+        self.reads += 1;
+        r.filter(|_| !self.dead.contains(&self.reads))
     }
     fn write(&mut self, motor_torque_nm: f64, dt_s: f64) -> f64 {
         self.writes.push((motor_torque_nm, dt_s));
@@ -219,8 +236,10 @@ impl<W: WheelHardware> WheelHardware for Recording<W> {
 }
 
 impl<V: VehicleHardware> VehicleHardware for Recording<V> {
-    fn read(&mut self, t_s: f64) -> VehicleReading {
-        self.inner.read(t_s)
+    fn read(&mut self, t_s: f64) -> Option<VehicleReading> {
+        let r = self.inner.read(t_s);
+        self.reads += 1;
+        r.filter(|_| !self.dead.contains(&self.reads))
     }
     fn write(&mut self, steering_rad: f64, speed_m_s: f64) {
         self.writes.push((steering_rad, speed_m_s));
@@ -233,10 +252,7 @@ impl<V: VehicleHardware> VehicleHardware for Recording<V> {
 #[test]
 fn slave_writes_validated_setpoints() {
     let exp = Experiment::embedded("paper").unwrap();
-    let hw = Recording {
-        inner: SimVehicle::new(&exp).unwrap(),
-        writes: Vec::new(),
-    };
+    let hw = Recording::new(SimVehicle::new(&exp).unwrap());
     let mut side = SlaveSide::with_hardware(hw, &exp, PcMode::Ptdpc).unwrap();
     let dt = exp.slave_dt_s();
     let far = CommandIn {
@@ -263,10 +279,7 @@ fn slave_writes_validated_setpoints() {
 #[test]
 fn master_writes_one_finite_torque_per_step() {
     let exp = Experiment::embedded("paper").unwrap();
-    let hw = Recording {
-        inner: SimWheel::new(&exp).unwrap(),
-        writes: Vec::new(),
-    };
+    let hw = Recording::new(SimWheel::new(&exp).unwrap());
     let mut side = MasterSide::with_hardware(hw, &exp, PcMode::Ptdpc).unwrap();
     let dt = exp.master_dt_s();
     let fb = teleop::FeedbackIn {
@@ -280,4 +293,63 @@ fn master_writes_one_finite_torque_per_step() {
     assert_eq!(writes.len(), 1000);
     assert!(writes.iter().all(|(t, d)| t.is_finite() && *d == dt));
     assert!(writes.iter().any(|(t, _)| *t != 0.0));
+}
+
+/// A wheel that gives no reading: no torque for as long, the row says so
+/// (bit 1), the command holds the last angle at rest and flags the safe
+/// state; the first reading after ends it.
+#[test]
+fn master_without_a_wheel_reading_applies_no_torque_and_holds() {
+    let exp = Experiment::embedded("paper").unwrap();
+    let mut hw = Recording::new(SimWheel::new(&exp).unwrap());
+    hw.dead = 501..701;
+    let mut side = MasterSide::with_hardware(hw, &exp, PcMode::Ptdpc).unwrap();
+    let dt = exp.master_dt_s();
+    let fb = teleop::FeedbackIn {
+        f_s_lbf: 200.0,
+        ..teleop::FeedbackIn::default()
+    };
+    let steps: Vec<_> = (0..1000)
+        .map(|k| side.step(k as f64 * dt, dt, Some(&fb)))
+        .collect();
+    let (last_live, _) = steps[499];
+    for (k, (row, out)) in steps.iter().enumerate().take(700).skip(500) {
+        assert_eq!(row.watchdog, teleop::hardware::DEVICE_STALE, "step {k}");
+        assert_eq!(side.hardware().writes[k].0, 0.0, "torque at step {k}");
+        assert_eq!((out.x_m_rad, out.v_m_rad_s), (last_live.x_m_rad, 0.0));
+        assert!(out.watchdog, "the command flags the safe state");
+    }
+    let (after, out) = steps[700];
+    assert_eq!(after.watchdog, 0);
+    assert!(!out.watchdog);
+    assert!(side.hardware().writes[700].0 != 0.0, "feedback again");
+}
+
+/// A vehicle that gives no reading: hold the steering, stop, report no
+/// force and flag the safe state.
+#[test]
+fn slave_without_a_vehicle_reading_holds_and_stops() {
+    let exp = Experiment::embedded("paper").unwrap();
+    let mut hw = Recording::new(SimVehicle::new(&exp).unwrap());
+    hw.dead = 21..31;
+    let mut side = SlaveSide::with_hardware(hw, &exp, PcMode::Ptdpc).unwrap();
+    let dt = exp.slave_dt_s();
+    let cmd = |k: usize| CommandIn {
+        x_m_rad: 0.01 * k as f64,
+        v_m_rad_s: 0.01,
+        ..CommandIn::default()
+    };
+    let steps: Vec<_> = (0..40)
+        .map(|k| side.step(k as f64 * dt, dt, Some(&cmd(k))))
+        .collect();
+    let writes = &side.hardware().writes;
+    let held = writes[19].0;
+    for (k, (row, out)) in steps.iter().enumerate().take(30).skip(20) {
+        assert_eq!(row.watchdog, teleop::hardware::DEVICE_STALE, "step {k}");
+        assert_eq!(writes[k], (held, 0.0), "step {k}: hold, stop");
+        assert_eq!(out.f_s_lbf, 0.0);
+        assert!(out.watchdog);
+    }
+    assert_eq!(steps[30].0.watchdog, 0);
+    assert_eq!(writes[30].1, exp.steering.speed_m_s);
 }

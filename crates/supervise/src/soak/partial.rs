@@ -206,6 +206,7 @@ mod tests {
             pc: PcMode::Ptdpc,
             rss_tolerance_kib: RSS_TOLERANCE_KIB,
             record: None,
+            hil: false,
         }
     }
 

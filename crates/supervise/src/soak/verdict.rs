@@ -515,6 +515,7 @@ mod tests {
             pc: PcMode::Tdpa,
             rss_tolerance_kib: super::super::RSS_TOLERANCE_KIB,
             record: None,
+            hil: false,
         };
         let run = ModeRun::<teleop::Vehicle> {
             mode: PcMode::Tdpa,

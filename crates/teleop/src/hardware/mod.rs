@@ -8,6 +8,11 @@
 //! Contract, both traits (checked by `tests/hardware_conformance.rs`):
 //! - one `read` then one `write` per side step, never blocking, never
 //!   allocating; reads are finite;
+//! - a read is `None` when the hardware has no valid reading newer than the
+//!   side's device timeout (a device process that stopped, or sends only
+//!   garbage): the side then holds its safe state (no torque on the wheel;
+//!   hold the steering and stop the vehicle) and says so in its row's
+//!   `watchdog` column (bit 1, [`DEVICE_STALE`]);
 //! - the side validates commands before writing them (finite, steering
 //!   within the mechanical limit), yet an implementation must survive a bad
 //!   one: a non-finite torque counts as none, a non-finite steering setpoint
@@ -17,6 +22,11 @@
 mod sim;
 
 pub use sim::{SimVehicle, SimWheel};
+
+/// The rows' `watchdog` column is bits: bit 0 the link watchdog (the
+/// peer's samples are stale), bit 1 the hardware (no valid reading).
+pub const LINK_STALE: u8 = 1 << 0;
+pub const DEVICE_STALE: u8 = 1 << 1;
 
 /// What the wheel's sensors give at the start of a master period.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -32,7 +42,7 @@ pub trait WheelHardware {
     /// Sensors for the period of length `dt_s` ending at `t_s`. Takes
     /// `&mut self` and the time because a simulated wheel moves its
     /// simulated hand here; a driver ignores both times.
-    fn read(&mut self, t_s: f64, dt_s: f64) -> WheelReading;
+    fn read(&mut self, t_s: f64, dt_s: f64) -> Option<WheelReading>;
     /// Motor torque for that period (Nm; positive resists positive
     /// motion, the paper's feedback sign). Returns the torque the motor
     /// applies, after its own limit.
@@ -54,7 +64,7 @@ pub struct VehicleReading {
 pub trait VehicleHardware {
     /// Sensors at `t_s`; a simulated vehicle first moves under the
     /// setpoints held since the previous read.
-    fn read(&mut self, t_s: f64) -> VehicleReading;
+    fn read(&mut self, t_s: f64) -> Option<VehicleReading>;
     /// Setpoints held until the next write.
     fn write(&mut self, steering_rad: f64, speed_m_s: f64);
 }

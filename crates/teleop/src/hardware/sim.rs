@@ -39,17 +39,17 @@ impl SimWheel {
 
 impl WheelHardware for SimWheel {
     #[inline(always)]
-    fn read(&mut self, t_s: f64, dt_s: f64) -> WheelReading {
+    fn read(&mut self, t_s: f64, dt_s: f64) -> Option<WheelReading> {
         let (x_hd, x_hd_rate) = self.reference.at_and_rate(t_s);
         let state = self.wheel.state();
         self.f_h_nm = self
             .operator
             .step(x_hd, x_hd_rate, state.x_rad, state.v_rad_s, dt_s);
-        WheelReading {
+        Some(WheelReading {
             x_rad: state.x_rad,
             v_rad_s: state.v_rad_s,
             human_torque_nm: Some(self.f_h_nm),
-        }
+        })
     }
 
     #[inline(always)]
@@ -90,18 +90,18 @@ impl VehicleHardware for SimVehicle {
     /// The vehicle is continuous: it moves from the previous read to this
     /// one under the setpoints held since (zero-order hold).
     #[inline]
-    fn read(&mut self, t_s: f64) -> VehicleReading {
+    fn read(&mut self, t_s: f64) -> Option<VehicleReading> {
         let elapsed = self.last_t_s.map_or(0.0, |last| (t_s - last).max(0.0));
         self.last_t_s = Some(t_s);
         let state = self
             .steering
             .advance(self.steering_rad, self.speed_m_s, elapsed);
-        VehicleReading {
+        Some(VehicleReading {
             x_a_rad: state.x_a_rad,
             v_a_rad_s: state.v_a_rad_s,
             load_cell_lbf: self.load_cell.read(&state),
             speed_m_s: state.speed_m_s,
-        }
+        })
     }
 
     #[inline]

@@ -4,7 +4,7 @@
 //! master period (1 kHz by default).
 
 use super::rows::MasterRow;
-use crate::hardware::{SimWheel, WheelHardware};
+use crate::hardware::{DEVICE_STALE, LINK_STALE, SimWheel, WheelHardware, WheelReading};
 use crate::ports::{CommandOut, FeedbackIn};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
@@ -21,6 +21,8 @@ pub struct MasterSide<W = SimWheel> {
     units: UnitMap,
     watchdog: Watchdog,
     latest: Option<FeedbackIn>,
+    /// The last valid reading's angle, held while the wheel gives none.
+    held_x_rad: f64,
 }
 
 impl MasterSide {
@@ -47,6 +49,7 @@ impl<W: WheelHardware> MasterSide<W> {
             units: UnitMap::from_experiment(exp),
             watchdog: Watchdog::feedback(&exp.runtime),
             latest: None,
+            held_x_rad: 0.0,
         }
     }
 
@@ -62,6 +65,10 @@ impl<W: WheelHardware> MasterSide<W> {
     /// The wheel this side drives.
     pub fn hardware(&self) -> &W {
         &self.wheel
+    }
+
+    pub fn hardware_mut(&mut self) -> &mut W {
+        &mut self.wheel
     }
 
     /// One master period ending at `t_s`. `feedback` is a sample that arrived
@@ -83,7 +90,19 @@ impl<W: WheelHardware> MasterSide<W> {
         }
         let hold = self.watchdog.factor(t_s, dt_s);
         let x_hd = self.reference.at(t_s);
-        let state = self.wheel.read(t_s, dt_s);
+        let reading = self.wheel.read(t_s, dt_s);
+        // No valid reading: the wheel is where it was last seen, at rest as
+        // far as the observer knows, so nothing flows and the slave holds.
+        let state = match reading {
+            Some(r) => {
+                self.held_x_rad = r.x_rad;
+                r
+            }
+            None => WheelReading {
+                x_rad: self.held_x_rad,
+                ..WheelReading::default()
+            },
+        };
         // No rim sensor: the row says 0 (NaN would void the metrics).
         let f_h = state.human_torque_nm.unwrap_or(0.0);
 
@@ -97,7 +116,12 @@ impl<W: WheelHardware> MasterSide<W> {
             remote_energy_in_j: remote_energy,
         });
         let f_fb_nm = pc.f_fb * self.units.master_nm_per_obs;
+        // The safe state: no torque on a wheel whose state is unknown.
+        let f_fb_nm = if reading.is_some() { f_fb_nm } else { 0.0 };
         let motor_torque_nm = self.wheel.write(f_fb_nm, dt_s);
+        let link_stale = self.watchdog.tripped();
+        let watchdog =
+            u8::from(link_stale) * LINK_STALE | u8::from(reading.is_none()) * DEVICE_STALE;
 
         let row = MasterRow {
             t_s,
@@ -111,7 +135,7 @@ impl<W: WheelHardware> MasterSide<W> {
             f_fb: pc.f_fb,
             motor_torque_nm,
             pc_active: u8::from(pc.active),
-            watchdog: u8::from(self.watchdog.tripped()),
+            watchdog,
             feedback_age_s: self.watchdog.age_s(t_s),
         };
         // The command carries the state the observer used, so the slave's
@@ -120,7 +144,7 @@ impl<W: WheelHardware> MasterSide<W> {
             x_m_rad: state.x_rad,
             v_m_rad_s: state.v_rad_s,
             energy_in_j: pc.energy_in_j * self.units.master_obs_to_channel_j,
-            watchdog: self.watchdog.tripped(),
+            watchdog: watchdog != 0,
             pc_active: pc.active,
         };
         (row, out)

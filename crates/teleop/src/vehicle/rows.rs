@@ -27,7 +27,8 @@ pub struct MasterRow {
     pub motor_torque_nm: f64,
     /// 1 when the passivity controller acted on this step.
     pub pc_active: u8,
-    /// 1 when the feedback watchdog holds the feedback ramped towards zero.
+    /// Bit 0 (1): the feedback watchdog holds the feedback ramped towards
+    /// zero; bit 1 (2): the wheel gives no valid state, no torque.
     pub watchdog: u8,
     /// Age of the newest feedback sample at this step (s); -1 before the first.
     pub feedback_age_s: f64,
@@ -57,7 +58,8 @@ pub struct SlaveRow {
     pub wheel_force_lbf: f64,
     pub vehicle_speed_m_s: f64,
     pub pc_active: u8,
-    /// 1 when the command watchdog holds the steering and stops the vehicle.
+    /// Bit 0 (1): the command watchdog holds the steering and stops the
+    /// vehicle; bit 1 (2): the vehicle gives no valid state, the same.
     pub watchdog: u8,
     /// Age of the newest command sample at this step (s); -1 before the first.
     pub command_age_s: f64,

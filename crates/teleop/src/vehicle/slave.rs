@@ -9,7 +9,7 @@
 //! setpoints.
 
 use super::rows::SlaveRow;
-use crate::hardware::{SimVehicle, VehicleHardware};
+use crate::hardware::{DEVICE_STALE, LINK_STALE, SimVehicle, VehicleHardware, VehicleReading};
 use crate::ports::{CommandIn, FeedbackOut};
 use crate::units::UnitMap;
 use crate::watchdog::Watchdog;
@@ -31,6 +31,8 @@ pub struct SlaveSide<V = SimVehicle> {
     /// The controller's contribution to this step's command (rad, vehicle).
     pc_offset_rad: f64,
     x_sc_rad: f64,
+    /// The last valid reading's angle, held while the vehicle gives none.
+    held_x_a_rad: f64,
 }
 
 impl SlaveSide {
@@ -63,6 +65,7 @@ impl<V: VehicleHardware> SlaveSide<V> {
             latest: None,
             pc_offset_rad: 0.0,
             x_sc_rad: 0.0,
+            held_x_a_rad: 0.0,
         }
     }
 
@@ -75,6 +78,10 @@ impl<V: VehicleHardware> SlaveSide<V> {
         &self.vehicle
     }
 
+    pub fn hardware_mut(&mut self) -> &mut V {
+        &mut self.vehicle
+    }
+
     /// One slave step at `t_s`. `command` is a sample that arrived since the
     /// previous step (already validated), if any.
     pub fn step(
@@ -83,14 +90,27 @@ impl<V: VehicleHardware> SlaveSide<V> {
         dt_s: f64,
         command: Option<&CommandIn>,
     ) -> (SlaveRow, FeedbackOut) {
-        let state = self.vehicle.read(t_s);
+        let reading = self.vehicle.read(t_s);
+        // No valid reading: the steering is where it was last seen, nothing
+        // moves and no force is known (the master feels none).
+        let state = match reading {
+            Some(r) => {
+                self.held_x_a_rad = r.x_a_rad;
+                r
+            }
+            None => VehicleReading {
+                x_a_rad: self.held_x_a_rad,
+                ..VehicleReading::default()
+            },
+        };
         let f_s_lbf = state.load_cell_lbf;
 
         if let Some(c) = command {
             self.latest = Some(*c);
             self.watchdog.heard(t_s);
         }
-        let stale = self.watchdog.factor(t_s, dt_s) < 1.0;
+        let link_stale = self.watchdog.factor(t_s, dt_s) < 1.0;
+        let stale = link_stale || reading.is_none();
         let cmd = self.latest.unwrap_or_default();
         // Safe state: hold the last commanded angle, stop the vehicle, and
         // treat the flow as zero so the controller cannot act on stale data.
@@ -145,7 +165,8 @@ impl<V: VehicleHardware> SlaveSide<V> {
             wheel_force_lbf: f_s_lbf,
             vehicle_speed_m_s: state.speed_m_s,
             pc_active: u8::from(pc.active),
-            watchdog: u8::from(stale),
+            watchdog: u8::from(link_stale) * LINK_STALE
+                | u8::from(reading.is_none()) * DEVICE_STALE,
             command_age_s: self.watchdog.age_s(t_s),
         };
         let out = FeedbackOut {
