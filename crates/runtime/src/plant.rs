@@ -333,7 +333,7 @@ where
             pid: self.pid,
             device: M::KIND.to_wire(),
             lifecycle: self.lifecycle.to_wire(),
-            flags: u32::from(self.safe),
+            flags: u32::from(self.safe && self.lifecycle == Lifecycle::Active),
         });
     }
 

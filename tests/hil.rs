@@ -1,0 +1,306 @@
+//! Hardware in the loop: the wheel and the vehicle as device processes
+//! (`telepass run --hil` starts `telepass plant` for each), and a rogue
+//! device played by this test on the real services.
+
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+use std::time::{Duration, Instant};
+
+use protocol::device::state_flags;
+use protocol::{
+    DeviceKind, DeviceStatusSample, Lifecycle, Role, ServiceQos, WheelCommandSample,
+    WheelStateSample, open_publisher, open_subscriber, publish,
+};
+use serde_json::Value;
+use testkit::*;
+
+fn result(out: &std::path::Path, pc: &str, file: &str) -> Value {
+    let path = out.join(pc).join("processes").join(file);
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// Against the same run with the models inside the sides. The plants run
+/// the same models on the run's timeline, so what differs is the device's
+/// one-step I/O delay: the wheel is sensed at one master step and its
+/// state used at the next, its torque computed there and applied from the
+/// plant's next cycle. Undisturbed, the master's rows lag by one step of
+/// wheel motion, v_max · dt (0.13 mrad here), and the delayed torque moves
+/// the trajectory a little more: measured 0.19 mrad (off) and 0.50 mrad
+/// (ptdpc) on an idle machine. A plant cycle delayed past the master's
+/// next step makes it a two-step delay now and then: with four such tests
+/// on two cores, 6.0 mrad. The bound is 5 % of the swerve's amplitude
+/// (12.5 mrad), and the metrics keep runtime_vs_sim's ±5 % (measured
+/// 0.1–1 %).
+#[test]
+fn a_hil_run_matches_the_in_process_run() {
+    let dir = scratch("hil_match");
+    let config = det_config(&dir, 3.0, &[]);
+    let runs: Vec<_> = [("inproc", false), ("hil", true)]
+        .into_iter()
+        .map(|(name, hil)| {
+            let out = dir.join(name);
+            let namespace = ns(&format!("hil_match_{name}"));
+            let mut args = vec![
+                "run",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--namespace",
+                &namespace,
+            ];
+            if hil {
+                args.push("--hil");
+            }
+            let o = telepass(&args);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            assert!(leftovers(&namespace).is_empty());
+            out
+        })
+        .collect();
+    let (inproc, hil) = (&runs[0], &runs[1]);
+    for pc in ["off", "ptdpc"] {
+        let (h, a) = csv_rows(&inproc.join(pc).join("master.csv"));
+        let (_, b) = csv_rows(&hil.join(pc).join("master.csv"));
+        let (x, wd) = (col(&h, "x_m_rad"), col(&h, "watchdog"));
+        let bound = 0.05 * 0.25; // of deterministic.toml's amplitude_rad
+        assert!(b.len() >= 2900, "{pc}: {} master rows", b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p[x] - q[x]).abs())
+            .fold(0.0, f64::max);
+        assert!(worst <= bound, "{pc}: x_m differs by {worst} rad > {bound}");
+        assert!(b.iter().all(|r| r[wd] == 0.0), "{pc}: a safe state in the hil run");
+        // The plants took every command and the sides every state.
+        let wheel = result(hil, pc, "wheel-0.json");
+        let plant = &wheel["plant"];
+        assert_eq!(plant["rejected"]["non_finite"], 0);
+        assert!(plant["commands_accepted"].as_u64().unwrap() >= 2900, "{plant}");
+        assert!(plant["sense_to_actuate"]["percentiles_us"]["count"].as_u64().unwrap() >= 2900);
+        let master = result(hil, pc, "master-0.json");
+        let device = &master["device"];
+        assert_eq!(device["device"], "wheel");
+        assert_eq!(device["stale_steps"], 0, "{device}");
+        assert_eq!(device["states_received"], device["states_accepted"]);
+        assert_eq!(result(hil, pc, "slave-0.json")["device"]["stale_steps"], 0);
+    }
+    let (ra, rb) = (report(inproc), report(hil));
+    for (p, q) in ra["runs"].as_array().unwrap().iter().zip(rb["runs"].as_array().unwrap()) {
+        for key in ["human_effort_nms", "iae_command_rad_s", "iae_actual_rad_s"] {
+            let (a, b) = (p[key].as_f64().unwrap(), q[key].as_f64().unwrap());
+            assert!((b - a).abs() <= 0.05 * a.abs(), "{} {key}: {a} vs {b}", p["pc"]);
+        }
+    }
+}
+
+/// kill -9 of the wheel plant: within `runtime.device_timeout_s` the
+/// master has no valid state and holds its safe state (no torque; the
+/// row's watchdog bit 1); the supervisor restarts the plant, whose new
+/// pid resets the master's validation, and the first command activates it
+/// again: the master leaves its safe state.
+#[test]
+fn a_killed_wheel_plant_puts_the_master_safe_until_it_is_back() {
+    let dir = scratch("hil_kill_plant");
+    let config = det_config(&dir, 4.0, &[]);
+    let out = dir.join("out");
+    let namespace = ns("hil_kill_plant");
+    let watcher = Watcher::new(&namespace);
+    let run = spawn_run_with(&config, &out, &namespace, "ptdpc", &["--hil"]);
+    let start_at = start_at_ns(watcher.node(), &namespace);
+    let victim = watcher.running(Role::Wheel, 1);
+    sleep_until_mono(start_at + 1_500_000_000);
+    signal(victim.pid, libc::SIGKILL);
+    let killed_s = (rt::now_ns() - start_at) as f64 * 1e-9;
+    drop(watcher);
+    let o = wait_output(run);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let report = report(&out);
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    assert_eq!(faults[0]["process"], "wheel");
+    let (h, rows) = csv_rows(&out.join("ptdpc/master.csv"));
+    let (t, wd) = (col(&h, "t_s"), col(&h, "watchdog"));
+    let device_stale = |r: &Vec<f64>| (r[wd] as u8) & teleop::hardware::DEVICE_STALE != 0;
+    let first = rows.iter().find(|r| device_stale(r)).unwrap();
+    let timeout_s = 0.05; // runtime.device_timeout_s, the default
+    assert!(
+        first[t] > killed_s - 0.01 && first[t] <= killed_s + timeout_s + 0.002,
+        "killed at {killed_s} s, safe from {} s",
+        first[t]
+    );
+    let last = rows.iter().rev().find(|r| device_stale(r)).unwrap();
+    assert!(last[t] < 3.9, "the master never left its safe state");
+    assert!(!device_stale(rows.last().unwrap()));
+    let master = result(&out, "ptdpc", "master-0.json");
+    assert_eq!(master["device"]["stale_trips"], 1, "{}", master["device"]);
+    assert_eq!(master["device"]["driver_pids"].as_array().unwrap().len(), 2);
+    assert!(leftovers(&namespace).is_empty());
+}
+
+/// kill -9 of the master: the plant's own watchdog (`[hardware]
+/// wheel_command_timeout_s`, 50 ms) puts the motor at zero torque; this
+/// test reads the plant's state service and times it from the kill.
+#[test]
+fn a_killed_master_leaves_the_wheel_without_torque_within_the_plants_timeout() {
+    let dir = scratch("hil_kill_master");
+    let config = det_config(&dir, 4.0, &[]);
+    let out = dir.join("out");
+    let namespace = ns("hil_kill_master");
+    let watcher = Watcher::new(&namespace);
+    let run = spawn_run_with(&config, &out, &namespace, "ptdpc", &["--hil"]);
+    let states = open_subscriber::<WheelStateSample>(
+        watcher.node(),
+        &namespace,
+        DeviceKind::Wheel.state_service(),
+        &ServiceQos::DATA,
+    )
+    .unwrap();
+    let start_at = start_at_ns(watcher.node(), &namespace);
+    let victim = watcher.running(Role::Master, 1);
+    sleep_until_mono(start_at + 1_500_000_000);
+    while let Ok(Some(_)) = states.receive() {}
+    signal(victim.pid, libc::SIGKILL);
+    let killed_ns = rt::now_ns();
+    let mut safe_after_s = None;
+    let began = Instant::now();
+    while safe_after_s.is_none() && began.elapsed() < Duration::from_secs(2) {
+        while let Ok(Some(s)) = states.receive() {
+            let s = *s.payload();
+            let safe = s.flags & state_flags::DEVICE_SAFE != 0;
+            if s.stamp_ns > killed_ns && safe && s.motor_torque_nm == 0.0 {
+                safe_after_s = Some((s.stamp_ns - killed_ns) as f64 * 1e-9);
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    drop(states);
+    drop(watcher);
+    let o = wait_output(run);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let safe_after_s = safe_after_s.expect("the wheel never went safe after the master's kill");
+    // Its timeout, plus the cycle that notices it (1 ms) and scheduling.
+    assert!(safe_after_s <= 0.05 + 0.005, "safe {safe_after_s} s after the kill");
+    let wheel = result(&out, "ptdpc", "wheel-0.json");
+    assert!(wheel["plant"]["watchdog_trips"].as_u64().unwrap() >= 1);
+    assert!(leftovers(&namespace).is_empty());
+}
+
+/// This test is the wheel device: active, answering with states of which
+/// some are garbage (NaN, out of range, a replayed and a backwards seq, a
+/// clock gone back). Every bad one is rejected and counted by the master,
+/// and every command it receives is finite and within the motor's limit.
+#[test]
+fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
+    let dir = scratch("hil_rogue");
+    let config = det_config(&dir, 2.0, &[]);
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str("\n[hardware]\nwheel = \"device\"\n");
+    std::fs::write(&config, text).unwrap();
+    let out = dir.join("out");
+    let namespace = ns("hil_rogue");
+    let watcher = Watcher::new(&namespace);
+    let node = watcher.node();
+    let state = open_publisher::<WheelStateSample>(
+        node,
+        &namespace,
+        DeviceKind::Wheel.state_service(),
+        &ServiceQos::DATA,
+    )
+    .unwrap();
+    let status = open_publisher::<DeviceStatusSample>(
+        node,
+        &namespace,
+        DeviceKind::Wheel.status_service(),
+        &ServiceQos::STATUS,
+    )
+    .unwrap();
+    let commands = open_subscriber::<WheelCommandSample>(
+        node,
+        &namespace,
+        DeviceKind::Wheel.command_service(),
+        &ServiceQos::DATA,
+    )
+    .unwrap();
+    let run = spawn_run_with(&config, &out, &namespace, "ptdpc", &[]);
+    let (mut seq, mut sent_bad, mut received) = (0u64, [0u64; 4], Vec::new());
+    let began = Instant::now();
+    let mut activated = false;
+    let mut last_status = Instant::now() - Duration::from_secs(1);
+    let mut last_command = Instant::now();
+    // Until the run is over: its end is its duration after the start.
+    while began.elapsed() < Duration::from_secs(30) {
+        if last_status.elapsed() >= Duration::from_millis(20) {
+            publish(
+                &status,
+                DeviceStatusSample {
+                    t_ns: rt::now_ns(),
+                    pid: std::process::id(),
+                    device: DeviceKind::Wheel.to_wire(),
+                    lifecycle: Lifecycle::Active.to_wire(),
+                    ..DeviceStatusSample::default()
+                },
+            );
+            last_status = Instant::now();
+        }
+        while let Ok(Some(c)) = commands.receive() {
+            let c = *c.payload();
+            activated |= c.seq == 0 && c.request == Lifecycle::Active.to_wire();
+            if c.seq > 0 {
+                received.push(c.motor_torque_nm);
+                last_command = Instant::now();
+            }
+        }
+        // States only while the master's loop commands: every one is then
+        // read (a backlog before the start could overflow the buffer).
+        if !received.is_empty() {
+            seq += 1;
+            let mut s = WheelStateSample {
+                seq,
+                stamp_ns: rt::now_ns(),
+                x_rad: 0.01 * (seq % 100) as f64,
+                v_rad_s: 0.1,
+                ..WheelStateSample::default()
+            };
+            // One bad sample in ten, of four kinds in turn.
+            if seq % 10 == 5 {
+                let kind = (seq / 10 % 4) as usize;
+                match kind {
+                    0 => s.x_rad = f64::NAN,
+                    1 => s.v_rad_s = 1e6,
+                    2 => s.seq = seq - 1, // replayed
+                    _ => s.stamp_ns = 1,  // the clock went back
+                }
+                sent_bad[kind] += 1;
+            }
+            publish(&state, s);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+        // The master's loop is over (no command for 0.2 s, 200 steps): what
+        // is sent now is read by no one.
+        if !received.is_empty() && last_command.elapsed() > Duration::from_millis(200) {
+            break;
+        }
+    }
+    drop((state, status, commands));
+    drop(watcher);
+    let o = wait_output(run);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(activated, "the master never asked for active");
+    assert!(received.len() >= 1500, "{} commands", received.len());
+    assert!(received.iter().all(|t| t.is_finite() && t.abs() <= 5.2));
+    let device = result(&out, "ptdpc", "master-0.json")["device"].clone();
+    // Every bad state the master read is counted by its reason; those sent
+    // in the last 0.2 s (at most 200, one bad in ten, four kinds in turn:
+    // at most 6 of a kind) may have come after the master's last step.
+    let r = &device["rejected"];
+    for (key, sent) in ["non_finite", "out_of_range", "duplicate", "seq_backwards"]
+        .iter()
+        .zip(sent_bad)
+    {
+        let got = r[key].as_u64().unwrap();
+        assert!(sent >= 10 && (sent - 6..=sent).contains(&got), "{key}: sent {sent}, {device}");
+    }
+    assert!(leftovers(&namespace).is_empty());
+}
