@@ -71,13 +71,24 @@ fn a_hil_run_matches_the_in_process_run() {
             .map(|(p, q)| (p[x] - q[x]).abs())
             .fold(0.0, f64::max);
         assert!(worst <= bound, "{pc}: x_m differs by {worst} rad > {bound}");
-        assert!(b.iter().all(|r| r[wd] == 0.0), "{pc}: a safe state in the hil run");
+        assert!(
+            b.iter().all(|r| r[wd] == 0.0),
+            "{pc}: a safe state in the hil run"
+        );
         // The plants took every command and the sides every state.
         let wheel = result(hil, pc, "wheel-0.json");
         let plant = &wheel["plant"];
         assert_eq!(plant["rejected"]["non_finite"], 0);
-        assert!(plant["commands_accepted"].as_u64().unwrap() >= 2900, "{plant}");
-        assert!(plant["sense_to_actuate"]["percentiles_us"]["count"].as_u64().unwrap() >= 2900);
+        assert!(
+            plant["commands_accepted"].as_u64().unwrap() >= 2900,
+            "{plant}"
+        );
+        assert!(
+            plant["sense_to_actuate"]["percentiles_us"]["count"]
+                .as_u64()
+                .unwrap()
+                >= 2900
+        );
         let master = result(hil, pc, "master-0.json");
         let device = &master["device"];
         assert_eq!(device["device"], "wheel");
@@ -86,10 +97,19 @@ fn a_hil_run_matches_the_in_process_run() {
         assert_eq!(result(hil, pc, "slave-0.json")["device"]["stale_steps"], 0);
     }
     let (ra, rb) = (report(inproc), report(hil));
-    for (p, q) in ra["runs"].as_array().unwrap().iter().zip(rb["runs"].as_array().unwrap()) {
+    for (p, q) in ra["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(rb["runs"].as_array().unwrap())
+    {
         for key in ["human_effort_nms", "iae_command_rad_s", "iae_actual_rad_s"] {
             let (a, b) = (p[key].as_f64().unwrap(), q[key].as_f64().unwrap());
-            assert!((b - a).abs() <= 0.05 * a.abs(), "{} {key}: {a} vs {b}", p["pc"]);
+            assert!(
+                (b - a).abs() <= 0.05 * a.abs(),
+                "{} {key}: {a} vs {b}",
+                p["pc"]
+            );
         }
     }
 }
@@ -181,7 +201,10 @@ fn a_killed_master_leaves_the_wheel_without_torque_within_the_plants_timeout() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
     let safe_after_s = safe_after_s.expect("the wheel never went safe after the master's kill");
     // Its timeout, plus the cycle that notices it (1 ms) and scheduling.
-    assert!(safe_after_s <= 0.05 + 0.005, "safe {safe_after_s} s after the kill");
+    assert!(
+        safe_after_s <= 0.05 + 0.005,
+        "safe {safe_after_s} s after the kill"
+    );
     let wheel = result(&out, "ptdpc", "wheel-0.json");
     assert!(wheel["plant"]["watchdog_trips"].as_u64().unwrap() >= 1);
     assert!(leftovers(&namespace).is_empty());
@@ -300,7 +323,10 @@ fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
         .zip(sent_bad)
     {
         let got = r[key].as_u64().unwrap();
-        assert!(sent >= 10 && (sent - 6..=sent).contains(&got), "{key}: sent {sent}, {device}");
+        assert!(
+            sent >= 10 && (sent - 6..=sent).contains(&got),
+            "{key}: sent {sent}, {device}"
+        );
     }
     assert!(leftovers(&namespace).is_empty());
 }

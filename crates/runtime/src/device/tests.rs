@@ -2,7 +2,6 @@
 //! the lifecycle, a restarted driver, and what goes out.
 
 use super::*;
-use teleop::hardware::WheelHardware as _;
 use crate::mem::{MemInbox, MemOutbox, channel};
 
 type Wheel = DeviceWheel<

@@ -154,6 +154,9 @@ fn invalid_commands_are_counted_and_never_actuated() {
     cycle(&mut r.plant, 1);
     assert_eq!(r.states.take_all().last().unwrap().motor_torque_nm, 1.0);
     let rec = r.plant.record();
-    assert_eq!((rec.commands_received, rec.commands_accepted, rec.requests), (7, 1, 1));
+    assert_eq!(
+        (rec.commands_received, rec.commands_accepted, rec.requests),
+        (7, 1, 1)
+    );
     assert_eq!(r.plant.rejected(), 5);
 }

@@ -121,7 +121,7 @@ impl<W: WheelHardware> MasterSide<W> {
         let motor_torque_nm = self.wheel.write(f_fb_nm, dt_s);
         let link_stale = self.watchdog.tripped();
         let watchdog =
-            u8::from(link_stale) * LINK_STALE | u8::from(reading.is_none()) * DEVICE_STALE;
+            (u8::from(link_stale) * LINK_STALE) | (u8::from(reading.is_none()) * DEVICE_STALE);
 
         let row = MasterRow {
             t_s,

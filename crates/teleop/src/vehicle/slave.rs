@@ -165,8 +165,8 @@ impl<V: VehicleHardware> SlaveSide<V> {
             wheel_force_lbf: f_s_lbf,
             vehicle_speed_m_s: state.speed_m_s,
             pc_active: u8::from(pc.active),
-            watchdog: u8::from(link_stale) * LINK_STALE
-                | u8::from(reading.is_none()) * DEVICE_STALE,
+            watchdog: (u8::from(link_stale) * LINK_STALE)
+                | (u8::from(reading.is_none()) * DEVICE_STALE),
             command_age_s: self.watchdog.age_s(t_s),
         };
         let out = FeedbackOut {
