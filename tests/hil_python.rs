@@ -48,17 +48,7 @@ fn the_python_drivers_serve_a_run() {
     let out = dir.join("out");
     let (wheel, wheel_out) = driver("wheel_device", &namespace);
     let (vehicle, vehicle_out) = driver("vehicle_device", &namespace);
-    let o = telepass(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        out.to_str().unwrap(),
-        "--namespace",
-        &namespace,
-    ]);
+    let o = run_with(&config, &out, &namespace, "ptdpc", &[]);
     let (w, v) = (stop(wheel, wheel_out), stop(vehicle, vehicle_out));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let side = |role: &str| -> Value {

@@ -59,19 +59,13 @@ fn a_recorded_run_replays_exactly_and_a_changed_one_does_not() {
     let out = dir.join("out");
     let file = dir.join("run.mcap");
     let namespace = ns(name);
-    let o = telepass(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--pc",
-        "ptdpc",
-        "--out",
-        out.to_str().unwrap(),
-        "--namespace",
+    let o = run_with(
+        &config,
+        &out,
         &namespace,
-        "--record",
-        file.to_str().unwrap(),
-    ]);
+        "ptdpc",
+        &["--record", file.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
     assert!(stdout(&o).contains("recorded"), "{}", stdout(&o));
     // The processes' own recordings were merged away.

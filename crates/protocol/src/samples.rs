@@ -352,6 +352,14 @@ wire_enum! {
 impl Role {
     /// The three loop processes, in their start order under `telepass run`.
     pub const PROCESSES: [Role; 3] = [Role::Shim, Role::Slave, Role::Master];
+    /// The simulated devices of `--hil`, started before [`Self::PROCESSES`]
+    /// (the sides activate them before they report ready).
+    pub const PLANTS: [Role; 2] = [Role::Wheel, Role::Vehicle];
+
+    /// A `telepass plant --role {name}` process.
+    pub const fn is_plant(self) -> bool {
+        matches!(self, Role::Wheel | Role::Vehicle)
+    }
 }
 
 wire_enum! {

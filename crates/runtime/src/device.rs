@@ -14,7 +14,6 @@
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::prelude::{Node, ipc};
 use protocol::device::command_flags;
 use protocol::{
     DeviceKind, DeviceLimits, DeviceStatusSample, DeviceValidator, Lifecycle, ServiceQos,
@@ -25,7 +24,7 @@ use rt::signals;
 use teleop::hardware::{VehicleHardware, VehicleReading, WheelHardware, WheelReading};
 
 use crate::RuntimeError;
-use crate::iox::{IoxInbox, IoxOutbox, inbox_of, outbox_of};
+use crate::iox::{IoxInbox, IoxNode, IoxOutbox, inbox_of, outbox_of};
 use crate::port::{Inbox, Outbox};
 
 /// What the runtime needs of a side's hardware beyond its step: ports to
@@ -90,7 +89,10 @@ impl DeviceState for VehicleStateSample {
     }
 }
 
-/// The side's end of one device: state in, commands out, status in.
+/// The side's end of one device: state in, commands out, status in. Not
+/// a `lanes::RxLane`: a device's `seq` is its own count (any start, kept
+/// across runs), not the run's step index the lanes' sequence maps and
+/// recording taps are sized and keyed by.
 #[derive(Debug)]
 pub struct DeviceLink<S, I, O, St> {
     state: I,
@@ -486,7 +488,7 @@ pub type IoxVehicle = DeviceVehicle<
 type IoxPorts<S, C> = (IoxInbox<S>, IoxOutbox<C>, IoxInbox<DeviceStatusSample>);
 
 fn iox_ports<S, C>(
-    node: &Node<ipc::Service>,
+    node: &IoxNode,
     namespace: &str,
     kind: DeviceKind,
 ) -> Result<IoxPorts<S, C>, RuntimeError>
@@ -503,7 +505,7 @@ where
 
 /// The master's wheel device in `namespace`, on the side's `node`.
 pub fn iox_wheel(
-    node: &Node<ipc::Service>,
+    node: &IoxNode,
     namespace: &str,
     timeout_s: f64,
 ) -> Result<IoxWheel, RuntimeError> {
@@ -516,7 +518,7 @@ pub fn iox_wheel(
 
 /// The slave's vehicle device in `namespace`.
 pub fn iox_vehicle(
-    node: &Node<ipc::Service>,
+    node: &IoxNode,
     namespace: &str,
     timeout_s: f64,
 ) -> Result<IoxVehicle, RuntimeError> {

@@ -19,6 +19,8 @@ use crate::RuntimeError;
 use crate::port::{Inbox, Outbox, RecvError};
 
 pub type Pub<T> = Publisher<ipc::Service, T, ()>;
+/// A process's iceoryx2 node (a side builds its device's ports on it).
+pub type IoxNode = Node<ipc::Service>;
 pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
 
 pub use protocol::publish;

@@ -45,5 +45,6 @@ pub mod testing;
 pub mod writer;
 
 pub use error::RuntimeError;
+pub use iox::IoxNode;
 pub use opts::ProcessOpts;
-pub use process::{IoxNode, period_ns, run_plant, run_shim, run_side};
+pub use process::{period_ns, run_plant, run_shim, run_side};

@@ -13,10 +13,12 @@
 //! (the one computed from the previous state: the one-step I/O delay of
 //! any device) over the period.
 
+use iceoryx2::prelude::ZeroCopySend;
 use protocol::device::state_flags;
 use protocol::{
     Counters, DeviceKind, DeviceLimits, DeviceStatusSample, DeviceValidator, Lifecycle, ProcState,
-    Reject, VehicleCommandSample, VehicleStateSample, WheelCommandSample, WheelStateSample,
+    Reject, ServiceQos, VehicleCommandSample, VehicleStateSample, WheelCommandSample,
+    WheelStateSample,
 };
 use results::result::PlantRecord;
 use rt::Clock;
@@ -26,6 +28,7 @@ use teleop::hardware::{SimVehicle, SimWheel, VehicleHardware, WheelHardware};
 
 use crate::RuntimeError;
 use crate::control::Start;
+use crate::iox::{IoxInbox, IoxNode, IoxOutbox, inbox_of, outbox_of};
 use crate::port::{Inbox, Outbox};
 use crate::process_loop::{Ctx, Work};
 
@@ -199,6 +202,29 @@ pub struct PlantPorts<I, O, St> {
     pub command: I,
     pub state: O,
     pub status: St,
+}
+
+/// A plant's ports on iceoryx2.
+pub type IoxPlantPorts<M> = PlantPorts<
+    IoxInbox<<M as PlantModel>::Command>,
+    IoxOutbox<<M as PlantModel>::State>,
+    IoxOutbox<DeviceStatusSample>,
+>;
+
+/// The device's end of `M::KIND`'s services in `namespace` (the side's
+/// end is `crate::device`'s).
+pub fn iox_ports<M>(node: &IoxNode, namespace: &str) -> Result<IoxPlantPorts<M>, RuntimeError>
+where
+    M: PlantModel,
+    M::Command: core::fmt::Debug + ZeroCopySend + 'static,
+    M::State: core::fmt::Debug + ZeroCopySend + 'static,
+{
+    let kind = M::KIND;
+    Ok(PlantPorts {
+        command: inbox_of(node, namespace, kind.command_service(), &ServiceQos::DATA)?,
+        state: outbox_of(node, namespace, kind.state_service(), &ServiceQos::DATA)?,
+        status: outbox_of(node, namespace, kind.status_service(), &ServiceQos::STATUS)?,
+    })
 }
 
 /// The plant's work in the loop.

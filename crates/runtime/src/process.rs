@@ -7,10 +7,7 @@
 
 use crate::writer::{CsvRows, RowDrain, Writer, WriterEnd, WriterSpec, wall_time_of};
 use config::Experiment;
-use protocol::{
-    CommandSample, DeviceKind, DeviceStatusSample, FeedbackSample, Hop, ProcState, Role,
-    TelemetryFrame,
-};
+use protocol::{CommandSample, DeviceKind, FeedbackSample, Hop, ProcState, Role, TelemetryFrame};
 use recording::{Recorder, RecordingMeta};
 use results::files::{result_path, write_json_atomic};
 use results::result::{ProcessResult, RowsRecord, RtRecord};
@@ -28,8 +25,8 @@ use teleop::Device;
 use crate::codec::{FromWire, ToWire, wire_mode};
 use crate::control::{Beat, Control, Ctl, Start};
 use crate::device::HardwareIo;
-use crate::iox::{self, IoxInbox, IoxOutbox};
-use crate::plant::{Plant, PlantPorts, VehiclePlant, WheelPlant};
+use crate::iox::{self, IoxInbox, IoxNode, IoxOutbox};
+use crate::plant::{Plant, PlantModel, VehiclePlant, WheelPlant};
 use crate::process_loop::{self, LoopEnd, LoopSpec, Schedule, Work};
 use crate::shim::{LinkDirection, Shim};
 use crate::side::{Side, SidePorts};
@@ -142,9 +139,6 @@ pub fn loop_spec(
         counts_system_allocs: opts.alloc.is_some(),
     })
 }
-
-/// The process's iceoryx2 node, for what a side builds its device on.
-pub type IoxNode = iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>;
 
 /// Runs a side process (`role` master or slave) over any device. The
 /// runtime knows no scenario: the caller picks the device (the CLI does,
@@ -320,39 +314,41 @@ pub fn run_plant(
     opts: &ProcessOpts,
     kind: DeviceKind,
 ) -> Result<ProcessResult, RuntimeError> {
-    let role = kind.plant_role();
-    let mut shell = Shell::open(role, exp, opts)?;
-    let spec = loop_spec(role, exp, opts)?;
+    let mut shell = Shell::open(kind.plant_role(), exp, opts)?;
     let h = &exp.hardware;
     let result = match kind {
         DeviceKind::Wheel => {
             let model = WheelPlant::new(teleop::hardware::SimWheel::new(exp)?);
-            let ports = plant_ports(&shell.node, opts, kind)?;
-            let mut work = Plant::new(model, ports, h.wheel_command_timeout_s)?;
-            finish_plant(&mut shell, exp, opts, &spec, &mut work, |w| w.record())?
+            serve(&mut shell, exp, opts, model, h.wheel_command_timeout_s)?
         }
         DeviceKind::Vehicle => {
             let model = VehiclePlant::new(teleop::hardware::SimVehicle::new(exp)?);
-            let ports = plant_ports(&shell.node, opts, kind)?;
-            let mut work = Plant::new(model, ports, h.vehicle_command_timeout_s)?;
-            finish_plant(&mut shell, exp, opts, &spec, &mut work, |w| w.record())?
+            serve(&mut shell, exp, opts, model, h.vehicle_command_timeout_s)?
         }
     };
     shell.close(opts);
     Ok(result)
 }
 
-fn finish_plant<W: Work>(
+/// One plant's run on the process's node: its loop, then its result.
+fn serve<M>(
     shell: &mut Shell,
     exp: &Experiment,
     opts: &ProcessOpts,
-    spec: &LoopSpec,
-    work: &mut W,
-    record: impl Fn(&W) -> results::result::PlantRecord,
-) -> Result<ProcessResult, RuntimeError> {
-    let ran = shell.execute(exp, opts, spec, work, None, (None, Vec::new()))?;
-    let mut result = ran.result(shell, opts, spec);
-    result.plant = Some(record(work));
+    model: M,
+    command_timeout_s: f64,
+) -> Result<ProcessResult, RuntimeError>
+where
+    M: PlantModel,
+    M::Command: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+    M::State: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    let spec = loop_spec(shell.role, exp, opts)?;
+    let ports = crate::plant::iox_ports::<M>(&shell.node, &opts.namespace)?;
+    let mut work = Plant::new(model, ports, command_timeout_s)?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, None, (None, Vec::new()))?;
+    let mut result = ran.result(shell, opts, &spec);
+    result.plant = Some(work.record());
     let seqs = SeqFile {
         role: shell.role,
         incarnation: opts.incarnation,
@@ -364,27 +360,6 @@ fn finish_plant<W: Work>(
     };
     write_results(opts, &result, &seqs)?;
     Ok(result)
-}
-
-type IoxPlantPorts<C, S> = PlantPorts<IoxInbox<C>, IoxOutbox<S>, IoxOutbox<DeviceStatusSample>>;
-
-fn plant_ports<C, S>(
-    node: &IoxNode,
-    opts: &ProcessOpts,
-    kind: DeviceKind,
-) -> Result<IoxPlantPorts<C, S>, RuntimeError>
-where
-    C: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
-    S: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
-{
-    use crate::iox::{inbox_of, outbox_of};
-    use protocol::ServiceQos;
-    let ns = opts.namespace.as_str();
-    Ok(PlantPorts {
-        command: inbox_of(node, ns, kind.command_service(), &ServiceQos::DATA)?,
-        state: outbox_of(node, ns, kind.state_service(), &ServiceQos::DATA)?,
-        status: outbox_of(node, ns, kind.status_service(), &ServiceQos::STATUS)?,
-    })
 }
 
 fn write_results(

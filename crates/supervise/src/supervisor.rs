@@ -206,7 +206,7 @@ impl Spawner<'_> {
         let log = dir.join(format!("{}-{incarnation}.log", role.name()));
         let out = std::fs::File::create(&log).map_err(|e| SuperviseError::io(&log, e))?;
         let mut cmd = Command::new(&opts.exe);
-        if matches!(role, Role::Wheel | Role::Vehicle) {
+        if role.is_plant() {
             cmd.args(["plant", "--role", role.name()]);
         } else {
             cmd.arg(role.name());
@@ -230,7 +230,7 @@ impl Spawner<'_> {
             cmd.args(["--live-interval", &format!("{s}s")]);
         }
         // A plant records nothing yet: its samples are in the sides' rows.
-        if opts.record && !matches!(role, Role::Wheel | Role::Vehicle) {
+        if opts.record && !role.is_plant() {
             cmd.arg("--record")
                 .arg(results::result_path(dir, role, incarnation, "mcap"));
         }
@@ -246,11 +246,7 @@ impl Spawner<'_> {
     /// killed.
     fn spawn_all(&self) -> Result<Vec<Proc>, SuperviseError> {
         let mut procs = Vec::new();
-        let plants: &[Role] = if self.opts.hil {
-            &[Role::Wheel, Role::Vehicle]
-        } else {
-            &[]
-        };
+        let plants: &[Role] = if self.opts.hil { &Role::PLANTS } else { &[] };
         for &role in plants.iter().chain(Role::PROCESSES.iter()) {
             let child = match self.spawn(role, 0) {
                 Ok(c) => c,

@@ -331,6 +331,11 @@ pub fn spawn_run_with(
     spawn(&args)
 }
 
+/// [`spawn_run_with`] to its end.
+pub fn run_with(config: &Path, out: &Path, namespace: &str, pc: &str, extra: &[&str]) -> Output {
+    wait_output(spawn_run_with(config, out, namespace, pc, extra))
+}
+
 /// Safe-state stretches `(from_s, to_s)` of a CSV's `watchdog` column
 /// (`to_s` = None: still set on the last row).
 pub fn watchdog_spans(path: &Path) -> Vec<(f64, Option<f64>)> {
