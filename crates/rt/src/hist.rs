@@ -116,19 +116,7 @@ impl LatencyHistogram {
 
     /// Percentiles in µs; all zero when empty.
     pub fn summary_us(&self) -> Percentiles {
-        let h = &self.hist;
-        let q = |quantile: f64| h.value_at_quantile(quantile) as f64 / NS_PER_US;
-        Percentiles {
-            p50: q(0.5),
-            p90: q(0.9),
-            p99: q(0.99),
-            p999: q(0.999),
-            p9999: q(0.9999),
-            max: h.max() as f64 / NS_PER_US,
-            min: h.min() as f64 / NS_PER_US,
-            mean: h.mean() / NS_PER_US,
-            count: h.len(),
-        }
+        percentiles_us(&self.hist)
     }
 
     /// Add `other`'s values (and saturation count). Values above this histogram's `max_ns`
@@ -311,6 +299,23 @@ pub fn render_table(rows: &[(&str, &Percentiles)]) -> String {
         );
     }
     out
+}
+
+/// Percentiles in µs of a bare histogram of nanoseconds; all zero when
+/// empty (what [`LatencyHistogram::summary_us`] reports).
+pub fn percentiles_us(h: &Histogram<u64>) -> Percentiles {
+    let q = |quantile: f64| h.value_at_quantile(quantile) as f64 / NS_PER_US;
+    Percentiles {
+        p50: q(0.5),
+        p90: q(0.9),
+        p99: q(0.99),
+        p999: q(0.999),
+        p9999: q(0.9999),
+        max: h.max() as f64 / NS_PER_US,
+        min: h.min() as f64 / NS_PER_US,
+        mean: h.mean() / NS_PER_US,
+        count: h.len(),
+    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! that was restarted (two incarnations) without losing the tail.
 
 use hdrhistogram::Histogram;
+use rt::hist::percentiles_us;
 use rt::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
@@ -84,22 +85,6 @@ fn buckets(h: &Histogram<u64>) -> Vec<[u64; 2]> {
     h.iter_recorded()
         .map(|v| [v.value_iterated_to(), v.count_at_value()])
         .collect()
-}
-
-/// The same summary as `rt::LatencyHistogram::summary_us`, for a bare histogram.
-pub fn percentiles_us(h: &Histogram<u64>) -> Percentiles {
-    let q = |quantile: f64| h.value_at_quantile(quantile) as f64 / 1e3;
-    Percentiles {
-        p50: q(0.5),
-        p90: q(0.9),
-        p99: q(0.99),
-        p999: q(0.999),
-        p9999: q(0.9999),
-        max: h.max() as f64 / 1e3,
-        min: h.min() as f64 / 1e3,
-        mean: h.mean() / 1e3,
-        count: h.len(),
-    }
 }
 
 /// A histogram created and fully touched now, so recording never faults a page.
