@@ -32,7 +32,6 @@ use protocol::{
 };
 use rt::{HlogWriter, LatencyHistogram, RtRequest, now_ns};
 use runtime::lanes::{RxLane, TxLane};
-use runtime::steady::Steady;
 use testkit::bench;
 
 const ECHO_ENV: &str = "TELEPASS_IPC_ECHO";
@@ -292,13 +291,12 @@ fn tx_lane<T: Wire>(node: &Node<ipc::Service>, ns: &str, hop: Hop, cap: u64) -> 
 }
 
 /// One end of the telepass paths: a node `name`, the runtime's lanes (`rx`
-/// of `rx_hop`, `tx` on `tx_hop`, each with `cap` sequence numbers), a
-/// steady-state gate that never opens, and the event ports of an evented
+/// of `rx_hop`, `tx` on `tx_hop`, each with `cap` sequence numbers) and
+/// the event ports of an evented
 /// `kind` (notifier on `ev_tx`, listener on `ev_rx`).
 struct LaneEnd<Rx: Wire, Tx: Wire> {
     rx: LaneRx<Rx>,
     tx: LaneTx<Tx>,
-    steady: Steady,
     ev: Option<(Notifier<ipc::Service>, Listener<ipc::Service>)>,
     node: Node<ipc::Service>,
 }
@@ -315,7 +313,6 @@ fn lane_end<Rx: Wire, Tx: Wire>(
     Ok(LaneEnd {
         rx: rx_lane(&node, ns, rx_hop, cap)?,
         tx: tx_lane(&node, ns, tx_hop, cap)?,
-        steady: Steady::new(u64::MAX, false),
         ev: evented_ports(
             kind,
             &node,
@@ -417,7 +414,6 @@ impl EchoPeer {
         let LaneEnd {
             mut rx,
             mut tx,
-            mut steady,
             ev,
             node: _node,
         } = lane_end::<CommandSample, FeedbackSample>(
@@ -446,7 +442,7 @@ impl EchoPeer {
                 ..FeedbackSample::default()
             };
             fb.stamp_send(cmd.seq, now_ns(), 0);
-            if !tx.send(fb, &mut steady) {
+            if !tx.send(fb) {
                 bail!("echo: feedback publish refused");
             }
             if let Some((n, _)) = &ev {
@@ -699,7 +695,6 @@ fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> 
     let LaneEnd {
         mut rx,
         mut tx,
-        mut steady,
         ev,
         node: _node,
     } = lane_end::<FeedbackSample, CommandSample>(
@@ -720,7 +715,7 @@ fn ping_telepass(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) -> 
             ..CommandSample::default()
         };
         cmd.stamp_send(seq, t_tx, 0);
-        if !tx.send(cmd, &mut steady) {
+        if !tx.send(cmd) {
             bail!("command publish refused");
         }
         // The receive time is the one the lane read when the sample came.

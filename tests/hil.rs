@@ -103,6 +103,15 @@ fn a_hil_run_matches_the_in_process_run() {
         assert_eq!(device["device"], "wheel");
         assert_eq!(device["stale_steps"], device_stale as u64, "{device}");
         assert_eq!(device["states_received"], device["states_accepted"]);
+        // Every process of the hil run, devices and plants alike, runs
+        // its steady state without an allocation or a page fault of its own.
+        for role in ["master", "slave", "wheel", "vehicle", "shim"] {
+            let r = result(hil, pc, &format!("{role}-0.json"));
+            for key in ["steady_state_allocs", "steady_state_system_allocs"] {
+                assert_eq!(r[key], 0, "{pc} {role} {key}");
+            }
+            assert_eq!(r["steady_state_minor_faults"], 0, "{pc} {role}");
+        }
         let vehicle = result(hil, pc, "slave-0.json")["device"].clone();
         assert!(vehicle["stale_steps"].as_u64().unwrap() <= 1, "{vehicle}");
     }

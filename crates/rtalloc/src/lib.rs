@@ -32,4 +32,6 @@ pub use pool::{
     CLASS_COUNT, MAX_BLOCK, MAX_BLOCKS_PER_CLASS, MIN_BLOCK, PoolConfig, ReserveError,
     ReserveReport, RtAlloc, class_for, class_size,
 };
-pub use stats::{AllocStats, bypass_pool, thread_allocs, thread_system_allocs};
+pub use stats::{
+    AllocStats, booked_as_ipc, bypass_pool, thread_allocs, thread_ipc_allocs, thread_system_allocs,
+};

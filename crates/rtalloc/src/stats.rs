@@ -11,6 +11,44 @@ thread_local! {
     static THREAD_ALLOCS: Cell<u64> = const { Cell::new(0) };
     static THREAD_SYSTEM: Cell<u64> = const { Cell::new(0) };
     static BYPASS: Cell<bool> = const { Cell::new(false) };
+    static THREAD_IPC: Cell<u64> = const { Cell::new(0) };
+    static IPC_DEPTH: Cell<u32> = const { Cell::new(0) };
+}
+
+/// Restores the nesting depth of [`booked_as_ipc`] even if `f` unwinds.
+struct IpcScope(u32);
+
+impl Drop for IpcScope {
+    fn drop(&mut self) {
+        let _ = IPC_DEPTH.try_with(|d| d.set(self.0));
+    }
+}
+
+/// Runs `f`, a publish into shared memory, and books the allocation events
+/// it makes on this thread as the IPC library's (iceoryx2 0.10 allocates
+/// once per loan), apart from the caller's own: [`thread_ipc_allocs`]
+/// counts them. Any port can book its publishes so, however deep in a
+/// step it sits; nested calls count once.
+#[inline]
+pub fn booked_as_ipc<T>(f: impl FnOnce() -> T) -> T {
+    let depth = IPC_DEPTH.try_with(Cell::get).unwrap_or(0);
+    let _ = IPC_DEPTH.try_with(|d| d.set(depth.saturating_add(1)));
+    let scope = IpcScope(depth);
+    let before = thread_allocs();
+    let r = f();
+    drop(scope);
+    if depth == 0 {
+        let n = thread_allocs().wrapping_sub(before);
+        let _ = THREAD_IPC.try_with(|c| c.set(c.get().wrapping_add(n)));
+    }
+    r
+}
+
+/// Allocation events of the calling thread booked by [`booked_as_ipc`]
+/// (a part of [`thread_allocs`]).
+#[inline]
+pub fn thread_ipc_allocs() -> u64 {
+    THREAD_IPC.try_with(Cell::get).unwrap_or(0)
 }
 
 /// Counts one allocation of this thread that went to `System`.

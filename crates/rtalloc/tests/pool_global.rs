@@ -4,7 +4,7 @@
 // Test code without libtest (`harness = false`): unwrap is the assertion.
 #![allow(clippy::unwrap_used)]
 
-use rtalloc::{PoolConfig, RtAlloc, thread_allocs};
+use rtalloc::{PoolConfig, RtAlloc, booked_as_ipc, thread_allocs, thread_ipc_allocs};
 
 #[global_allocator]
 static ALLOC: RtAlloc = RtAlloc::new();
@@ -91,7 +91,23 @@ fn pool_lifecycle_as_global_allocator() {
 }
 
 /// `harness = false`: no libtest threads run beside the measured code.
+/// A port books its publish's allocations as the IPC library's, once
+/// however deeply the bookings nest; the thread's own stay its own.
+fn publishes_are_booked_apart_from_the_threads_own() {
+    let (a0, i0) = (thread_allocs(), thread_ipc_allocs());
+    let outer = booked_as_ipc(|| {
+        let inner = booked_as_ipc(|| Box::new([4u8; 64]));
+        (inner, Box::new([5u8; 64]))
+    });
+    assert_eq!((thread_allocs() - a0, thread_ipc_allocs() - i0), (2, 2));
+    let own = Box::new([6u8; 64]);
+    assert_eq!((thread_allocs() - a0, thread_ipc_allocs() - i0), (3, 2));
+    drop((outer, own));
+}
+
 fn main() {
     pool_lifecycle_as_global_allocator();
     println!("test pool_lifecycle_as_global_allocator ... ok");
+    publishes_are_booked_apart_from_the_threads_own();
+    println!("test publishes_are_booked_apart_from_the_threads_own ... ok");
 }

@@ -84,20 +84,22 @@ impl Ctl {
 
     fn publish_beat(&mut self, b: &Beat) -> bool {
         self.next_ns = b.t_ns.saturating_add(self.period_ns);
-        let sent = publish(
-            &self.status,
-            StatusSample {
-                t_ns: b.t_ns,
-                cycle: b.cycles,
-                pid: self.pid,
-                role: self.role.to_wire(),
-                state: b.state.to_wire(),
-                flags: self.flags,
-                missed_deadlines: b.missed,
-                rejected: b.rejected,
-                run_id: self.run_id,
-            },
-        );
+        let sent = rtalloc::booked_as_ipc(|| {
+            publish(
+                &self.status,
+                StatusSample {
+                    t_ns: b.t_ns,
+                    cycle: b.cycles,
+                    pid: self.pid,
+                    role: self.role.to_wire(),
+                    state: b.state.to_wire(),
+                    flags: self.flags,
+                    missed_deadlines: b.missed,
+                    rejected: b.rejected,
+                    run_id: self.run_id,
+                },
+            )
+        });
         if sent {
             self.status_wake.notify();
         }

@@ -83,7 +83,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> for IoxInbox<T> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> for IoxOutbox<T> {
     #[inline]
     fn publish(&mut self, v: T) -> bool {
-        let sent = publish(&self.0, v);
+        // iceoryx2's allocation per loan is the library's, not the loop's.
+        let sent = rtalloc::booked_as_ipc(|| publish(&self.0, v));
         if sent {
             self.1.notify();
         }

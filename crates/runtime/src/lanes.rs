@@ -10,7 +10,6 @@ use telemetry::tap::{SampleEvent, TapEnd, TapRx, TapTx, tap};
 
 use crate::RuntimeError;
 use crate::port::{Inbox, Outbox};
-use crate::steady::Steady;
 
 /// The receiving end of one hop.
 #[derive(Debug)]
@@ -164,14 +163,14 @@ impl<P> TxLane<P> {
         rx
     }
 
-    /// Publishes `v`, booking iceoryx2's own allocation apart from ours.
+    /// Publishes `v` (the port books iceoryx2's own allocation apart from
+    /// ours: `rtalloc::booked_as_ipc`).
     #[inline]
-    pub fn send<T: Wire>(&mut self, v: T, steady: &mut Steady) -> bool
+    pub fn send<T: Wire>(&mut self, v: T) -> bool
     where
         P: Outbox<T>,
     {
-        let port = &mut self.port;
-        if steady.ipc(|| port.publish(v)) {
+        if self.port.publish(v) {
             self.stats.sent += 1;
             self.sent.mark(v.seq());
             if let Some(taps) = self.taps.as_mut() {

@@ -87,7 +87,6 @@ pub struct Ctx<'a, C> {
     pub start_at_ns: u64,
     /// Some on a cycle.
     pub step: Option<StepTick>,
-    pub steady: &'a mut Steady,
 }
 
 /// What a role does inside the loop.
@@ -235,7 +234,6 @@ pub fn run<C: Clock, K: Control, W: Work>(
             woke_ns,
             start_at_ns: start.start_at_ns,
             step,
-            steady: &mut steady,
         });
         let now = clock.now_ns();
         if ctl.beat_due(now) {
@@ -246,7 +244,7 @@ pub fn run<C: Clock, K: Control, W: Work>(
                 missed: timing.missed(),
                 rejected: work.rejected(),
             };
-            steady.ipc(|| ctl.beat(&beat));
+            ctl.beat(&beat);
             if ctl.stop_commanded() {
                 stopped_by = StopReason::Control;
             }

@@ -20,7 +20,6 @@ use crate::control::Start;
 use crate::lanes::{RxLane, TxLane};
 use crate::port::{Inbox, Outbox};
 use crate::process_loop::{Ctx, Work};
-use crate::steady::Steady;
 
 /// The link model and delay line of one direction, with what it did to
 /// each sequence number.
@@ -131,7 +130,7 @@ impl<T: Wire, I: Inbox<T>, O: Outbox<T>> LinkDirection<T, I, O> {
 
     /// Publishes every sample now due.
     #[inline]
-    fn release<C: Clock>(&mut self, clock: &mut C, t0: u64, steady: &mut Steady) {
+    fn release<C: Clock>(&mut self, clock: &mut C, t0: u64) {
         let now_rel = clock.now_ns().saturating_sub(t0);
         while let Some(d) = self.link.line.pop_due(now_rel) {
             let mut v = d.item;
@@ -142,7 +141,7 @@ impl<T: Wire, I: Inbox<T>, O: Outbox<T>> LinkDirection<T, I, O> {
                 .record(applied.saturating_sub(d.requested_delay_ns));
             self.lateness
                 .record(tx.saturating_sub(t0.saturating_add(d.released_at_tick_ns)));
-            self.tx.send(v, steady);
+            self.tx.send(v);
         }
     }
 
@@ -257,8 +256,8 @@ where
         let t0 = ctx.start_at_ns;
         self.forward.accept(ctx.woke_ns, t0);
         self.backward.accept(ctx.woke_ns, t0);
-        self.forward.release(ctx.clock, t0, ctx.steady);
-        self.backward.release(ctx.clock, t0, ctx.steady);
+        self.forward.release(ctx.clock, t0);
+        self.backward.release(ctx.clock, t0);
     }
 
     fn next_event_ns(&self, start_at_ns: u64) -> Option<u64> {

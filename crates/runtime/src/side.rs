@@ -181,7 +181,7 @@ where
         if let Some((seq, t, rx)) = self.last_in {
             sample.stamp_echo(seq, t, t_send.saturating_sub(rx));
         }
-        self.tx.send(sample, ctx.steady);
+        self.tx.send(sample);
     }
 
     fn state(&self) -> ProcState {

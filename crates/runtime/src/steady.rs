@@ -23,7 +23,6 @@ pub struct Steady {
     allocs0: u64,
     system0: u64,
     faults0: Option<u64>,
-    ipc_allocs: u64,
     ipc_allocs0: u64,
     counts_system: bool,
 }
@@ -43,7 +42,6 @@ impl Steady {
             allocs0: 0,
             system0: 0,
             faults0: None,
-            ipc_allocs: 0,
             ipc_allocs0: 0,
             counts_system,
         }
@@ -60,18 +58,9 @@ impl Steady {
             self.cycles = 1;
             self.faults0 = thread_minor_faults();
             self.system0 = rtalloc::thread_system_allocs();
-            self.ipc_allocs0 = self.ipc_allocs;
+            self.ipc_allocs0 = rtalloc::thread_ipc_allocs();
             self.allocs0 = rtalloc::thread_allocs();
         }
-    }
-
-    /// Runs a publish, booking its allocations apart from ours.
-    #[inline]
-    pub fn ipc<T>(&mut self, f: impl FnOnce() -> T) -> T {
-        let a = rtalloc::thread_allocs();
-        let r = f();
-        self.ipc_allocs += rtalloc::thread_allocs().wrapping_sub(a);
-        r
     }
 
     pub fn finish(&self) -> SteadyCounts {
@@ -79,7 +68,8 @@ impl Steady {
             return SteadyCounts::default();
         }
         let total = rtalloc::thread_allocs().wrapping_sub(self.allocs0);
-        let ipc = self.ipc_allocs - self.ipc_allocs0;
+        // The ports book their publishes (`rtalloc::booked_as_ipc`).
+        let ipc = rtalloc::thread_ipc_allocs().wrapping_sub(self.ipc_allocs0);
         SteadyCounts {
             cycles: self.cycles,
             allocs: total.saturating_sub(ipc),

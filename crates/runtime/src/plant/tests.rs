@@ -3,7 +3,6 @@
 use super::*;
 use crate::mem::{MemInbox, MemOutbox, channel};
 use crate::process_loop::StepTick;
-use crate::steady::Steady;
 use rt::ManualClock;
 
 type Wheel = Plant<
@@ -60,7 +59,6 @@ fn torque(seq: u64, t_send_ns: u64, nm: f64) -> WheelCommandSample {
 /// One 1 ms cycle at `k` (ms).
 fn cycle(plant: &mut Wheel, k: u64) {
     let mut clock = ManualClock::new(k * 1_000_000);
-    let mut steady = Steady::new(2, false);
     plant.on_wake(&mut Ctx {
         clock: &mut clock,
         woke_ns: k * 1_000_000,
@@ -72,7 +70,6 @@ fn cycle(plant: &mut Wheel, k: u64) {
             dt_s: 1e-3,
             missed: 0,
         }),
-        steady: &mut steady,
     });
 }
 
