@@ -29,7 +29,9 @@ use crate::port::{Inbox, Outbox};
 
 /// What the runtime needs of a side's hardware beyond its step: ports to
 /// connect, rejections to count, a lifecycle around the run, an account
-/// for the result. Models have none of it (the defaults).
+/// for the result. Models and a lab's in-process hardware need none of it
+/// (`impl HardwareIo for LabWheel {}`: the defaults); a device process's
+/// link has it all. The sides forward to their hardware.
 pub trait HardwareIo {
     fn connect_hardware(&mut self) {}
     /// Device samples rejected so far.
@@ -48,12 +50,39 @@ pub trait HardwareIo {
     }
 }
 
-impl HardwareIo for teleop::MasterSide {}
-impl HardwareIo for teleop::SlaveSide {}
+impl HardwareIo for teleop::hardware::SimWheel {}
+impl HardwareIo for teleop::hardware::SimVehicle {}
+// The other scenarios' masses are their models: no hardware seam.
 impl HardwareIo for teleop::two_mass::TwoMassMaster {}
 impl HardwareIo for teleop::two_mass::TwoMassSlave {}
 impl HardwareIo for teleop::wall::WallMaster {}
 impl HardwareIo for teleop::wall::WallSlave {}
+
+/// A side forwards to its hardware.
+macro_rules! side_forwards {
+    ($side:ident, $hw:ident) => {
+        impl<H: $hw + HardwareIo> HardwareIo for teleop::$side<H> {
+            fn connect_hardware(&mut self) {
+                self.hardware_mut().connect_hardware();
+            }
+            fn hardware_rejected(&self) -> u64 {
+                self.hardware().hardware_rejected()
+            }
+            fn activate(&mut self, timeout: Duration) -> Result<(), RuntimeError> {
+                self.hardware_mut().activate(timeout)
+            }
+            fn deactivate(&mut self) {
+                self.hardware_mut().deactivate();
+            }
+            fn hardware_record(&self) -> Option<DeviceRecord> {
+                self.hardware().hardware_record()
+            }
+        }
+    };
+}
+
+side_forwards!(MasterSide, WheelHardware);
+side_forwards!(SlaveSide, VehicleHardware);
 
 /// A device's state sample: what the link needs of it.
 pub trait DeviceState: Copy + core::fmt::Debug {
@@ -420,52 +449,48 @@ where
     }
 }
 
-/// The lifecycle and account of a side on a device, for both sides.
-macro_rules! device_side {
-    ($side:ident, $link:ident, $state:ty, $cmd:ty, $request:ident) => {
-        impl<I, O, St> HardwareIo for teleop::$side<$link<I, O, St>>
+/// The lifecycle and account of a device link, for both devices.
+macro_rules! device_link {
+    ($link:ident, $state:ty, $cmd:ty, $request:ident) => {
+        impl<I, O, St> HardwareIo for $link<I, O, St>
         where
             I: Inbox<$state>,
             O: Outbox<$cmd>,
             St: Inbox<DeviceStatusSample>,
         {
             fn connect_hardware(&mut self) {
-                self.hardware_mut().connect::<$cmd>();
+                self.connect::<$cmd>();
             }
             fn hardware_rejected(&self) -> u64 {
-                self.hardware().hardware_rejected_total()
+                self.hardware_rejected_total()
             }
             fn activate(&mut self, timeout: Duration) -> Result<(), RuntimeError> {
-                let link = self.hardware_mut();
-                link.activation_s =
-                    link.request_until($request(Lifecycle::Active), Lifecycle::Active, timeout)?;
+                self.activation_s =
+                    self.request_until($request(Lifecycle::Active), Lifecycle::Active, timeout)?;
                 Ok(())
             }
             fn deactivate(&mut self) {
                 // Best effort: a device that is gone times out on its own.
-                let link = self.hardware_mut();
-                let _ = link.request_until(
+                let _ = self.request_until(
                     $request(Lifecycle::Inactive),
                     Lifecycle::Inactive,
                     Duration::from_millis(200),
                 );
             }
             fn hardware_record(&self) -> Option<DeviceRecord> {
-                Some(self.hardware().record())
+                Some(self.record())
             }
         }
     };
 }
 
-device_side!(
-    MasterSide,
+device_link!(
     DeviceWheel,
     WheelStateSample,
     WheelCommandSample,
     wheel_request
 );
-device_side!(
-    SlaveSide,
+device_link!(
     DeviceVehicle,
     VehicleStateSample,
     VehicleCommandSample,

@@ -5,7 +5,7 @@
 //! ([`SimWheel`], [`SimVehicle`]), so the simulator's numbers are those of
 //! the models themselves.
 //!
-//! Contract, both traits (checked by `tests/hardware_conformance.rs`):
+//! Contract, both traits (checked by [`conformance`], for any implementation):
 //! - one `read` then one `write` per side step, never blocking, never
 //!   allocating; reads are finite;
 //! - a read is `None` when the hardware has no valid reading newer than the
@@ -19,6 +19,7 @@
 //!   holds the angle, a non-finite speed setpoint stops the vehicle; nothing
 //!   non-finite ever comes back in a read.
 
+pub mod conformance;
 mod sim;
 
 pub use sim::{SimVehicle, SimWheel};
