@@ -244,6 +244,10 @@ pub struct Plant<M: PlantModel, I, O, St> {
     next_status_ns: u64,
     next_idle_state_ns: u64,
     pid: u32,
+    /// The loop's first cycle: sense → actuate counts only states sensed
+    /// from it on (a command computed from the resting state published
+    /// while waiting for the start measures the wait).
+    loop_from_ns: u64,
     pub sense_to_actuate: Hist,
     states_sent: u64,
     commands_received: u64,
@@ -279,6 +283,7 @@ where
             next_status_ns: 0,
             next_idle_state_ns: 0,
             pid: std::process::id(),
+            loop_from_ns: u64::MAX,
             sense_to_actuate: Hist::new("sense_to_actuate", MAX_E2E_NS)?,
             states_sent: 0,
             commands_received: 0,
@@ -337,7 +342,7 @@ where
             }
             self.newest = Some(c);
             self.heard_ns = now_ns;
-            if state_stamp != 0 {
+            if state_stamp >= self.loop_from_ns {
                 self.sense_to_actuate
                     .record(now_ns.saturating_sub(state_stamp));
             }
@@ -413,6 +418,7 @@ where
     fn on_start(&mut self, _start: &Start, now_ns: u64) {
         // The watchdog counts from the start, not from the activation.
         self.heard_ns = now_ns;
+        self.loop_from_ns = now_ns;
     }
 
     #[inline]

@@ -157,3 +157,34 @@ fn invalid_commands_are_counted_and_never_actuated() {
     );
     assert_eq!(r.plant.rejected(), 5);
 }
+
+#[test]
+fn sense_to_actuate_counts_only_states_sensed_in_the_loop() {
+    let mut r = rig();
+    r.commands.publish(request(1, Lifecycle::Active));
+    r.plant.before_start(1_000);
+    let resting = r.states.take_all()[0];
+    r.plant.on_start(
+        &Start {
+            run_id: 1,
+            start_at_ns: 5_000_000,
+            duration_ns: 1,
+        },
+        5_000_000,
+    );
+    // The first command answers the resting state sensed before the start:
+    // its age is the wait for the start, not the loop's latency.
+    r.commands.publish(WheelCommandSample {
+        state_stamp_ns: resting.stamp_ns,
+        ..torque(1, 10, 0.5)
+    });
+    cycle(&mut r.plant, 6);
+    assert_eq!(r.plant.sense_to_actuate.cum().count(), 0);
+    let sensed = *r.states.take_all().last().unwrap();
+    r.commands.publish(WheelCommandSample {
+        state_stamp_ns: sensed.stamp_ns,
+        ..torque(2, 11, 0.5)
+    });
+    cycle(&mut r.plant, 7);
+    assert_eq!(r.plant.sense_to_actuate.cum().count(), 1);
+}
