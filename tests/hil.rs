@@ -349,3 +349,32 @@ fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
     }
     assert!(leftovers(&namespace).is_empty());
 }
+
+/// A recording of a --hil run: the sides' rows depend on the device's
+/// states, which are another process's samples; replay refuses to re-run
+/// them with a model in their place and says why (exit 2), rather than
+/// reporting a divergence.
+#[test]
+fn replay_refuses_a_side_that_drove_a_device_process() {
+    let dir = scratch("hil_replay");
+    let config = det_config(&dir, 1.0, &[]);
+    let out = dir.join("out");
+    let file = dir.join("run.mcap");
+    let namespace = ns("hil_replay");
+    let o = run_with(
+        &config,
+        &out,
+        &namespace,
+        "ptdpc",
+        &["--hil", "--record", file.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The resolved config the processes recorded says what ran.
+    let master = result(&out, "ptdpc", "master-0.json");
+    assert_eq!(master["device"]["device"], "wheel");
+    let r = telepass(&["replay", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("its wheel was a device process"), "{err}");
+    assert!(leftovers(&namespace).is_empty());
+}

@@ -79,8 +79,12 @@ pub fn run(role: Role, args: ProcessArgs) -> Result<ExitCode> {
     reserve_pool(role);
     let mut exp = load_experiment(args.config.as_deref())?;
     if args.hil {
-        exp.hardware.wheel = config::HardwareSource::Device;
-        exp.hardware.vehicle = config::HardwareSource::Device;
+        // As overrides, so the resolved config in the result files and the
+        // recording says what ran.
+        exp = exp.with_overrides(&[
+            ("hardware.wheel".into(), "\"device\"".into()),
+            ("hardware.vehicle".into(), "\"device\"".into()),
+        ])?;
     }
     if exp.hardware.uses_devices() && exp.scenario != config::ScenarioKind::Vehicle {
         anyhow::bail!(

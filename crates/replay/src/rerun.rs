@@ -135,6 +135,21 @@ pub fn runner(exp: &config::Experiment, part: &Part) -> Result<Box<dyn Step>, Re
     let sched = runtime::process::schedule_for(part.role, exp)
         .map_err(|e| ReplayError::Device(e.to_string()))?;
     let step_s = sched.step_ns() as f64 * 1e-9;
+    let (hardware, kind) = match part.role {
+        Role::Master => (exp.hardware.wheel, "wheel"),
+        Role::Slave => (exp.hardware.vehicle, "vehicle"),
+        _ => (config::HardwareSource::Model, ""),
+    };
+    if hardware == config::HardwareSource::Device {
+        // Its sensors were another process's samples, which this side's
+        // recording does not hold: a model in their place would diverge.
+        return Err(ReplayError::Device(format!(
+            "{}: its {kind} was a device process ([hardware] {kind} = \"device\", or --hil); \
+             the device's states are not in the recording, so its rows cannot be re-run \
+             (replay re-runs model hardware only)",
+            part.label()
+        )));
+    }
     teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s))
 }
 
