@@ -144,6 +144,8 @@ pub struct DeviceLink<S, I, O, St> {
     stale: bool,
     stale_steps: u64,
     stale_trips: u64,
+    /// The driver heard last (a new one resets validation).
+    driver_pid: Option<u32>,
     /// Preallocated so a restart of the driver records its pid without
     /// allocating in the loop; pids beyond it are not recorded.
     pids: Vec<u32>,
@@ -176,6 +178,7 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
             stale: false,
             stale_steps: 0,
             stale_trips: 0,
+            driver_pid: None,
             pids: Vec::with_capacity(MAX_PIDS),
             activation_s: 0.0,
             name: service_name(namespace, S::KIND.status_service()),
@@ -189,10 +192,11 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
             if st.device != S::KIND.to_wire() {
                 continue;
             }
-            if self.pids.last() != Some(&st.pid) {
-                if !self.pids.is_empty() {
+            if self.driver_pid != Some(st.pid) {
+                if self.driver_pid.is_some() {
                     self.validator.reset();
                 }
+                self.driver_pid = Some(st.pid);
                 if self.pids.len() < MAX_PIDS {
                     self.pids.push(st.pid);
                 }
@@ -265,10 +269,7 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
         }
     }
 
-    fn published<C>(&mut self, sent: bool)
-    where
-        O: Outbox<C>,
-    {
+    fn published(&mut self, sent: bool) {
         if sent {
             self.commands_sent += 1;
         } else {
@@ -305,7 +306,7 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
                         S::KIND,
                         want,
                         self.name,
-                        if self.pids.is_empty() {
+                        if self.driver_pid.is_none() {
                             "nothing".to_string()
                         } else {
                             self.lifecycle.to_string()
@@ -407,7 +408,7 @@ where
             flags: self.safe_flags(),
         };
         let sent = self.command.publish(c);
-        self.published::<WheelCommandSample>(sent);
+        self.published(sent);
         // What the motor applies is the device's to say (in its next state).
         torque
     }
@@ -445,7 +446,7 @@ where
             flags: self.safe_flags(),
         };
         let sent = self.command.publish(c);
-        self.published::<VehicleCommandSample>(sent);
+        self.published(sent);
     }
 }
 

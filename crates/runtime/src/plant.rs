@@ -336,7 +336,8 @@ where
                     self.go(Lifecycle::Inactive, now_ns);
                     continue;
                 }
-                // A driver restarted mid-run comes back on the next command.
+                // Restarted mid-run (inactive again), it comes back on the
+                // next valid command.
                 Some(Lifecycle::Active) => self.go(Lifecycle::Active, now_ns),
                 _ => {}
             }

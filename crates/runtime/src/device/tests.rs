@@ -167,3 +167,26 @@ fn activation_asks_until_the_heartbeat_says_active_or_times_out() {
             .is_ok()
     );
 }
+
+#[test]
+fn a_driver_restarted_more_often_than_recorded_still_resets_once_per_restart() {
+    let mut r = rig(0.05);
+    for pid in 1..=20u32 {
+        r.status.publish(status(pid, Lifecycle::Active));
+        r.states.publish(state(u64::from(100 - pid), 0.1));
+        assert!(
+            r.wheel.read(f64::from(pid) * 1e-3, 1e-3).is_some(),
+            "pid {pid}"
+        );
+        // The same driver again: its stream must keep advancing.
+        r.status.publish(status(pid, Lifecycle::Active));
+        r.states.publish(state(u64::from(100 - pid), 0.1));
+        r.wheel.read(f64::from(pid) * 1e-3, 1e-3);
+    }
+    let rec = r.wheel.record();
+    assert_eq!(rec.driver_pids.len(), MAX_PIDS);
+    assert_eq!(
+        rec.rejected.duplicate, 20,
+        "a repeat within one driver is rejected"
+    );
+}
