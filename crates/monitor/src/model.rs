@@ -78,6 +78,9 @@ pub struct Deployment {
     pub master: Proc,
     pub slave: Proc,
     pub shim: Proc,
+    /// `telepass plant` (`--hil`): shown once heard.
+    pub wheel: Proc,
+    pub vehicle: Proc,
     pub events: VecDeque<Event>,
 }
 
@@ -94,10 +97,20 @@ impl Deployment {
             Role::Master => Some(&self.master),
             Role::Slave => Some(&self.slave),
             Role::Shim => Some(&self.shim),
-            // Neither has stats of its own; a bridge's heartbeats are not
-            // shown; the plants' panels are not drawn yet.
-            Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
+            Role::Wheel => Some(&self.wheel),
+            Role::Vehicle => Some(&self.vehicle),
+            // Neither has stats of its own; a bridge's heartbeats are not shown.
+            Role::Supervisor | Role::Bridge => None,
         }
+    }
+
+    /// The processes shown: the three loops, and the plants once heard.
+    pub fn shown(&self) -> impl Iterator<Item = Role> + '_ {
+        Role::PROCESSES.into_iter().rev().chain(
+            Role::PLANTS
+                .into_iter()
+                .filter(|r| self.proc(*r).is_some_and(|p| p.status.is_some())),
+        )
     }
 
     fn proc_mut(&mut self, role: Role) -> Option<&mut Proc> {
@@ -105,9 +118,9 @@ impl Deployment {
             Role::Master => Some(&mut self.master),
             Role::Slave => Some(&mut self.slave),
             Role::Shim => Some(&mut self.shim),
-            // Neither has stats of its own; a bridge's heartbeats are not
-            // shown; the plants' panels are not drawn yet.
-            Role::Supervisor | Role::Bridge | Role::Wheel | Role::Vehicle => None,
+            Role::Wheel => Some(&mut self.wheel),
+            Role::Vehicle => Some(&mut self.vehicle),
+            Role::Supervisor | Role::Bridge => None,
         }
     }
 
@@ -173,7 +186,7 @@ impl Deployment {
     /// Marks processes whose heartbeats stopped (once each, until heard again).
     pub fn tick(&mut self, now_ns: u64) {
         let mut events = Vec::new();
-        for role in Role::PROCESSES {
+        for role in Role::PROCESSES.into_iter().chain(Role::PLANTS) {
             if let Some(p) = self.proc_mut(role)
                 && p.status.is_some()
                 && !p.silent
@@ -249,9 +262,9 @@ impl Deployment {
 
     /// The monitor's view as JSON (`--once --json`).
     pub fn to_json(&self, now_ns: u64) -> Value {
-        let procs: serde_json::Map<String, Value> = Role::PROCESSES
-            .iter()
-            .filter_map(|r| Some((r.name().to_string(), proc_json(self.proc(*r)?, now_ns))))
+        let procs: serde_json::Map<String, Value> = self
+            .shown()
+            .filter_map(|r| Some((r.name().to_string(), proc_json(self.proc(r)?, now_ns))))
             .collect();
         let hops: serde_json::Map<String, Value> = Hop::ALL
             .iter()
@@ -373,6 +386,25 @@ mod tests {
             cycle: 100,
             ..Default::default()
         }
+    }
+
+    /// A `--hil` deployment's plants appear once they heartbeat, with
+    /// their restarts and safe states like any process's.
+    #[test]
+    fn plants_are_shown_once_heard() {
+        let mut d = Deployment::new("ns");
+        assert_eq!(d.shown().count(), 3);
+        assert!(d.to_json(1)["processes"].get("wheel").is_none());
+        d.on_status(&status(Role::Wheel, 20, ProcState::Running), 1);
+        assert_eq!(
+            d.shown().collect::<Vec<_>>(),
+            [Role::Master, Role::Slave, Role::Shim, Role::Wheel]
+        );
+        d.on_status(&status(Role::Wheel, 21, ProcState::SafeState), 2);
+        assert_eq!(d.wheel.restarts, 1);
+        assert_eq!(d.to_json(3)["processes"]["wheel"]["state"], "safe_state");
+        let ev: Vec<&str> = d.events.iter().map(|e| e.text.as_str()).collect();
+        assert!(ev.contains(&"wheel entered its safe state"), "{ev:?}");
     }
 
     #[test]

@@ -22,8 +22,6 @@ pub struct View {
     pub interval_ms: u64,
 }
 
-/// The screen's rows, in display order.
-const ROLES: [Role; 3] = [Role::Master, Role::Slave, Role::Shim];
 /// The probes charted, as (process, probe name, label, unit).
 const CHARTS: [(Role, &str, &str, &str); 4] = [
     (Role::Master, "po_m", "PO_m", "J"),
@@ -33,9 +31,11 @@ const CHARTS: [(Role, &str, &str, &str); 4] = [
 ];
 
 pub fn draw(f: &mut Frame, d: &Deployment, now_ns: u64, v: &View) {
+    // Borders and the header around one line per process shown.
+    let proc_lines = 3 + d.shown().count() as u16;
     let [head, procs, hops, charts, events] = Layout::vertical([
         Constraint::Length(1),
-        Constraint::Length(6),
+        Constraint::Length(proc_lines),
         Constraint::Length(7),
         Constraint::Length(5),
         Constraint::Min(3),
@@ -138,9 +138,10 @@ fn process_row(role: Role, p: &Proc, now_ns: u64) -> Row<'static> {
 }
 
 fn processes(d: &Deployment, now_ns: u64) -> Table<'static> {
-    let rows = ROLES
-        .iter()
-        .filter_map(|r| Some(process_row(*r, d.proc(*r)?, now_ns)));
+    let rows: Vec<_> = d
+        .shown()
+        .filter_map(|r| Some(process_row(r, d.proc(r)?, now_ns)))
+        .collect();
     Table::new(
         rows,
         [
