@@ -21,7 +21,12 @@ use protocol::{
 };
 use results::result::DeviceRecord;
 use rt::signals;
-use teleop::hardware::{VehicleHardware, VehicleReading, WheelHardware, WheelReading};
+use teleop::hardware::{
+    MassHardware, VehicleHardware, VehicleReading, WheelHardware, WheelReading,
+};
+use teleop::two_mass::{TwoMassMaster, TwoMassSlave};
+use teleop::wall::{WallMaster, WallSlave};
+use teleop::{MasterSide, SlaveSide};
 
 use crate::RuntimeError;
 use crate::iox::{IoxInbox, IoxNode, IoxOutbox, inbox_of, outbox_of};
@@ -52,16 +57,12 @@ pub trait HardwareIo {
 
 impl HardwareIo for teleop::hardware::SimWheel {}
 impl HardwareIo for teleop::hardware::SimVehicle {}
-// The other scenarios' masses are their models: no hardware seam.
-impl HardwareIo for teleop::two_mass::TwoMassMaster {}
-impl HardwareIo for teleop::two_mass::TwoMassSlave {}
-impl HardwareIo for teleop::wall::WallMaster {}
-impl HardwareIo for teleop::wall::WallSlave {}
+impl HardwareIo for teleop::hardware::SimMass {}
 
 /// A side forwards to its hardware.
 macro_rules! side_forwards {
     ($side:ident, $hw:ident) => {
-        impl<H: $hw + HardwareIo> HardwareIo for teleop::$side<H> {
+        impl<H: $hw + HardwareIo> HardwareIo for $side<H> {
             fn connect_hardware(&mut self) {
                 self.hardware_mut().connect_hardware();
             }
@@ -83,6 +84,10 @@ macro_rules! side_forwards {
 
 side_forwards!(MasterSide, WheelHardware);
 side_forwards!(SlaveSide, VehicleHardware);
+side_forwards!(TwoMassMaster, MassHardware);
+side_forwards!(TwoMassSlave, MassHardware);
+side_forwards!(WallMaster, MassHardware);
+side_forwards!(WallSlave, MassHardware);
 
 /// A device's state sample: what the link needs of it.
 pub trait DeviceState: Copy + core::fmt::Debug {

@@ -10,11 +10,13 @@
 //! device without code of their own for it; only the row type is the
 //! device's.
 
-use crate::hardware::{VehicleHardware, WheelHardware};
+use crate::hardware::{MassHardware, VehicleHardware, WheelHardware};
 use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
+use crate::two_mass::{TwoMassMaster, TwoMassMasterRow, TwoMassSlave, TwoMassSlaveRow};
 use crate::vehicle::master::MasterSide;
 use crate::vehicle::rows::{MasterRow, SlaveRow};
 use crate::vehicle::slave::SlaveSide;
+use crate::wall::{WallMaster, WallMasterRow, WallSlave, WallSlaveRow};
 
 /// One side's step.
 pub trait Device {
@@ -47,42 +49,42 @@ impl<V: VehicleHardware> Device for SlaveSide<V> {
     }
 }
 
-/// The scenario devices forward to their inherent `step`, like the vehicle's.
-macro_rules! device {
-    ($ty:ty, $in:ty, $out:ty, $row:ty) => {
-        impl Device for $ty {
-            type In = $in;
-            type Out = $out;
-            type Row = $row;
-            #[inline]
-            fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&$in>) -> ($row, $out) {
-                <$ty>::step(self, t_s, dt_s, input)
-            }
-        }
-    };
+/// The translational scenarios' sides, over any mass.
+impl<M: MassHardware> Device for TwoMassMaster<M> {
+    type In = FeedbackIn;
+    type Out = CommandOut;
+    type Row = TwoMassMasterRow;
+    #[inline]
+    fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&FeedbackIn>) -> (Self::Row, CommandOut) {
+        TwoMassMaster::step(self, t_s, dt_s, input)
+    }
 }
 
-device!(
-    crate::two_mass::TwoMassMaster,
-    FeedbackIn,
-    CommandOut,
-    crate::two_mass::TwoMassMasterRow
-);
-device!(
-    crate::two_mass::TwoMassSlave,
-    CommandIn,
-    FeedbackOut,
-    crate::two_mass::TwoMassSlaveRow
-);
-device!(
-    crate::wall::WallMaster,
-    FeedbackIn,
-    CommandOut,
-    crate::wall::WallMasterRow
-);
-device!(
-    crate::wall::WallSlave,
-    CommandIn,
-    FeedbackOut,
-    crate::wall::WallSlaveRow
-);
+impl<M: MassHardware> Device for TwoMassSlave<M> {
+    type In = CommandIn;
+    type Out = FeedbackOut;
+    type Row = TwoMassSlaveRow;
+    #[inline]
+    fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&CommandIn>) -> (Self::Row, FeedbackOut) {
+        TwoMassSlave::step(self, t_s, dt_s, input)
+    }
+}
+impl<M: MassHardware> Device for WallMaster<M> {
+    type In = FeedbackIn;
+    type Out = CommandOut;
+    type Row = WallMasterRow;
+    #[inline]
+    fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&FeedbackIn>) -> (Self::Row, CommandOut) {
+        WallMaster::step(self, t_s, dt_s, input)
+    }
+}
+
+impl<M: MassHardware> Device for WallSlave<M> {
+    type In = CommandIn;
+    type Out = FeedbackOut;
+    type Row = WallSlaveRow;
+    #[inline]
+    fn step(&mut self, t_s: f64, dt_s: f64, input: Option<&CommandIn>) -> (Self::Row, FeedbackOut) {
+        WallSlave::step(self, t_s, dt_s, input)
+    }
+}

@@ -38,17 +38,19 @@ use config::{Experiment, TwoMassPdParams};
 use ptdpc::{MasterPc, MasterPcInput, PcMode};
 use serde::{Deserialize, Serialize};
 
+use crate::hardware::{DEVICE_STALE, LINK_STALE, MassHardware, MassReading, SimMass};
 use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
 use crate::row::{Accumulate, Probes, Row, fraction};
 use crate::watchdog::Watchdog;
 
 /// One side of the coupled pair; the master and the slave differ only in
-/// which sample they take and give.
+/// which sample they take and give. The mass is its hardware.
 #[derive(Debug, Clone)]
-struct Body {
+struct Body<M> {
     p: TwoMassPdParams,
-    x: f64,
-    v: f64,
+    mass: M,
+    /// The last valid reading's position, held while the mass gives none.
+    held_x: f64,
     /// The other side's newest state (its initial state until one arrives).
     remote_x: f64,
     remote_v: f64,
@@ -69,20 +71,22 @@ struct Stepped {
     active: bool,
     saturated: bool,
     energy_in_j: f64,
+    /// The mass gave no valid reading: no force.
+    no_reading: bool,
 }
 
-impl Body {
+impl<M: MassHardware> Body<M> {
     fn new(
         exp: &Experiment,
         mode: PcMode,
-        own: (f64, f64),
+        mass: M,
         remote: (f64, f64),
         watchdog: Watchdog,
     ) -> Self {
         Self {
             p: exp.two_mass_pd,
-            x: own.0,
-            v: own.1,
+            mass,
+            held_x: 0.0,
             remote_x: remote.0,
             remote_v: remote.1,
             remote_energy_j: 0.0,
@@ -106,7 +110,14 @@ impl Body {
     fn step(&mut self, t_s: f64, dt_s: f64) -> Stepped {
         let p = &self.p;
         let hold = self.watchdog.factor(t_s, dt_s);
-        let (x, v) = (self.x, self.v);
+        let reading = self.mass.read(t_s);
+        let MassReading {
+            x_m: x, v_m_s: v, ..
+        } = reading.unwrap_or(MassReading {
+            x_m: self.held_x,
+            ..MassReading::default()
+        });
+        self.held_x = x;
         let f_port = hold * (p.kp_n_m * (x - self.remote_x) + p.kd_n_s_m * (v - self.remote_v));
         let pc = self.pc.step(&MasterPcInput {
             v_m: v,
@@ -114,21 +125,10 @@ impl Body {
             dt_s,
             remote_energy_in_j: self.remote_energy_j,
         });
-        let wanted = -pc.f_fb;
-        let limit = p.force_limit_n;
-        // A non-finite force (a diverged state) never reaches the mass.
-        let f_applied = if wanted.is_finite() {
-            wanted.clamp(-limit, limit)
-        } else {
-            0.0
-        };
+        // No reading: no force on a mass whose state is unknown.
+        let wanted = if reading.is_some() { -pc.f_fb } else { 0.0 };
+        let f_applied = self.mass.write(wanted, dt_s);
         let saturated = f_applied != wanted;
-        let v_next = v + dt_s * (f_applied - p.damping_n_s_m * v) / p.mass_kg;
-        let x_next = x + dt_s * v_next;
-        if v_next.is_finite() && x_next.is_finite() {
-            self.v = v_next;
-            self.x = x_next;
-        }
         Stepped {
             x,
             v,
@@ -139,7 +139,13 @@ impl Body {
             active: pc.active,
             saturated,
             energy_in_j: pc.energy_in_j,
+            no_reading: reading.is_none(),
         }
+    }
+
+    /// The rows' `watchdog` bits (`crate::hardware`).
+    fn watchdog_bits(&self, s: &Stepped) -> u8 {
+        (u8::from(self.watchdog.tripped()) * LINK_STALE) | (u8::from(s.no_reading) * DEVICE_STALE)
     }
 
     fn ledger(&self) -> (f64, f64, f64, f64) {
@@ -222,24 +228,41 @@ impl Row for TwoMassSlaveRow {
     }
 }
 
-/// The master mass.
+/// The master side, on its mass ([`SimMass`] by default).
 #[derive(Debug, Clone)]
-pub struct TwoMassMaster(Body);
+pub struct TwoMassMaster<M = SimMass>(Body<M>);
 
-/// The slave mass.
+/// The slave side, on its mass.
 #[derive(Debug, Clone)]
-pub struct TwoMassSlave(Body);
+pub struct TwoMassSlave<M = SimMass>(Body<M>);
 
 impl TwoMassMaster {
+    /// The simulated master mass of `exp`.
     pub fn new(exp: &Experiment, mode: PcMode) -> Self {
+        let p = &exp.two_mass_pd;
+        Self::with_hardware(SimMass::new(p, p.x0_master_m, p.v0_master_m_s), exp, mode)
+    }
+}
+
+impl<M: MassHardware> TwoMassMaster<M> {
+    /// This side on the mass `mass`.
+    pub fn with_hardware(mass: M, exp: &Experiment, mode: PcMode) -> Self {
         let p = &exp.two_mass_pd;
         Self(Body::new(
             exp,
             mode,
-            (p.x0_master_m, p.v0_master_m_s),
+            mass,
             (p.x0_slave_m, p.v0_slave_m_s),
             Watchdog::feedback(&exp.runtime),
         ))
+    }
+
+    pub fn hardware(&self) -> &M {
+        &self.0.mass
+    }
+
+    pub fn hardware_mut(&mut self) -> &mut M {
+        &mut self.0.mass
     }
 
     pub fn mode(&self) -> PcMode {
@@ -259,7 +282,8 @@ impl TwoMassMaster {
         let (rx, rv) = (b.remote_x, b.remote_v);
         let s = b.step(t_s, dt_s);
         let (e_in, e_out, e_dis, e_rem) = b.ledger();
-        let tripped = b.watchdog.tripped();
+        let bits = b.watchdog_bits(&s);
+        let tripped = bits != 0;
         let row = TwoMassMasterRow {
             t_s,
             x_master_m: s.x,
@@ -272,7 +296,7 @@ impl TwoMassMaster {
             po: s.po,
             pc_active: u8::from(s.active),
             saturated: u8::from(s.saturated),
-            watchdog: u8::from(tripped),
+            watchdog: bits,
             feedback_age_s: b.watchdog.age_s(t_s),
             e_in_j: e_in,
             e_out_j: e_out,
@@ -291,16 +315,33 @@ impl TwoMassMaster {
 }
 
 impl TwoMassSlave {
+    /// The simulated slave mass of `exp`.
     pub fn new(exp: &Experiment, mode: PcMode) -> Self {
+        let p = &exp.two_mass_pd;
+        Self::with_hardware(SimMass::new(p, p.x0_slave_m, p.v0_slave_m_s), exp, mode)
+    }
+}
+
+impl<M: MassHardware> TwoMassSlave<M> {
+    /// This side on the mass `mass`.
+    pub fn with_hardware(mass: M, exp: &Experiment, mode: PcMode) -> Self {
         let p = &exp.two_mass_pd;
         // The slave has no ramp: like the vehicle's, it lets go at once.
         Self(Body::new(
             exp,
             mode,
-            (p.x0_slave_m, p.v0_slave_m_s),
+            mass,
             (p.x0_master_m, p.v0_master_m_s),
             Watchdog::commands(&exp.runtime),
         ))
+    }
+
+    pub fn hardware(&self) -> &M {
+        &self.0.mass
+    }
+
+    pub fn hardware_mut(&mut self) -> &mut M {
+        &mut self.0.mass
     }
 
     pub fn mode(&self) -> PcMode {
@@ -320,7 +361,8 @@ impl TwoMassSlave {
         let (rx, rv) = (b.remote_x, b.remote_v);
         let s = b.step(t_s, dt_s);
         let (e_in, e_out, e_dis, e_rem) = b.ledger();
-        let tripped = b.watchdog.tripped();
+        let bits = b.watchdog_bits(&s);
+        let tripped = bits != 0;
         let row = TwoMassSlaveRow {
             t_s,
             x_slave_m: s.x,
@@ -333,7 +375,7 @@ impl TwoMassSlave {
             po: s.po,
             pc_active: u8::from(s.active),
             saturated: u8::from(s.saturated),
-            watchdog: u8::from(tripped),
+            watchdog: bits,
             command_age_s: b.watchdog.age_s(t_s),
             e_in_j: e_in,
             e_out_j: e_out,

@@ -41,6 +41,8 @@ use config::{Experiment, WallContactParams};
 use ptdpc::{MasterPc, MasterPcInput, PcMode, SlavePc, SlavePcInput};
 use serde::{Deserialize, Serialize};
 
+use crate::hardware::mass::approach_reference_m;
+use crate::hardware::{DEVICE_STALE, LINK_STALE, MassHardware, MassReading, SimMass};
 use crate::ports::{CommandIn, CommandOut, FeedbackIn, FeedbackOut};
 use crate::row::{Accumulate, Probes, Row, fraction};
 use crate::watchdog::Watchdog;
@@ -131,12 +133,14 @@ impl Row for WallSlaveRow {
     }
 }
 
-/// The human and the master mass.
+/// The master side on its mass ([`SimMass::with_hand`] by default: the
+/// human model's hand on the master mass).
 #[derive(Debug, Clone)]
-pub struct WallMaster {
+pub struct WallMaster<M = SimMass> {
     p: WallContactParams,
-    x: f64,
-    v: f64,
+    mass: M,
+    /// The last valid reading's position, held while the mass gives none.
+    held_x: f64,
     f_contact_n: f64,
     remote_energy_j: f64,
     pc: MasterPc,
@@ -145,10 +149,17 @@ pub struct WallMaster {
 
 impl WallMaster {
     pub fn new(exp: &Experiment, mode: PcMode) -> Self {
+        Self::with_hardware(SimMass::with_hand(&exp.wall_contact), exp, mode)
+    }
+}
+
+impl<M: MassHardware> WallMaster<M> {
+    /// This side on the mass `mass`.
+    pub fn with_hardware(mass: M, exp: &Experiment, mode: PcMode) -> Self {
         Self {
             p: exp.wall_contact,
-            x: 0.0,
-            v: 0.0,
+            mass,
+            held_x: 0.0,
             f_contact_n: 0.0,
             remote_energy_j: 0.0,
             pc: MasterPc::new(mode, exp.master_pc),
@@ -160,16 +171,18 @@ impl WallMaster {
         self.pc.mode()
     }
 
+    pub fn hardware(&self) -> &M {
+        &self.mass
+    }
+
+    pub fn hardware_mut(&mut self) -> &mut M {
+        &mut self.mass
+    }
+
     /// The human's reference at `t_s`: a ramp at the approach speed that
     /// stops at the target.
     pub fn reference_m(&self, t_s: f64) -> f64 {
-        let p = &self.p;
-        let travelled = p.human_approach_speed_m_s * t_s.max(0.0);
-        if p.human_target_m >= 0.0 {
-            travelled.min(p.human_target_m)
-        } else {
-            (-travelled).max(p.human_target_m)
-        }
+        approach_reference_m(&self.p, t_s)
     }
 
     pub fn step(
@@ -188,11 +201,20 @@ impl WallMaster {
                 self.remote_energy_j = fb.energy_in_j;
             }
         }
-        let p = &self.p;
         let hold = self.watchdog.factor(t_s, dt_s);
-        let (x, v) = (self.x, self.v);
+        let reading = self.mass.read(t_s);
+        let MassReading {
+            x_m: x,
+            v_m_s: v,
+            external_n,
+        } = reading.unwrap_or(MassReading {
+            x_m: self.held_x,
+            ..MassReading::default()
+        });
+        self.held_x = x;
         let x_ref = self.reference_m(t_s);
-        let f_human = p.human_stiffness_n_m * (x_ref - x) - p.human_damping_n_s_m * v;
+        // No hand sensor: the row says 0.
+        let f_human = external_n.unwrap_or(0.0);
         let f_mc = hold * self.f_contact_n;
         let pc = self.pc.step(&MasterPcInput {
             v_m: v,
@@ -200,16 +222,18 @@ impl WallMaster {
             dt_s,
             remote_energy_in_j: self.remote_energy_j,
         });
-        let f_feedback = limited(pc.f_fb, p.force_limit_n);
-        let v_next =
-            v + dt_s * (f_human - f_feedback - p.master_damping_n_s_m * v) / p.master_mass_kg;
-        let x_next = x + dt_s * v_next;
-        if v_next.is_finite() && x_next.is_finite() {
-            self.v = v_next;
-            self.x = x_next;
-        }
+        // The safe state: no force on a mass whose state is unknown.
+        let f_feedback = if reading.is_some() {
+            limited(pc.f_fb, self.p.force_limit_n)
+        } else {
+            0.0
+        };
+        // Positive feedback resists positive motion: it pushes towards -x.
+        self.mass.write(-f_feedback, dt_s);
         let l = self.pc.ledger();
-        let tripped = self.watchdog.tripped();
+        let bits = (u8::from(self.watchdog.tripped()) * LINK_STALE)
+            | (u8::from(reading.is_none()) * DEVICE_STALE);
+        let tripped = bits != 0;
         let row = WallMasterRow {
             t_s,
             x_ref_m: x_ref,
@@ -221,7 +245,7 @@ impl WallMaster {
             f_feedback_n: f_feedback,
             po: pc.po,
             pc_active: u8::from(pc.active),
-            watchdog: u8::from(tripped),
+            watchdog: bits,
             feedback_age_s: self.watchdog.age_s(t_s),
             e_in_j: l.in_j,
             e_out_j: l.out_j,
@@ -239,12 +263,14 @@ impl WallMaster {
     }
 }
 
-/// The slave mass, its PD position controller and the wall.
+/// The slave side (PD position controller) on its mass
+/// ([`SimMass::before_wall`] by default: the slave mass and the wall).
 #[derive(Debug, Clone)]
-pub struct WallSlave {
+pub struct WallSlave<M = SimMass> {
     p: WallContactParams,
-    x: f64,
-    v: f64,
+    mass: M,
+    /// The last valid reading's position, held while the mass gives none.
+    held_x: f64,
     /// Newest command (x, v) and the master's input energy heard.
     cmd_x: f64,
     cmd_v: f64,
@@ -259,10 +285,17 @@ pub struct WallSlave {
 
 impl WallSlave {
     pub fn new(exp: &Experiment, mode: PcMode) -> Self {
+        Self::with_hardware(SimMass::before_wall(&exp.wall_contact), exp, mode)
+    }
+}
+
+impl<M: MassHardware> WallSlave<M> {
+    /// This side on the mass `mass`.
+    pub fn with_hardware(mass: M, exp: &Experiment, mode: PcMode) -> Self {
         Self {
             p: exp.wall_contact,
-            x: 0.0,
-            v: 0.0,
+            mass,
+            held_x: 0.0,
             cmd_x: 0.0,
             cmd_v: 0.0,
             remote_energy_j: 0.0,
@@ -278,15 +311,12 @@ impl WallSlave {
         self.pc.mode()
     }
 
-    /// The wall's force on a slave at `x`, `v` (>= 0, pushing back).
-    fn contact_n(&self, x: f64, v: f64) -> f64 {
-        let p = &self.p;
-        let depth = x - p.wall_position_m;
-        if depth > 0.0 {
-            (p.wall_stiffness_n_m * depth + p.wall_damping_n_s_m * v).max(0.0)
-        } else {
-            0.0
-        }
+    pub fn hardware(&self) -> &M {
+        &self.mass
+    }
+
+    pub fn hardware_mut(&mut self) -> &mut M {
+        &mut self.mass
     }
 
     pub fn step(
@@ -305,9 +335,20 @@ impl WallSlave {
                 self.remote_energy_j = c.energy_in_j;
             }
         }
-        let stale = self.watchdog.factor(t_s, dt_s) < 1.0;
-        let (x, v) = (self.x, self.v);
-        let f_contact = self.contact_n(x, v);
+        let link_stale = self.watchdog.factor(t_s, dt_s) < 1.0;
+        let reading = self.mass.read(t_s);
+        let stale = link_stale || reading.is_none();
+        let MassReading {
+            x_m: x,
+            v_m_s: v,
+            external_n,
+        } = reading.unwrap_or(MassReading {
+            x_m: self.held_x,
+            ..MassReading::default()
+        });
+        self.held_x = x;
+        // The wall pushes back (towards -x); the contact force is its size.
+        let f_contact = -external_n.unwrap_or(0.0);
         // Safe state: hold the last reference, zero flow, so the controller
         // cannot act on stale data.
         let v_sc = if stale { 0.0 } else { self.cmd_v };
@@ -324,16 +365,15 @@ impl WallSlave {
             self.x_cmd = self.cmd_x + self.offset_m;
         }
         let p = &self.p;
-        let f_pd = limited(
-            p.slave_kp_n_m * (self.x_cmd - x) + p.slave_kd_n_s_m * (v_cmd - v),
-            p.force_limit_n,
-        );
-        let v_next = v + dt_s * (f_pd - f_contact - p.slave_damping_n_s_m * v) / p.slave_mass_kg;
-        let x_next = x + dt_s * v_next;
-        if v_next.is_finite() && x_next.is_finite() {
-            self.v = v_next;
-            self.x = x_next;
-        }
+        let f_pd = if reading.is_some() {
+            limited(
+                p.slave_kp_n_m * (self.x_cmd - x) + p.slave_kd_n_s_m * (v_cmd - v),
+                p.force_limit_n,
+            )
+        } else {
+            0.0
+        };
+        self.mass.write(f_pd, dt_s);
         let l = self.pc.ledger();
         let row = WallSlaveRow {
             t_s,
@@ -349,7 +389,8 @@ impl WallSlave {
             po: pc.po,
             v_pc_m_s: pc.v_pc,
             pc_active: u8::from(pc.active),
-            watchdog: u8::from(stale),
+            watchdog: (u8::from(link_stale) * LINK_STALE)
+                | (u8::from(reading.is_none()) * DEVICE_STALE),
             command_age_s: self.watchdog.age_s(t_s),
             e_in_j: l.in_j,
             e_out_j: l.out_j,
@@ -579,23 +620,28 @@ mod tests {
     #[test]
     fn the_wall_pushes_back_only_when_touched_and_never_pulls() {
         let e = preset();
-        let s = WallSlave::new(&e, PcMode::Off);
         let w = e.wall_contact;
-        assert_eq!(s.contact_n(w.wall_position_m - 1e-3, 1.0), 0.0);
+        // The wall's force on the slave mass (the size of its push back).
+        let contact_n = |x: f64, v: f64| {
+            let mut m = SimMass::before_wall(&w).at(x, v);
+            -m.read(0.0).unwrap().external_n.unwrap()
+        };
+        assert_eq!(contact_n(w.wall_position_m - 1e-3, 1.0), 0.0);
         let x = w.wall_position_m + 1e-3;
-        let f = s.contact_n(x, 0.1);
+        let f = contact_n(x, 0.1);
         let depth = x - w.wall_position_m;
         assert_eq!(f, w.wall_stiffness_n_m * depth + w.wall_damping_n_s_m * 0.1);
         // Leaving fast: the damper would pull; a wall does not.
-        assert_eq!(s.contact_n(w.wall_position_m + 1e-6, -10.0), 0.0);
+        assert_eq!(contact_n(w.wall_position_m + 1e-6, -10.0), 0.0);
     }
 
     #[test]
     fn the_contact_force_crosses_the_wire_in_lbf_and_returns_in_newton() {
         let e = preset();
-        let mut s = WallSlave::new(&e, PcMode::Off);
-        // Put the slave 2 mm into the wall.
-        s.x = e.wall_contact.wall_position_m + 2e-3;
+        // The slave 2 mm into the wall.
+        let w = e.wall_contact;
+        let mass = SimMass::before_wall(&w).at(w.wall_position_m + 2e-3, 0.0);
+        let mut s = WallSlave::with_hardware(mass, &e, PcMode::Off);
         let (row, out) = s.step(0.0, 1e-3, None);
         assert!(row.f_contact_n > 0.0);
         assert_eq!(out.f_s_lbf, row.f_contact_n / NEWTON_PER_LBF);

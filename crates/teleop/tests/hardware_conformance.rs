@@ -6,7 +6,9 @@
 use config::Experiment;
 use plant::OperatorParams;
 use ptdpc::PcMode;
-use teleop::hardware::conformance::{VehicleSpec, WheelSpec, vehicle_suite, wheel_suite};
+use teleop::hardware::conformance::{
+    MassSpec, VehicleSpec, WheelSpec, mass_suite, vehicle_suite, wheel_suite,
+};
 use teleop::hardware::{
     SimVehicle, SimWheel, VehicleHardware, VehicleReading, WheelHardware, WheelReading,
 };
@@ -43,6 +45,17 @@ fn sim_vehicle_conforms() {
         cruise_m_s: exp.steering.speed_m_s,
     };
     vehicle_suite(|| SimVehicle::new(&exp).unwrap(), &spec);
+}
+
+#[test]
+fn sim_mass_conforms() {
+    let exp = Experiment::embedded("two_mass_pd").unwrap();
+    let p = exp.two_mass_pd;
+    let spec = MassSpec {
+        dt_s: exp.master_dt_s(),
+        force_limit_n: p.force_limit_n,
+    };
+    mass_suite(|| teleop::hardware::SimMass::new(&p, 0.0, 0.0), &spec);
 }
 
 /// The simulated human reports its torque, as a rim sensor would.

@@ -6,7 +6,9 @@
 //! simulated devices; a lab runs the same functions on its own type
 //! (`examples/rust/lab_wheel.rs` does).
 
-use super::{VehicleHardware, VehicleReading, WheelHardware, WheelReading};
+use super::{
+    MassHardware, MassReading, VehicleHardware, VehicleReading, WheelHardware, WheelReading,
+};
 
 /// A hardware that gave no reading where the suite needs one (a device
 /// that is stale from the start is not one the suite can check).
@@ -155,5 +157,54 @@ pub fn vehicle_suite<V: VehicleHardware>(make: impl Fn() -> V, spec: &VehicleSpe
             "{bad}: speed {}",
             r.speed_m_s
         );
+    }
+}
+
+/// What the suite needs to know of a mass.
+#[derive(Debug, Clone, Copy)]
+pub struct MassSpec {
+    pub dt_s: f64,
+    pub force_limit_n: f64,
+}
+
+fn finite_mass(r: &MassReading) -> bool {
+    r.x_m.is_finite() && r.v_m_s.is_finite() && r.external_n.is_none_or(f64::is_finite)
+}
+
+/// `make` gives a mass at rest with nothing outside pushing it.
+pub fn mass_suite<M: MassHardware>(make: impl Fn() -> M, spec: &MassSpec) {
+    let dt = spec.dt_s;
+    let pushed = |m: &mut M, force: f64, n: usize| {
+        for k in 0..n {
+            let r = m.read(k as f64 * dt).unwrap_or_else(|| no_reading(k));
+            assert!(finite_mass(&r), "read {r:?}");
+            let applied = m.write(force, dt);
+            assert!(applied.abs() <= spec.force_limit_n, "applied {applied}");
+        }
+        m.read(n as f64 * dt).unwrap_or_else(|| no_reading(n)).v_m_s
+    };
+    // No force from rest stays at rest.
+    let mut m = make();
+    for k in 0..1000 {
+        let r = m.read(k as f64 * dt).unwrap_or_else(|| no_reading(k));
+        assert_eq!((r.x_m, r.v_m_s), (0.0, 0.0), "moved at step {k}");
+        assert_eq!(m.write(0.0, dt), 0.0);
+    }
+    // A force pushes towards its sign.
+    assert!(pushed(&mut make(), 1.0, 100) > 0.0);
+    assert!(pushed(&mut make(), -1.0, 100) < 0.0);
+    // Beyond the limit, the actuator applies the limit.
+    let mut m = make();
+    m.read(0.0).unwrap_or_else(|| no_reading(0));
+    assert_eq!(m.write(10.0 * spec.force_limit_n, dt), spec.force_limit_n);
+    // A non-finite force is none: it never reaches a read.
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut m = make();
+        for k in 0..100 {
+            let r = m.read(k as f64 * dt).unwrap_or_else(|| no_reading(k));
+            assert!(finite_mass(&r), "{bad}: read {r:?}");
+            assert_eq!((r.x_m, r.v_m_s), (0.0, 0.0), "{bad} moved the mass");
+            assert!(m.write(bad, dt).is_finite());
+        }
     }
 }

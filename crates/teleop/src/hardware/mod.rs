@@ -20,8 +20,10 @@
 //!   non-finite ever comes back in a read.
 
 pub mod conformance;
+pub mod mass;
 mod sim;
 
+pub use mass::{MassHardware, MassReading, SimMass};
 pub use sim::{SimVehicle, SimWheel};
 
 /// The rows' `watchdog` column is bits: bit 0 the link watchdog (the
