@@ -297,7 +297,9 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
         let mut said = false;
         loop {
             self.drain_status();
-            if self.lifecycle == want {
+            // A device that left (finalized) is as inactive as it gets.
+            let done = want == Lifecycle::Inactive && self.lifecycle == Lifecycle::Finalized;
+            if self.lifecycle == want || done {
                 return Ok(began.elapsed().as_secs_f64());
             }
             if signals::stop_requested() {

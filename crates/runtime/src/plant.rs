@@ -382,6 +382,15 @@ where
         }
     }
 
+    /// At the end: the hardware to its safe state and a `finalized`
+    /// heartbeat, as every driver leaves.
+    pub fn finalize(&mut self, now_ns: u64, dt_s: f64) {
+        self.model.actuate(None, dt_s);
+        self.lifecycle = Lifecycle::Finalized;
+        self.next_status_ns = now_ns;
+        self.heartbeat(now_ns);
+    }
+
     /// The plant's account for its result file.
     pub fn record(&self) -> PlantRecord {
         let v = self.validator.validator();

@@ -346,7 +346,9 @@ where
     let spec = loop_spec(shell.role, exp, opts)?;
     let ports = crate::plant::iox_ports::<M>(&shell.node, &opts.namespace)?;
     let mut work = Plant::new(model, ports, command_timeout_s)?;
-    let ran = shell.execute(exp, opts, &spec, &mut work, None, (None, Vec::new()))?;
+    let ran = shell.execute(exp, opts, &spec, &mut work, None, (None, Vec::new()));
+    work.finalize(rt::now_ns(), spec.schedule.step_ns() as f64 * 1e-9);
+    let ran = ran?;
     let mut result = ran.result(shell, opts, &spec);
     result.plant = Some(work.record());
     let seqs = SeqFile {

@@ -188,3 +188,13 @@ fn sense_to_actuate_counts_only_states_sensed_in_the_loop() {
     cycle(&mut r.plant, 7);
     assert_eq!(r.plant.sense_to_actuate.cum().count(), 1);
 }
+
+#[test]
+fn it_leaves_finalized_at_rest() {
+    let mut r = rig();
+    r.commands.publish(request(1, Lifecycle::Active));
+    r.plant.before_start(0);
+    r.plant.finalize(10, 1e-3);
+    assert_eq!(r.status.take_all().last().unwrap().lifecycle, 3);
+    assert_eq!(r.plant.lifecycle(), Lifecycle::Finalized);
+}
