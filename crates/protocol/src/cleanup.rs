@@ -30,13 +30,37 @@ pub struct NamespaceCleanup {
     pub dead_cleaned: usize,
     /// Dead nodes whose resources could not be removed.
     pub dead_failed: usize,
-    /// Nodes still listed after the dead ones were cleaned (alive, or not
-    /// inspectable); when non-zero nothing else was touched.
+    /// Nodes still alive (or not inspectable) after the dead ones were
+    /// cleaned; when non-zero nothing else was touched.
     pub remaining_nodes: usize,
     /// The global management segment was removed.
     pub removed_global_mgmt: bool,
     /// Other files with the namespace's prefix that were removed.
     pub removed_files: Vec<PathBuf>,
+}
+
+/// Passes over a namespace's nodes before an undefined one counts as a remnant.
+const REMNANT_PASSES: usize = 4;
+
+/// A namespace's listed nodes: alive or not ours to inspect (`live`), and
+/// dead or undefined (`unsettled`: another pass may clean them).
+#[derive(Debug, Clone, Copy, Default)]
+struct Census {
+    live: usize,
+    unsettled: usize,
+}
+
+fn census(namespace: &str) -> Result<Census, ProtocolError> {
+    let config = checked_config(namespace)?;
+    let mut c = Census::default();
+    Node::<ipc::Service>::list(&config, |state: NodeState<ipc::Service>| {
+        match state {
+            NodeState::Alive(_) | NodeState::Inaccessible(_) => c.live += 1,
+            NodeState::Dead(_) | NodeState::Undefined(_) => c.unsettled += 1,
+        }
+        CallbackProgression::Continue
+    })?;
+    Ok(c)
 }
 
 /// Nodes of `namespace` iceoryx2 still lists (alive, dead, inaccessible).
@@ -61,13 +85,26 @@ pub fn listed_nodes(namespace: &str) -> Result<usize, ProtocolError> {
 /// only restarts iceoryx2's node counter, node ids also hold the pid and a
 /// time stamp).
 pub fn cleanup_namespace(namespace: &str) -> Result<NamespaceCleanup, ProtocolError> {
-    let dead = cleanup_dead_nodes(namespace)?;
-    let mut out = NamespaceCleanup {
-        dead_cleaned: dead.cleaned,
-        dead_failed: dead.failed,
-        remaining_nodes: listed_nodes(namespace)?,
-        ..Default::default()
-    };
+    let mut out = NamespaceCleanup::default();
+    // Several processes of a run clean the same dead node at its end; one
+    // that loses the race leaves a half-removed node (its details gone, its
+    // monitor still there), which iceoryx2 lists as undefined and cannot
+    // remove. A node that stays undefined across a few passes apart is such
+    // a remnant, not one being created: once nothing alive (or not ours to
+    // inspect) is left, its files go with the rest of the prefix below.
+    for pass in 0..REMNANT_PASSES {
+        let dead = cleanup_dead_nodes(namespace)?;
+        out.dead_cleaned += dead.cleaned;
+        out.dead_failed = dead.failed;
+        let census = census(namespace)?;
+        out.remaining_nodes = census.live;
+        if census.live > 0 || census.unsettled == 0 {
+            break;
+        }
+        if pass + 1 < REMNANT_PASSES {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
     if out.remaining_nodes > 0 {
         return Ok(out);
     }
@@ -87,10 +124,23 @@ pub fn cleanup_namespace(namespace: &str) -> Result<NamespaceCleanup, ProtocolEr
             std::fs::remove_file(&path)
         };
         if removed.is_ok() {
+            // A remnant's own folder (`nodes/<id>/`) goes once empty.
+            if let Some(dir) = path.parent().filter(|d| is_node_folder(d)) {
+                let _ = std::fs::remove_dir(dir);
+            }
             out.removed_files.push(path);
         }
     }
     Ok(out)
+}
+
+/// `<root>/nodes/<numeric id>`: a node's own folder (never `nodes/` itself).
+fn is_node_folder(dir: &Path) -> bool {
+    let numeric = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+    numeric && dir.parent().and_then(Path::file_name) == Some(std::ffi::OsStr::new("nodes"))
 }
 
 /// Files and folders named with `namespace`'s iceoryx2 prefix in
@@ -242,6 +292,41 @@ mod tests {
             namespace_leftovers(&namespace).unwrap(),
             Vec::<PathBuf>::new()
         );
+    }
+
+    /// What a run left when two processes cleaned the same dead node at its
+    /// end (seen in CI): the node's monitor files and a port tag in its
+    /// folder, its details gone. iceoryx2 cannot remove it; the namespace
+    /// cleanup does, folder and all, once it stays so across its passes.
+    #[test]
+    fn a_half_removed_dead_node_goes_with_the_namespace() {
+        let namespace = ns("remnant");
+        drop(make_node(&namespace, "gone").unwrap());
+        let prefix = namespace_prefix(&namespace).unwrap();
+        let config = ipc_config(&namespace).unwrap();
+        let root = PathBuf::from(
+            String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned(),
+        );
+        let id = format!("9{:011}{}", std::process::id(), 17);
+        let nodes = root.join("nodes");
+        let folder = nodes.join(&id);
+        std::fs::create_dir_all(&folder).unwrap();
+        for (name, bytes) in [
+            (format!("{prefix}{id}.node_monitor"), 0),
+            (format!("{prefix}{id}.node_monitor_context"), 16),
+            (format!("{prefix}{id}.node_monitor_owner_lock"), 0),
+        ] {
+            std::fs::write(nodes.join(name), vec![0u8; bytes]).unwrap();
+        }
+        std::fs::write(folder.join(format!("{prefix}123.port_tag")), b"").unwrap();
+        assert!(namespace_leftovers(&namespace).unwrap().len() >= 4);
+        let done = cleanup_namespace(&namespace).unwrap();
+        assert_eq!(done.remaining_nodes, 0, "{done:?}");
+        assert_eq!(
+            namespace_leftovers(&namespace).unwrap(),
+            Vec::<PathBuf>::new()
+        );
+        assert!(!folder.exists(), "the remnant's folder is left");
     }
 
     #[test]

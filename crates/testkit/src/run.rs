@@ -12,9 +12,79 @@ use protocol::{ProcState, Role, SERVICE_STATUS, ServiceQos, StatusSample};
 
 use crate::bin;
 
-/// A namespace no other test (or concurrent test run) uses.
+/// A namespace no other test (or concurrent test run) uses. The first call
+/// in a test process also removes what earlier test processes that died
+/// (killed, or aborted mid-test) left of their namespaces.
 pub fn ns(name: &str) -> String {
+    static SWEPT: std::sync::Once = std::sync::Once::new();
+    SWEPT.call_once(sweep_dead_test_namespaces);
     format!("t{}_{name}", std::process::id())
+}
+
+/// The test namespaces (`t<pid>_…` here, `tp_test_<pid>_…` in the
+/// protocol crate's tests) whose iceoryx2 files are in shared memory while
+/// their test process is gone: each is cleaned as a run's end would
+/// (`protocol::cleanup_namespace` touches nothing while a node of it lives).
+fn sweep_dead_test_namespaces() {
+    let mut seen = std::collections::BTreeSet::new();
+    let Ok(entries) = std::fs::read_dir(protocol::SHM_DIR) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some((namespace, pid)) = dead_test_namespace(&name)
+            && !Path::new(&format!("/proc/{pid}")).exists()
+        {
+            seen.insert(namespace);
+        }
+    }
+    for namespace in seen {
+        let _ = protocol::cleanup_namespace(&namespace);
+    }
+}
+
+/// `tp_<namespace>_<16 hex>_…` of a test namespace: (namespace, its pid).
+fn dead_test_namespace(file: &str) -> Option<(String, u32)> {
+    let rest = file.strip_prefix("tp_")?;
+    // The namespace ends before the first `_<16 hex digits>_`.
+    let bytes = rest.as_bytes();
+    let end = (0..bytes.len()).find(|&i| {
+        bytes[i] == b'_'
+            && bytes.len() > i + 18
+            && bytes[i + 1..i + 17].iter().all(u8::is_ascii_hexdigit)
+            && bytes[i + 17] == b'_'
+    })?;
+    let namespace = &rest[..end];
+    let digits = namespace
+        .strip_prefix("tp_test_")
+        .or_else(|| namespace.strip_prefix('t'))?;
+    let pid = digits.split('_').next()?.parse().ok()?;
+    Some((namespace.to_string(), pid))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dead_test_namespace;
+
+    #[test]
+    fn test_namespaces_and_their_pids_are_read_from_file_names() {
+        assert_eq!(
+            dead_test_namespace(
+                "tp_t3615_norestart_15f412d0793253c9_9204dd183d1c4d8e_node.0_10_0.global_mgmt"
+            ),
+            Some(("t3615_norestart".into(), 3615))
+        );
+        assert_eq!(
+            dead_test_namespace("tp_tp_test_4890_remnant_bac7c2854a428d8e_1.data"),
+            Some(("tp_test_4890_remnant".into(), 4890))
+        );
+        // A deployment's namespace is nobody's test.
+        assert_eq!(
+            dead_test_namespace("tp_telepass_0123456789abcdef_x.data"),
+            None
+        );
+        assert_eq!(dead_test_namespace("iox2_x"), None);
+    }
 }
 
 /// A test's scratch folder, removed when the test ends (kept, and named on
