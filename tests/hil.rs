@@ -14,6 +14,18 @@ use protocol::{
 use serde_json::Value;
 use testkit::*;
 
+/// One HIL test at a time: each runs five or six real-time processes, and
+/// four at once on two cores starve the plants (measured in CI: the
+/// in-process comparison 6 % off, the kill's safe state from a starvation
+/// stretch before it), which tests the machine's load, not the runtime.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn result(out: &std::path::Path, pc: &str, file: &str) -> Value {
     let path = out.join(pc).join("processes").join(file);
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
@@ -35,6 +47,7 @@ fn result(out: &std::path::Path, pc: &str, file: &str) -> Value {
 /// and the safe state only where a starved plant missed its deadline.
 #[test]
 fn a_hil_run_matches_the_in_process_run() {
+    let _serial = one_at_a_time();
     let dir = scratch("hil_match");
     let config = det_config(&dir, 3.0, &[]);
     let runs: Vec<_> = [("inproc", false), ("hil", true)]
@@ -140,6 +153,7 @@ fn a_hil_run_matches_the_in_process_run() {
 /// again: the master leaves its safe state.
 #[test]
 fn a_killed_wheel_plant_puts_the_master_safe_until_it_is_back() {
+    let _serial = one_at_a_time();
     let dir = scratch("hil_kill_plant");
     let config = det_config(&dir, 4.0, &[]);
     let out = dir.join("out");
@@ -182,6 +196,7 @@ fn a_killed_wheel_plant_puts_the_master_safe_until_it_is_back() {
 /// test reads the plant's state service and times it from the kill.
 #[test]
 fn a_killed_master_leaves_the_wheel_without_torque_within_the_plants_timeout() {
+    let _serial = one_at_a_time();
     let dir = scratch("hil_kill_master");
     let config = det_config(&dir, 4.0, &[]);
     let out = dir.join("out");
@@ -235,6 +250,7 @@ fn a_killed_master_leaves_the_wheel_without_torque_within_the_plants_timeout() {
 /// and every command it receives is finite and within the motor's limit.
 #[test]
 fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
+    let _serial = one_at_a_time();
     let dir = scratch("hil_rogue");
     let config = det_config(&dir, 2.0, &[]);
     let mut text = std::fs::read_to_string(&config).unwrap();
@@ -356,6 +372,7 @@ fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
 /// reporting a divergence.
 #[test]
 fn replay_refuses_a_side_that_drove_a_device_process() {
+    let _serial = one_at_a_time();
     let dir = scratch("hil_replay");
     let config = det_config(&dir, 1.0, &[]);
     let out = dir.join("out");
