@@ -113,11 +113,7 @@ impl<M: MassHardware> Body<M> {
         let reading = self.mass.read(t_s);
         let MassReading {
             x_m: x, v_m_s: v, ..
-        } = reading.unwrap_or(MassReading {
-            x_m: self.held_x,
-            ..MassReading::default()
-        });
-        self.held_x = x;
+        } = MassReading::or_held(reading, &mut self.held_x);
         let f_port = hold * (p.kp_n_m * (x - self.remote_x) + p.kd_n_s_m * (v - self.remote_v));
         let pc = self.pc.step(&MasterPcInput {
             v_m: v,

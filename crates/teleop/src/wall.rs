@@ -207,11 +207,7 @@ impl<M: MassHardware> WallMaster<M> {
             x_m: x,
             v_m_s: v,
             external_n,
-        } = reading.unwrap_or(MassReading {
-            x_m: self.held_x,
-            ..MassReading::default()
-        });
-        self.held_x = x;
+        } = MassReading::or_held(reading, &mut self.held_x);
         let x_ref = self.reference_m(t_s);
         // No hand sensor: the row says 0.
         let f_human = external_n.unwrap_or(0.0);
@@ -342,11 +338,7 @@ impl<M: MassHardware> WallSlave<M> {
             x_m: x,
             v_m_s: v,
             external_n,
-        } = reading.unwrap_or(MassReading {
-            x_m: self.held_x,
-            ..MassReading::default()
-        });
-        self.held_x = x;
+        } = MassReading::or_held(reading, &mut self.held_x);
         // The wall pushes back (towards -x); the contact force is its size.
         let f_contact = -external_n.unwrap_or(0.0);
         // Safe state: hold the last reference, zero flow, so the controller

@@ -19,6 +19,21 @@ pub struct MassReading {
     pub external_n: Option<f64>,
 }
 
+impl MassReading {
+    /// `reading`, or without one the mass where it was last seen, at rest
+    /// and with no outside force known (the side's view in its safe
+    /// state); `held_x` follows the last valid reading.
+    #[inline]
+    pub fn or_held(reading: Option<MassReading>, held_x: &mut f64) -> MassReading {
+        let r = reading.unwrap_or(MassReading {
+            x_m: *held_x,
+            ..MassReading::default()
+        });
+        *held_x = r.x_m;
+        r
+    }
+}
+
 /// A 1-DOF translational device.
 pub trait MassHardware {
     /// The sensors at run time `t_s` (None: no valid reading, the side's
