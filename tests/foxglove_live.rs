@@ -6,13 +6,14 @@
 //! run is recorded, and every topic and field the layout
 //! `docs/foxglove-layout.json` names must be in the recording too.
 //!
-//! Judged by causes, not by a rate: the client collects the master's rows
-//! until they span 1,500 steps (and every topic gave a few messages), and
-//! the test holds the steps it got against the run's own `master.csv`. A
-//! step the run produced and the client did not get must be a drop the
-//! viewer counted and said (`viewer: lost N telemetry frames from the
-//! master`, seq gaps) or the SDK said (`outbox for client … full`: its
-//! per-client queue drops the oldest, and counts nothing).
+//! Full rate, judged by steps, not by a clock: the client collects the
+//! master's rows until they span 1,500 steps (and every topic gave a few
+//! messages), and every step of that span in the run's own `master.csv`
+//! must have reached it, once, with the value the run wrote. A failure
+//! names the cause: the writer's account (`viewer_frames.shed` in its
+//! result), the viewer's seq gaps (`viewer: lost N telemetry frames from
+//! the master`), or the SDK's outbox for this client (`outbox for client …
+//! full`: its per-client queue drops the oldest and counts nothing).
 //!
 //! Needs node and `npm ci --prefix tests/foxglove` (`.ci/run` does both).
 
@@ -214,6 +215,13 @@ fn the_npm_client_sees_a_live_run_at_full_rate_beside_bad_clients() {
         .collect();
     let skipped = (last - first + 1) - run_rows.range(first..=last).count() as u64;
     let lost = said_lost(&said, "master");
+    // The writer's own account of what it published and shed.
+    let master: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("ptdpc/processes/master-0.json")).unwrap(),
+    )
+    .unwrap();
+    let vf = &master["viewer_frames"];
+    eprintln!("master writer, live frames: {vf}");
     // The SDK names the client whose outbox overflowed (the never-reading
     // bad client's does, always): only this client's counts here.
     let me = v["client"].as_str().unwrap();
@@ -224,16 +232,19 @@ fn the_npm_client_sees_a_live_run_at_full_rate_beside_bad_clients() {
         got.len(),
         missing.len()
     );
-    // A writer over its budget thins the live rows to every 16th at most
-    // (`runtime::writer::frames`): 1,500 steps give 93 rows or more.
-    assert!(got.len() >= 80, "{} rows: rows stopped arriving", got.len());
+    // Full rate: every step the run wrote in the span the client watched
+    // reached it. What went missing is named by its cause: the writer's
+    // own account (rows shed past its encoding budget), the viewer's seq
+    // gaps, or the SDK's outbox for this client.
     assert!(
-        missing.is_empty() || missing.len() as u64 <= lost || sdk_dropped,
-        "{} rows the run wrote never reached the client and nothing said why \
-         (viewer lost {lost} master frames): first missing {:?}\n{said}",
+        missing.is_empty(),
+        "{} rows the run wrote never reached the client (master writer {vf}; viewer lost \
+         {lost} master frames; SDK outbox full for this client: {sdk_dropped}): first missing \
+         {:?}\n{said}",
         missing.len(),
         &missing[..missing.len().min(10)]
     );
+    assert!(vf["messages"].as_u64().unwrap() > 0, "{vf}");
     assert!(v["layout_paths"].as_u64().unwrap() > 10, "{report}");
     // The run was not disturbed, and the server said what it did with the
     // bad clients.

@@ -204,15 +204,20 @@ impl Recorder {
 
     /// One tapped sample.
     pub fn sample(&mut self, hop: Hop, end: TapEnd, ev: &SampleEvent) {
+        let v = channels::sample_json(&ev.sample, end, ev.t_ns, ev.accepted);
+        self.sample_encoded(hop, end, ev.t_ns, &channels::to_bytes(&v));
+    }
+
+    /// One tapped sample already encoded (`channels::sample_json`, as
+    /// bytes): the writer encodes once for this and the live frames.
+    pub fn sample_encoded(&mut self, hop: Hop, end: TapEnd, t_ns: u64, message: &[u8]) {
         let Some(schema) = self.sample_schema(hop, end) else {
             return;
         };
         let topic = sample_topic(self.meta.mode, hop, end);
-        let Some(ch) = self.channel(&topic, schema) else {
-            return;
-        };
-        let v = channels::sample_json(&ev.sample, end, ev.t_ns, ev.accepted);
-        self.write(ch, ev.t_ns, &channels::to_bytes(&v));
+        if let Some(ch) = self.channel(&topic, schema) {
+            self.write(ch, t_ns, message);
+        }
     }
 
     /// Every event waiting in `taps`; returns how many.
@@ -227,6 +232,12 @@ impl Recorder {
 
     /// One step's row; `default` gives the row schema's fields.
     pub fn row<R: Serialize + Default>(&mut self, wake_ns: u64, index: u64, row: &R) {
+        let v = channels::row_json(wake_ns, index, row);
+        self.row_encoded::<R>(wake_ns, &channels::to_bytes(&v));
+    }
+
+    /// One row already encoded (`channels::row_json`, as bytes).
+    pub fn row_encoded<R: Serialize + Default>(&mut self, wake_ns: u64, message: &[u8]) {
         let role = self.meta.role;
         let Some(schema) = self.schema(&channels::row_schema_name(role), || {
             channels::row_schema(role, &channels::row_json(0, 0, &R::default()))
@@ -236,8 +247,7 @@ impl Recorder {
         let Some(ch) = self.channel(&rows_topic(self.meta.mode, role), schema) else {
             return;
         };
-        let v = channels::row_json(wake_ns, index, row);
-        self.write(ch, wake_ns, &channels::to_bytes(&v));
+        self.write(ch, wake_ns, message);
     }
 
     /// One interval's statistics.

@@ -174,6 +174,10 @@ pub struct ProcessResult {
     /// The process's recording (`--record`), if it made one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingEnd>,
+    /// What the writer published for live viewers (`{ns}/telemetry`), if
+    /// one ever subscribed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viewer_frames: Option<ViewerFrames>,
     /// A side on `[hardware] ... = "device"`: what it received from its
     /// device and sent to it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -181,6 +185,17 @@ pub struct ProcessResult {
     /// `telepass plant`: the simulated device's own account.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant: Option<PlantRecord>,
+}
+
+/// The writer's live frames for viewers: a row or sample is a message;
+/// `shed` ones were past a flush's encoding budget (their seq skipped, so a
+/// viewer counts them lost), `refused` frames found no iceoryx2 sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ViewerFrames {
+    pub messages: u64,
+    pub frames: u64,
+    pub shed: u64,
+    pub refused: u64,
 }
 
 /// A side's account of its device (`{ns}/device/{kind}/...`).

@@ -567,6 +567,7 @@ impl Ran {
             watchdog_trips: 0,
             wall_start_unix_s: self.wall_start_unix_s,
             recording: self.writer.recording.clone(),
+            viewer_frames: self.writer.viewer_frames,
             device: None,
             plant: None,
         }

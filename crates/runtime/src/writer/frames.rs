@@ -14,7 +14,7 @@
 
 use protocol::{FrameKind, Hop, Role, StatsSample, TelemetryFrame, WirePcMode, split_message};
 use ptdpc::PcMode;
-use recording::channels;
+use recording::{Recorder, channels};
 use serde::Serialize;
 use serde_json::Value;
 use telemetry::tap::{SampleEvent, TapEnd};
@@ -81,6 +81,12 @@ pub struct Frames {
     /// Rows or samples each stream (rows; a tap) offered this flush: the
     /// first of each always goes, so a 5 Hz stream is never thinned away.
     this_flush: [u64; STREAMS],
+    /// Whether a viewer was ever subscribed.
+    pub ever_wanted: bool,
+    /// Messages (rows, samples, statistics, the config) and the frames
+    /// they took.
+    pub messages: u64,
+    pub frames: u64,
     /// Frames iceoryx2 refused (no sample to loan).
     pub refused: u64,
     /// Rows and samples shed (past a flush's budget), one frame each.
@@ -127,6 +133,9 @@ impl Frames {
             over: false,
             stride: 1,
             this_flush: [0; STREAMS],
+            ever_wanted: false,
+            messages: 0,
+            frames: 0,
             refused: 0,
             shed: 0,
         }
@@ -150,6 +159,7 @@ impl Frames {
         self.this_flush = [0; STREAMS];
         let was = self.wanted;
         self.wanted = self.sink.wanted();
+        self.ever_wanted |= self.wanted;
         if self.wanted && (!was || now_ns >= self.next_config_ns) {
             self.next_config_ns = now_ns.saturating_add(CONFIG_EVERY_NS);
             let config = std::mem::take(&mut self.config);
@@ -186,26 +196,62 @@ impl Frames {
         true
     }
 
-    pub fn row<R: Serialize>(&mut self, wake_ns: u64, step: u64, row: &R) {
-        if self.wanted && !self.over_budget(0) {
-            let t0 = rt::thread_cpu_ns();
-            let v = channels::row_json(wake_ns, step, row);
-            self.send(FrameKind::Row, None, wake_ns, &v);
-            self.spent_ns += rt::thread_cpu_ns().saturating_sub(t0);
+    /// Whether a viewer takes this stream's next message (else it is shed,
+    /// or nobody is subscribed).
+    fn admit(&mut self, stream: usize) -> bool {
+        self.wanted && !self.over_budget(stream)
+    }
+
+    /// One row to the recording (if any) and the live frames (if a viewer
+    /// takes it), encoded once for both.
+    pub fn row<R: Serialize + Default>(
+        live: Option<&mut Self>,
+        rec: Option<&mut Recorder>,
+        wake_ns: u64,
+        step: u64,
+        row: &R,
+    ) {
+        let live = live.and_then(|f| f.admit(0).then_some(f));
+        if live.is_none() && rec.is_none() {
+            return;
+        }
+        let t0 = live.is_some().then(rt::thread_cpu_ns);
+        let message = channels::to_bytes(&channels::row_json(wake_ns, step, row));
+        let encoded = t0.map(|t0| rt::thread_cpu_ns().saturating_sub(t0));
+        if let Some(r) = rec {
+            r.row_encoded::<R>(wake_ns, &message);
+        }
+        if let Some(f) = live {
+            f.send_timed(FrameKind::Row, None, wake_ns, &message, encoded);
         }
     }
 
-    pub fn sample(&mut self, hop: Hop, end: TapEnd, ev: &SampleEvent) {
+    /// One tapped sample to the recording and the live frames, likewise.
+    pub fn sample(
+        live: Option<&mut Self>,
+        rec: Option<&mut Recorder>,
+        hop: Hop,
+        end: TapEnd,
+        ev: &SampleEvent,
+    ) {
         let stream = 1 + 2 * hop.to_wire() as usize + usize::from(end == TapEnd::Received);
-        if self.wanted && !self.over_budget(stream) {
+        let live = live.and_then(|f| f.admit(stream).then_some(f));
+        if live.is_none() && rec.is_none() {
+            return;
+        }
+        let t0 = live.is_some().then(rt::thread_cpu_ns);
+        let v = channels::sample_json(&ev.sample, end, ev.t_ns, ev.accepted);
+        let message = channels::to_bytes(&v);
+        let encoded = t0.map(|t0| rt::thread_cpu_ns().saturating_sub(t0));
+        if let Some(r) = rec {
+            r.sample_encoded(hop, end, ev.t_ns, &message);
+        }
+        if let Some(f) = live {
             let kind = match end {
                 TapEnd::Sent => FrameKind::Sent,
                 TapEnd::Received => FrameKind::Received,
             };
-            let t0 = rt::thread_cpu_ns();
-            let v = channels::sample_json(&ev.sample, end, ev.t_ns, ev.accepted);
-            self.send(kind, Some(hop), ev.t_ns, &v);
-            self.spent_ns += rt::thread_cpu_ns().saturating_sub(t0);
+            f.send_timed(kind, Some(hop), ev.t_ns, &message, encoded);
         }
     }
 
@@ -215,6 +261,22 @@ impl Frames {
         {
             self.send(FrameKind::Stats, None, s.t_ns, &v);
         }
+    }
+
+    /// Publishes a row or sample, charging the budget with its encoding
+    /// (`encoded_ns`) and the publish; the recording's write is not charged.
+    fn send_timed(
+        &mut self,
+        kind: FrameKind,
+        hop: Option<Hop>,
+        log_time_ns: u64,
+        message: &[u8],
+        encoded_ns: Option<u64>,
+    ) {
+        let t0 = rt::thread_cpu_ns();
+        self.send_bytes(kind, hop, log_time_ns, message);
+        let sent_ns = rt::thread_cpu_ns().saturating_sub(t0);
+        self.spent_ns += sent_ns + encoded_ns.unwrap_or(0);
     }
 
     fn send(&mut self, kind: FrameKind, hop: Option<Hop>, log_time_ns: u64, v: &Value) {
@@ -234,6 +296,18 @@ impl Frames {
             }
         });
         self.head.seq = self.head.seq.wrapping_add(sent);
+        self.messages += 1;
+        self.frames += sent;
+    }
+
+    /// The account for the process's result (None: no viewer ever came).
+    pub fn account(&self) -> Option<results::result::ViewerFrames> {
+        self.ever_wanted.then_some(results::result::ViewerFrames {
+            messages: self.messages,
+            frames: self.frames,
+            shed: self.shed,
+            refused: self.refused,
+        })
     }
 }
 
@@ -260,7 +334,7 @@ mod tests {
         (f, got)
     }
 
-    #[derive(Serialize)]
+    #[derive(Serialize, Default)]
     struct Row {
         t_s: f64,
     }
@@ -269,7 +343,7 @@ mod tests {
     fn nothing_is_sent_until_a_viewer_is_subscribed() {
         let (mut f, got) = frames(false);
         f.refresh(10, u64::MAX);
-        f.row(5, 0, &Row { t_s: 0.0 });
+        Frames::row(Some(&mut f), None, 5, 0, &Row { t_s: 0.0 });
         assert!(got.lock().unwrap().is_empty());
     }
 
@@ -277,7 +351,7 @@ mod tests {
     fn frames_carry_the_recordings_json_with_a_gapless_seq() {
         let (mut f, got) = frames(true);
         f.refresh(10, u64::MAX);
-        f.row(5, 3, &Row { t_s: 0.25 });
+        Frames::row(Some(&mut f), None, 5, 3, &Row { t_s: 0.25 });
         let got = got.lock().unwrap();
         // The config (5 kB: two frames), then the row.
         assert_eq!(got.len(), 3);
@@ -297,20 +371,20 @@ mod tests {
         // A budget already spent: the config goes, the rows do not.
         // The first row of a flush always goes.
         f.refresh(0, 0);
-        f.row(5, 3, &Row { t_s: 0.25 });
-        f.row(6, 4, &Row { t_s: 0.5 });
-        f.row(7, 5, &Row { t_s: 0.75 });
+        Frames::row(Some(&mut f), None, 5, 3, &Row { t_s: 0.25 });
+        Frames::row(Some(&mut f), None, 6, 4, &Row { t_s: 0.5 });
+        Frames::row(Some(&mut f), None, 7, 5, &Row { t_s: 0.75 });
         assert_eq!(f.shed, 2);
         // The next flush, after one over budget: every second row.
         f.refresh(1, u64::MAX);
         for step in 0..4 {
-            f.row(8, 6 + step, &Row { t_s: 1.0 });
+            Frames::row(Some(&mut f), None, 8, 6 + step, &Row { t_s: 1.0 });
         }
         assert_eq!(f.shed, 3);
         // Within budget again: every row.
         f.refresh(2, u64::MAX);
-        f.row(9, 7, &Row { t_s: 1.25 });
-        f.row(9, 8, &Row { t_s: 1.5 });
+        Frames::row(Some(&mut f), None, 9, 7, &Row { t_s: 1.25 });
+        Frames::row(Some(&mut f), None, 9, 8, &Row { t_s: 1.5 });
         let got = got.lock().unwrap();
         // config 1-2, row 3, shed 4-5; row 6, 7, shed 8, row 9; rows 10, 11.
         assert_eq!(

@@ -93,6 +93,8 @@ pub struct WriterEnd {
     pub errors: Vec<String>,
     /// What the recording holds, if the process recorded.
     pub recording: Option<RecordingEnd>,
+    /// What live viewers were sent, if one ever subscribed.
+    pub viewer_frames: Option<results::result::ViewerFrames>,
 }
 
 #[derive(Debug, Default)]
@@ -173,6 +175,17 @@ impl Drop for Writer {
 }
 
 /// Parks until `t_ns` (CLOCK_MONOTONIC) or `done`.
+/// The live frames' budget for a flush: this thread's CPU time for half
+/// the time since the last flush (at least half a flush interval); past it
+/// rows and samples are shed (`frames`), never the CSV's. Of the time
+/// since, not of a flush interval: a writer preempted for 0.4 s finds 400
+/// rows and may spend 0.2 s on them (a preempted writer is not a slow one;
+/// one whose encoding takes more than half its time is, and then the flush
+/// period at most doubles).
+fn live_budget_ns(since_last_flush_ns: u64, flush_ns: u64) -> u64 {
+    since_last_flush_ns.max(flush_ns) / 2
+}
+
 fn park_until(t_ns: u64, shared: &Shared) {
     loop {
         let now = rt::now_ns();
@@ -198,6 +211,8 @@ struct Run<'a> {
     rec: Option<Recorder>,
     taps: Vec<TapRx>,
     frames: Option<Frames>,
+    /// When `drain_rows` last ran (the live frames' budget is half the time since).
+    last_drain_ns: Option<u64>,
     tid: u64,
     t0: u64,
     /// Start of the pending `.hlog` interval and of the last stats interval.
@@ -248,6 +263,7 @@ fn writer_main(
         rec,
         taps,
         frames: None,
+        last_drain_ns: None,
         tid: 0,
         t0: 0,
         hlog_from_t_s: 0.0,
@@ -338,6 +354,7 @@ fn writer_main(
             run.error(msg);
         }
     }
+    run.end.viewer_frames = run.frames.as_ref().and_then(Frames::account);
     if let Some(r) = &run.rows {
         let (w, d) = r.counts();
         run.end.rows_written = w;
@@ -391,12 +408,11 @@ impl Run<'_> {
     }
 
     fn drain_rows(&mut self) {
-        // The live frames get half a flush interval of this thread's CPU
-        // time each flush (not of the clock: a preempted writer is not a
-        // slow one); the rest is shed (`frames`), never the CSV's.
-        let budget_ns = secs_ns(self.spec.flush_interval_s) / 2;
+        let now = rt::now_ns();
+        let since = now.saturating_sub(self.last_drain_ns.replace(now).unwrap_or(now));
+        let budget_ns = live_budget_ns(since, secs_ns(self.spec.flush_interval_s));
         if let Some(f) = self.frames.as_mut() {
-            f.refresh(rt::now_ns(), budget_ns);
+            f.refresh(now, budget_ns);
         }
         let live = self.frames.as_mut().filter(|f| f.wanted());
         if let Some(r) = self.rows.as_mut()
@@ -416,12 +432,7 @@ impl Run<'_> {
         for t in self.taps.iter_mut() {
             let (hop, end) = (t.hop, t.end);
             t.events.drain(|ev| {
-                if let Some(r) = rec.as_deref_mut() {
-                    r.sample(hop, end, ev);
-                }
-                if let Some(f) = live.as_deref_mut() {
-                    f.sample(hop, end, ev);
-                }
+                Frames::sample(live.as_deref_mut(), rec.as_deref_mut(), hop, end, ev);
             });
         }
         if let Some(rec) = rec {
@@ -614,6 +625,16 @@ mod tests {
         fn probe_values(&self) -> [f64; 4] {
             [self.t_s, 0.0, 0.0, 0.0]
         }
+    }
+
+    #[test]
+    fn a_preempted_writer_may_catch_up_its_live_rows() {
+        let flush = 50_000_000;
+        // On time: half a flush interval.
+        assert_eq!(live_budget_ns(flush, flush), 25_000_000);
+        assert_eq!(live_budget_ns(1_000, flush), 25_000_000);
+        // Held off the CPU for 0.4 s: 0.2 s for the 400 rows it finds.
+        assert_eq!(live_budget_ns(400_000_000, flush), 200_000_000);
     }
 
     /// Keeps what it is given.

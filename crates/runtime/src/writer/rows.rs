@@ -98,12 +98,13 @@ impl<R: Copy + Serialize + Default + Send + Probes> RowDrain for CsvRows<R> {
             for (p, v) in probes.iter_mut().zip(s.row.probe_values()) {
                 p.add(v);
             }
-            if let Some(r) = rec.as_deref_mut() {
-                r.row(s.wake_ns, s.index, &s.row);
-            }
-            if let Some(f) = live.as_deref_mut() {
-                f.row(s.wake_ns, s.index, &s.row);
-            }
+            Frames::row(
+                live.as_deref_mut(),
+                rec.as_deref_mut(),
+                s.wake_ns,
+                s.index,
+                &s.row,
+            );
             if err.is_none()
                 && let Err(e) = sink.push(&s.row)
             {
