@@ -10,7 +10,7 @@
 //! [`parts`] says which part each channel belongs to, [`feed`] hands each
 //! message to its part's window ([`lane`]) as it passes, so what is held is
 //! a window of rows and samples, not the file (plot holds the decoded rows
-//! its figures are drawn from).
+//! its figures are drawn from, thinned past 200 s a part: [`thin`]).
 
 mod error;
 pub mod feed;
@@ -18,6 +18,7 @@ pub mod lane;
 pub mod parts;
 pub mod plot;
 pub mod rerun;
+pub mod thin;
 
 use std::ops::ControlFlow;
 use std::path::Path;

@@ -1,8 +1,9 @@
 //! The paper's figures (Fig. 8–12 per mode, and the error comparison) from
 //! a recording's rows, drawn by the same code as `telepass sim` and `run`.
 //! The rows are decoded into the scenario's row types as the recording
-//! streams past ([`Rows::item`]): what is held is the figures' input, a
-//! few hundred bytes a row, not the messages.
+//! streams past ([`Rows::item`]) and held thinned ([`crate::thin`]): every
+//! row of a part up to 200 s at 1 kHz, past that each bucket's extremes,
+//! so what is held is bounded whatever the recording's length.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -15,6 +16,7 @@ use serde::de::DeserializeOwned;
 
 use crate::ReplayError;
 use crate::parts::{self, Key, Part, Route};
+use crate::thin::{Thinned, numeric_fields};
 
 /// One part's rows, tagged with their step.
 type Tagged<R> = Vec<(u64, R)>;
@@ -24,8 +26,8 @@ type Tagged<R> = Vec<(u64, R)>;
 pub struct Rows<S: teleop::Scenario> {
     path: PathBuf,
     parts: BTreeMap<u16, Key>,
-    master: BTreeMap<u16, Tagged<S::MasterRow>>,
-    slave: BTreeMap<u16, Tagged<S::SlaveRow>>,
+    master: BTreeMap<u16, Thinned<S::MasterRow>>,
+    slave: BTreeMap<u16, Thinned<S::SlaveRow>>,
     /// The first message that is not JSON (or a channel naming an unknown
     /// mode), then the first row that does not decode: reported in that
     /// order.
@@ -34,16 +36,17 @@ pub struct Rows<S: teleop::Scenario> {
 }
 
 fn push<R: DeserializeOwned>(
-    to: &mut Tagged<R>,
+    to: &mut Thinned<R>,
     v: serde_json::Value,
     key: Key,
 ) -> Result<(), ReplayError> {
     let step = v["step"].as_u64().unwrap_or(0);
+    let vals = numeric_fields(&v);
     let r = serde_json::from_value(v).map_err(|e| {
         let part = Part::new(key, &[]);
         ReplayError::Device(format!("{}: a row does not decode: {e}", part.label()))
     })?;
-    to.push((step, r));
+    to.push(step, vals, r);
     Ok(())
 }
 
@@ -136,10 +139,10 @@ impl<S: teleop::Scenario> Rows<S> {
 }
 
 /// The rows of the parts `ids` (taken out of `rows`), stably sorted by step.
-fn in_step_order<R>(rows: &mut BTreeMap<u16, Tagged<R>>, ids: &[u16]) -> Vec<R> {
+fn in_step_order<R>(rows: &mut BTreeMap<u16, Thinned<R>>, ids: &[u16]) -> Vec<R> {
     let mut all: Tagged<R> = Vec::new();
     for id in ids {
-        all.extend(rows.remove(id).unwrap_or_default());
+        all.extend(rows.remove(id).map(Thinned::finish).unwrap_or_default());
     }
     all.sort_by_key(|(s, _)| *s);
     all.into_iter().map(|(_, r)| r).collect()
