@@ -4,6 +4,7 @@
 
 #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use protocol::device::state_flags;
@@ -393,5 +394,57 @@ fn replay_refuses_a_side_that_drove_a_device_process() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(err.contains("its wheel was a device process"), "{err}");
+    assert!(leftovers(&namespace).is_empty());
+}
+
+/// One device per namespace: a second wheel plant beside a waiting one is
+/// refused before it publishes a state, naming the service, and the first
+/// is untouched (its heartbeat goes on).
+#[test]
+fn a_second_wheel_device_in_a_namespace_is_refused() {
+    let _serial = one_at_a_time();
+    let dir = scratch("hil_two_plants");
+    let config = det_config(&dir, 2.0, &[]);
+    let namespace = ns("hil_two_plants");
+    let watcher = Watcher::new(&namespace);
+    let plant = |incarnation: &str| {
+        Command::new(bin())
+            .args(["plant", "--role", "wheel", "--namespace", &namespace])
+            .arg("--config")
+            .arg(&config)
+            .arg("--result-dir")
+            .arg(dir.path().join(incarnation))
+            .args(["--incarnation", incarnation])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let first = KillOnDrop(Some(plant("0")));
+    let first_beat = watcher.wait_for(Role::Wheel, Duration::from_secs(30), |_| true);
+    // Refused at once: a plant that went on would wait for a start.
+    let mut second = KillOnDrop(Some(plant("1")));
+    let began = Instant::now();
+    while second.0.as_mut().unwrap().try_wait().unwrap().is_none() {
+        assert!(
+            began.elapsed() < Duration::from_secs(15),
+            "the second plant was not refused"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let second = second.wait();
+    let said = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "the second plant ran:\n{said}");
+    assert!(
+        said.contains("device/wheel/state already has 1 other publisher(s)"),
+        "{said}"
+    );
+    // The first still beats, from its own pid.
+    let later = watcher.wait_for(Role::Wheel, Duration::from_secs(5), |st| {
+        st.t_ns > first_beat.t_ns + 100_000_000
+    });
+    assert_eq!(later.pid, first_beat.pid);
+    drop(first);
+    drop(watcher);
     assert!(leftovers(&namespace).is_empty());
 }

@@ -333,6 +333,21 @@ pub fn open_publisher<T: Debug + ZeroCopySend + 'static>(
         .map_err(|source| ProtocolError::Publisher { name: full, source })
 }
 
+/// How many publishers `{namespace}/{service}` has now (a device checks
+/// it is the only one serving its state).
+pub fn publisher_count<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    namespace: &str,
+    service: &str,
+    qos: &ServiceQos,
+) -> Result<usize, ProtocolError> {
+    use iceoryx2::prelude::PortFactory as _;
+    let full = service_name(namespace, service);
+    Ok(open_service::<T>(node, &full, qos)?
+        .dynamic_config()
+        .number_of_publishers())
+}
+
 /// A publisher's service, kept beside it: its dynamic config says how
 /// many subscribers read (a writer that encodes only for readers asks).
 pub type PubSubService<T> =

@@ -51,7 +51,7 @@ pub use frame::{FRAME_BYTES, FrameKind, TelemetryFrame, split_message};
 pub use ipc::{
     CleanupReport, DATA_BUFFER, ProtocolError, PubSubService, ServiceQos, cleanup_dead_nodes,
     ipc_config, make_node, namespace_prefix, open_publisher, open_publisher_with_service,
-    open_subscriber, preflight, publish,
+    open_subscriber, preflight, publish, publisher_count,
 };
 pub use layout::{FieldDoc, WireLayout, json_schema};
 pub use layout_doc::layout_markdown;

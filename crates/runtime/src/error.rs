@@ -37,6 +37,11 @@ pub enum RuntimeError {
     Rate { hz: f64 },
     #[error("timed out after {waited_s:.1} s waiting for {what}")]
     Timeout { what: String, waited_s: f64 },
+    #[error(
+        "{service} already has {others} other publisher(s): another device serves this namespace \
+         (one device per namespace: stop it, or give this one its own --namespace)"
+    )]
+    DeviceTaken { service: String, others: usize },
     #[error("stopped by a signal before the run started")]
     Interrupted,
     #[error("{0}")]

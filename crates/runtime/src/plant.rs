@@ -220,9 +220,26 @@ where
     M::State: core::fmt::Debug + ZeroCopySend + 'static,
 {
     let kind = M::KIND;
+    let state = outbox_of(node, namespace, kind.state_service(), &ServiceQos::DATA)?;
+    // One device per namespace: a side takes the newest state of whoever
+    // publishes, so a second device would interleave two wheels' readings.
+    // Counted after this one's publisher exists, so of two starting at once
+    // neither goes on alone unseen.
+    let publishers = protocol::publisher_count::<M::State>(
+        node,
+        namespace,
+        kind.state_service(),
+        &ServiceQos::DATA,
+    )?;
+    if publishers > 1 {
+        return Err(RuntimeError::DeviceTaken {
+            service: protocol::service_name(namespace, kind.state_service()),
+            others: publishers - 1,
+        });
+    }
     Ok(PlantPorts {
         command: inbox_of(node, namespace, kind.command_service(), &ServiceQos::DATA)?,
-        state: outbox_of(node, namespace, kind.state_service(), &ServiceQos::DATA)?,
+        state,
         status: outbox_of(node, namespace, kind.status_service(), &ServiceQos::STATUS)?,
     })
 }
