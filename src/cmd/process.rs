@@ -160,7 +160,8 @@ where
     // Only the vehicle's sides have the hardware seam (config checks it).
     match (role, hw.wheel, hw.vehicle) {
         (Role::Master, Device, _) => runtime::run_side(exp, opts, role, |node| {
-            let wheel = runtime::device::iox_wheel(node, ns, timeout_s)?;
+            let peak_nm = exp.wheel.motor_torque_limit_nm;
+            let wheel = runtime::device::iox_wheel(node, ns, timeout_s, peak_nm)?;
             Ok(teleop::MasterSide::with_hardware(wheel, exp, opts.pc)?)
         }),
         (Role::Slave, _, Device) => runtime::run_side(exp, opts, role, |node| {

@@ -156,6 +156,9 @@ pub struct DeviceLink<S, I, O, St> {
     pids: Vec<u32>,
     activation_s: f64,
     name: String,
+    /// The wheel motor's peak torque: a command is clamped to it, so a
+    /// write returns what the motor applies (`WheelHardware::write`).
+    motor_limit_nm: f64,
 }
 
 /// At most this many driver pids are kept (the first and its restarts).
@@ -187,7 +190,16 @@ impl<S: DeviceState, I: Inbox<S>, O, St: Inbox<DeviceStatusSample>> DeviceLink<S
             pids: Vec::with_capacity(MAX_PIDS),
             activation_s: 0.0,
             name: service_name(namespace, S::KIND.status_service()),
+            motor_limit_nm: f64::INFINITY,
         }
+    }
+
+    /// Clamps the wheel's torque commands to the motor's peak (a device
+    /// beyond its peak applies the peak; a lab's motor may take less).
+    #[must_use]
+    pub fn with_motor_limit(mut self, nm: f64) -> Self {
+        self.motor_limit_nm = nm.abs();
+        self
     }
 
     /// Takes the device's heartbeats: its lifecycle, and a new pid (a
@@ -399,7 +411,7 @@ where
     fn write(&mut self, motor_torque_nm: f64, _dt_s: f64) -> f64 {
         // The side validated it; a non-finite torque still goes out as none.
         let torque = if motor_torque_nm.is_finite() {
-            motor_torque_nm
+            motor_torque_nm.clamp(-self.motor_limit_nm, self.motor_limit_nm)
         } else {
             0.0
         };
@@ -416,7 +428,8 @@ where
         };
         let sent = self.command.publish(c);
         self.published(sent);
-        // What the motor applies is the device's to say (in its next state).
+        // What the motor applies, if it does as commanded (the device says
+        // what it did in its next state).
         torque
     }
 }
@@ -440,6 +453,14 @@ where
 
     #[inline]
     fn write(&mut self, steering_rad: f64, speed_m_s: f64) {
+        // The side validated them; a non-finite setpoint still goes out as
+        // the contract's hold (the angle last sensed) and stop.
+        let steering_rad = if steering_rad.is_finite() {
+            steering_rad
+        } else {
+            self.newest.map_or(0.0, |s| s.x_a_rad)
+        };
+        let speed_m_s = if speed_m_s.is_finite() { speed_m_s } else { 0.0 };
         self.seq += 1;
         let (state_seq, state_stamp_ns) = self.echo();
         let c = VehicleCommandSample {
@@ -541,12 +562,14 @@ pub fn iox_wheel(
     node: &IoxNode,
     namespace: &str,
     timeout_s: f64,
+    motor_limit_nm: f64,
 ) -> Result<IoxWheel, RuntimeError> {
     Ok(DeviceLink::new(
         iox_ports(node, namespace, DeviceKind::Wheel)?,
         timeout_s,
         namespace,
-    ))
+    )
+    .with_motor_limit(motor_limit_nm))
 }
 
 /// The slave's vehicle device in `namespace`.
@@ -562,5 +585,7 @@ pub fn iox_vehicle(
     ))
 }
 
+#[cfg(test)]
+mod conformance;
 #[cfg(test)]
 mod tests;

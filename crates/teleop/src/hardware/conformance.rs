@@ -146,12 +146,20 @@ pub fn vehicle_suite<V: VehicleHardware>(make: impl Fn() -> V, spec: &VehicleSpe
     );
 
     // A non-finite steering setpoint holds the angle, a non-finite speed
-    // setpoint stops: nothing non-finite comes back.
+    // setpoint stops: nothing non-finite comes back. Held to 1e-9 of the
+    // limit: a servo told to hold where it was last sensed (a device
+    // behind the protocol, which cannot carry a NaN) settles there within
+    // rounding (measured 1.5e-12 rad); the simulated servo holds exactly.
     let mut v = make();
     let held = run(&mut v, 0.5 * spec.limit_rad, spec.cruise_m_s, 0, 20);
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let r = run(&mut v, bad, bad, 20, 30);
-        assert_eq!(r.x_a_rad, held.x_a_rad, "{bad} moved the steering");
+        assert!(
+            (r.x_a_rad - held.x_a_rad).abs() <= 1e-9 * spec.limit_rad,
+            "{bad} moved the steering: {} from {}",
+            r.x_a_rad,
+            held.x_a_rad
+        );
         assert!(
             r.speed_m_s.abs() < 1e-3 * spec.cruise_m_s,
             "{bad}: speed {}",
