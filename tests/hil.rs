@@ -367,12 +367,14 @@ fn a_rogue_wheel_device_is_rejected_and_the_commands_stay_bounded() {
     assert!(leftovers(&namespace).is_empty());
 }
 
-/// A recording of a --hil run: the sides' rows depend on the device's
-/// states, which are another process's samples; replay refuses to re-run
-/// them with a model in their place and says why (exit 2), rather than
-/// reporting a divergence.
+/// A recording of a --hil run replays: the sides' rows hold the readings
+/// their steps used (the devices' states), and every other column is
+/// computed again from them and the samples the lanes received, bit for
+/// bit (`replay::recorded`). A model in the device's place would diverge:
+/// the same recording replayed with `[hardware] wheel = "model"` in its
+/// config is what the old refusal guarded against.
 #[test]
-fn replay_refuses_a_side_that_drove_a_device_process() {
+fn a_hil_recording_replays_bit_for_bit() {
     let _serial = one_at_a_time();
     let dir = scratch("hil_replay");
     let config = det_config(&dir, 1.0, &[]);
@@ -391,9 +393,28 @@ fn replay_refuses_a_side_that_drove_a_device_process() {
     let master = result(&out, "ptdpc", "master-0.json");
     assert_eq!(master["device"]["device"], "wheel");
     let r = telepass(&["replay", file.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(2), "{err}");
-    assert!(err.contains("its wheel was a device process"), "{err}");
+    let said = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        r.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    // Both sides re-run: a 1 s run at 1 kHz and 5 Hz.
+    let verdict = said
+        .lines()
+        .find_map(|l| l.split_once("replay matches: "))
+        .map(|(_, v)| v.to_string())
+        .unwrap_or_else(|| panic!("no verdict:\n{said}"));
+    let count = |what: &str| -> u64 {
+        verdict
+            .split(", ")
+            .find_map(|p| p.strip_suffix(what))
+            .and_then(|n| n.trim().parse().ok())
+            .unwrap_or(0)
+    };
+    eprintln!("replay: {verdict}");
+    assert!(count(" master rows") >= 900, "{verdict}");
+    assert!(count(" slave rows") >= 4, "{verdict}");
     assert!(leftovers(&namespace).is_empty());
 }
 

@@ -17,6 +17,7 @@ pub mod feed;
 pub mod lane;
 pub mod parts;
 pub mod plot;
+pub mod recorded;
 pub mod rerun;
 pub mod thin;
 

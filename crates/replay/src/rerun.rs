@@ -9,7 +9,9 @@ use runtime::codec::FromWire;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
-use teleop::{Device, Scenario};
+use teleop::{Device, MasterSide, Scenario, SlaveSide};
+
+use crate::recorded::{Feed, recorded, vehicle_reading, wheel_reading};
 
 use crate::ReplayError;
 use crate::parts::Part;
@@ -141,16 +143,82 @@ pub fn runner(exp: &config::Experiment, part: &Part) -> Result<Box<dyn Step>, Re
         _ => (config::HardwareSource::Model, ""),
     };
     if hardware == config::HardwareSource::Device {
-        // Its sensors were another process's samples, which this side's
-        // recording does not hold: a model in their place would diverge.
-        return Err(ReplayError::Device(format!(
-            "{}: its {kind} was a device process ([hardware] {kind} = \"device\", or --hil); \
-             the device's states are not in the recording, so its rows cannot be re-run \
-             (replay re-runs model hardware only)",
-            part.label()
-        )));
+        // Its sensors were another process's samples: the readings its
+        // rows hold stand in for them (`crate::recorded`).
+        if exp.scenario != config::ScenarioKind::Vehicle {
+            return Err(ReplayError::Device(format!(
+                "{}: its {kind} was a device process, which only the vehicle scenario has",
+                part.label()
+            )));
+        }
+        return device_side(exp, part, step_s);
     }
     teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s))
+}
+
+/// A side that drove a device process, its hardware fed the readings of
+/// the rows being re-run.
+struct FromRows<D, R> {
+    run: DeviceRun<D>,
+    feed: Feed<R>,
+    reading: fn(&Value, &str) -> Result<Option<R>, ReplayError>,
+}
+
+impl<D, R: Copy> Step for FromRows<D, R>
+where
+    DeviceRun<D>: Step,
+{
+    fn step(
+        &mut self,
+        k: usize,
+        step: u64,
+        recorded: &Value,
+        input: Option<&Value>,
+    ) -> Result<Option<Divergence>, ReplayError> {
+        self.feed.set((self.reading)(recorded, &self.run.label)?);
+        self.run.step(k, step, recorded, input)
+    }
+}
+
+fn device_side(
+    exp: &config::Experiment,
+    part: &Part,
+    step_s: f64,
+) -> Result<Box<dyn Step>, ReplayError> {
+    let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
+    let (pc, label) = (part.mode, part.label());
+    let run = |dev| DeviceRun {
+        dev,
+        label: label.clone(),
+        step_s,
+        last_step: None,
+    };
+    match part.role {
+        Role::Master => {
+            let (hw, feed) = recorded(exp.wheel.motor_torque_limit_nm);
+            let dev = MasterSide::with_hardware(hw, exp, pc).map_err(dev_err)?;
+            Ok(Box::new(FromRows {
+                run: DeviceRun {
+                    dev,
+                    label,
+                    step_s,
+                    last_step: None,
+                },
+                feed,
+                reading: wheel_reading,
+            }))
+        }
+        Role::Slave => {
+            let (hw, feed) = recorded(0.0);
+            let dev = SlaveSide::with_hardware(hw, exp, pc).map_err(dev_err)?;
+            Ok(Box::new(FromRows {
+                run: run(dev),
+                feed,
+                reading: vehicle_reading,
+            }))
+        }
+        r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
+    }
 }
 
 /// The part's device of scenario `S`, the config's.

@@ -70,7 +70,11 @@ impl<R> Thinned<R> {
             return;
         }
         let bucket = |s: u64| s / self.width;
-        if self.open.first().is_some_and(|o| bucket(o.step) != bucket(step)) {
+        if self
+            .open
+            .first()
+            .is_some_and(|o| bucket(o.step) != bucket(step))
+        {
             self.close_bucket();
         }
         self.open.push(k);
@@ -99,7 +103,9 @@ impl<R> Thinned<R> {
         };
         self.width = ((last - first + 1).div_ceil(FIRST_BUCKETS)).max(1);
         // The last bucket may still be filling: it stays open.
-        let open_from = self.rows.partition_point(|k| k.step / self.width < last / self.width);
+        let open_from = self
+            .rows
+            .partition_point(|k| k.step / self.width < last / self.width);
         self.open = self.rows.split_off(open_from);
         self.regroup();
     }
@@ -121,7 +127,10 @@ impl<R> Thinned<R> {
         let mut group: Vec<Kept<R>> = Vec::new();
         let mut buckets = 0;
         for k in std::mem::take(&mut self.rows) {
-            if group.first().is_some_and(|g| g.step / width != k.step / width) {
+            if group
+                .first()
+                .is_some_and(|g| g.step / width != k.step / width)
+            {
                 out.extend(reduce(std::mem::take(&mut group)));
                 buckets += 1;
             }
@@ -191,7 +200,11 @@ mod tests {
         }
         let rows = t.finish();
         assert_eq!(rows.len(), KEEP_ALL);
-        assert!(rows.iter().enumerate().all(|(i, (s, r))| *s == i as u64 && *r == i as u64));
+        assert!(
+            rows.iter()
+                .enumerate()
+                .all(|(i, (s, r))| *s == i as u64 && *r == i as u64)
+        );
     }
 
     #[test]

@@ -460,7 +460,11 @@ where
         } else {
             self.newest.map_or(0.0, |s| s.x_a_rad)
         };
-        let speed_m_s = if speed_m_s.is_finite() { speed_m_s } else { 0.0 };
+        let speed_m_s = if speed_m_s.is_finite() {
+            speed_m_s
+        } else {
+            0.0
+        };
         self.seq += 1;
         let (state_seq, state_stamp_ns) = self.echo();
         let c = VehicleCommandSample {
