@@ -53,6 +53,7 @@ const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 enum PathKind {
     Telepass,
     IoxSamples,
+    IoxSamplesDrain,
     Iox,
     TelepassEvent,
     IoxEvent,
@@ -63,6 +64,7 @@ enum PathKind {
 names::names!(PathKind {
     Telepass => "telepass",
     IoxSamples => "iceoryx2_samples",
+    IoxSamplesDrain => "iceoryx2_samples_drain",
     Iox => "iceoryx2_u64",
     TelepassEvent => "telepass_event",
     IoxEvent => "iceoryx2_u64_event",
@@ -74,7 +76,10 @@ impl PathKind {
     /// Busy-polling paths are cheap per round; blocking ones sleep twice per round.
     const fn rounds(self, quick: bool) -> usize {
         let n = match self {
-            PathKind::Telepass | PathKind::IoxSamples | PathKind::Iox => 100_000,
+            PathKind::Telepass
+            | PathKind::IoxSamples
+            | PathKind::IoxSamplesDrain
+            | PathKind::Iox => 100_000,
             _ => 20_000,
         };
         if quick { n / 10 } else { n }
@@ -357,6 +362,19 @@ fn sample_ports<Tx: Wire, Rx: Wire>(
     ))
 }
 
+/// The newest of the samples queued in `sub`, if any, receiving until it
+/// is empty as a loop's drain does (the runtime's lanes too): the closing
+/// empty receive is what a loop pays to know it holds the newest.
+fn drain_sample<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+) -> Result<Option<T>> {
+    let mut newest = None;
+    while let Some(v) = recv_sample(sub)? {
+        newest = Some(v);
+    }
+    Ok(newest)
+}
+
 /// One sample from `sub`, if any.
 fn recv_sample<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
@@ -456,8 +474,9 @@ impl EchoPeer {
     }
 
     /// The same samples and services, without the runtime's lanes.
-    fn iox_samples(&self) -> Result<()> {
+    fn iox_samples(&self, kind: PathKind) -> Result<()> {
         let ns = self.ns.as_str();
+        let drain = kind == PathKind::IoxSamplesDrain;
         let node = make_node(ns, "ipc_echo")?;
         let (publ, sub) = sample_ports::<FeedbackSample, CommandSample>(
             &node,
@@ -466,7 +485,14 @@ impl EchoPeer {
             Hop::MasterToShim,
         )?;
         self.ready("");
-        let mut take = || Ok(recv_sample(&sub)?.map(|c| (c, now_ns())));
+        let mut take = || {
+            let got = if drain {
+                drain_sample(&sub)?
+            } else {
+                recv_sample(&sub)?
+            };
+            Ok(got.map(|c| (c, now_ns())))
+        };
         for _ in 0..self.rounds {
             let (cmd, t_rx) = poll(&mut take)?;
             let fb = FeedbackSample {
@@ -549,7 +575,7 @@ fn echo_main(kind: PathKind) -> Result<()> {
     let echo = EchoPeer::from_env()?;
     match kind {
         PathKind::Telepass | PathKind::TelepassEvent => echo.telepass(kind),
-        PathKind::IoxSamples => echo.iox_samples(),
+        PathKind::IoxSamples | PathKind::IoxSamplesDrain => echo.iox_samples(kind),
         PathKind::Iox | PathKind::IoxEvent => echo.iox(kind),
         PathKind::Udp => echo.udp(),
         PathKind::Unix => echo.unix(),
@@ -672,7 +698,9 @@ fn measure(kind: PathKind, ns: &str, n: usize) -> Result<Measured> {
     let started = std::time::Instant::now();
     let end = match kind {
         PathKind::Telepass | PathKind::TelepassEvent => ping_telepass(kind, ns, total, &mut rec)?,
-        PathKind::IoxSamples => ping_iox_samples(kind, ns, total, &mut rec)?,
+        PathKind::IoxSamples | PathKind::IoxSamplesDrain => {
+            ping_iox_samples(kind, ns, total, &mut rec)?
+        }
         PathKind::Iox | PathKind::IoxEvent => ping_iox(kind, ns, total, &mut rec)?,
         PathKind::Udp => ping_udp(kind, ns, total, &mut rec)?,
         PathKind::Unix => ping_unix(kind, ns, total, &mut rec)?,
@@ -747,7 +775,14 @@ fn ping_iox_samples(kind: PathKind, ns: &str, total: usize, rec: &mut Recorder) 
         Hop::ShimToMaster,
     )?;
     let peer = spawn_echo(kind, ns, total)?;
-    let mut take = || recv_sample(&sub);
+    let drain = kind == PathKind::IoxSamplesDrain;
+    let mut take = || {
+        if drain {
+            drain_sample(&sub)
+        } else {
+            recv_sample(&sub)
+        }
+    };
     for seq in 1..=total as u64 {
         let t_tx = now_ns();
         let cmd = CommandSample {
@@ -1097,6 +1132,8 @@ fn check_targets(results: &[Measured]) -> JsonMap {
     for (tp, iox, limit) in [
         (PathKind::Telepass, PathKind::Iox, 1.10),
         (PathKind::Telepass, PathKind::IoxSamples, 1.10),
+        (PathKind::Telepass, PathKind::IoxSamplesDrain, 1.10),
+        (PathKind::IoxSamplesDrain, PathKind::IoxSamples, f64::NAN),
         (PathKind::IoxSamples, PathKind::Iox, f64::NAN),
         (PathKind::TelepassEvent, PathKind::IoxEvent, 1.10),
     ] {
