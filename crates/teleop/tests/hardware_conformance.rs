@@ -4,7 +4,6 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap (workspace rule)
 
 use config::Experiment;
-use plant::OperatorParams;
 use ptdpc::PcMode;
 use teleop::hardware::conformance::{
     MassSpec, VehicleSpec, WheelSpec, mass_suite, vehicle_suite, wheel_suite,
@@ -15,14 +14,7 @@ use teleop::hardware::{
 use teleop::{CommandIn, MasterSide, SlaveSide};
 
 fn hands_off() -> Experiment {
-    let mut exp = Experiment::embedded("paper").unwrap();
-    exp.operator = OperatorParams {
-        kp: 0.0,
-        ki: 0.0,
-        kd: 0.0,
-        ..exp.operator
-    };
-    exp
+    teleop::hardware::conformance::hands_off(Experiment::embedded("paper").unwrap())
 }
 
 #[test]

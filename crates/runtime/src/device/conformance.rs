@@ -12,9 +12,10 @@ use crate::mem::{MemInbox, MemOutbox, channel};
 use crate::plant::{Plant, PlantModel, PlantPorts, VehiclePlant, WheelPlant};
 use crate::process_loop::{Ctx, StepTick, Work};
 use config::Experiment;
-use plant::OperatorParams;
 use rt::ManualClock;
-use teleop::hardware::conformance::{VehicleSpec, WheelSpec, vehicle_suite, wheel_suite};
+use teleop::hardware::conformance::{
+    self, VehicleSpec, WheelSpec, vehicle_suite, wheel_suite,
+};
 use teleop::hardware::{SimVehicle, SimWheel};
 
 type Link<S, C> = DeviceLink<S, MemInbox<S>, MemOutbox<C>, MemInbox<DeviceStatusSample>>;
@@ -96,17 +97,10 @@ where
 }
 
 fn hands_off() -> Experiment {
-    let mut exp = match Experiment::embedded("paper") {
-        Ok(e) => e,
+    match Experiment::embedded("paper") {
+        Ok(e) => conformance::hands_off(e),
         Err(e) => panic!("{e}"),
-    };
-    exp.operator = OperatorParams {
-        kp: 0.0,
-        ki: 0.0,
-        kd: 0.0,
-        ..exp.operator
-    };
-    exp
+    }
 }
 
 impl WheelHardware for Looped<WheelPlant> {

@@ -10,6 +10,19 @@ use super::{
     MassHardware, MassReading, VehicleHardware, VehicleReading, WheelHardware, WheelReading,
 };
 
+/// `exp` with the simulated operator's hands off the wheel (its PID gains
+/// zero): what [`wheel_suite`] needs of a `SimWheel`, whose hand is part
+/// of the wheel, and of any device serving one.
+pub fn hands_off(mut exp: config::Experiment) -> config::Experiment {
+    exp.operator = plant::OperatorParams {
+        kp: 0.0,
+        ki: 0.0,
+        kd: 0.0,
+        ..exp.operator
+    };
+    exp
+}
+
 /// A hardware that gave no reading where the suite needs one (a device
 /// that is stale from the start is not one the suite can check).
 fn no_reading<R>(step: usize) -> R {
