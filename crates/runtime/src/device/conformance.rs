@@ -13,9 +13,7 @@ use crate::plant::{Plant, PlantModel, PlantPorts, VehiclePlant, WheelPlant};
 use crate::process_loop::{Ctx, StepTick, Work};
 use config::Experiment;
 use rt::ManualClock;
-use teleop::hardware::conformance::{
-    self, VehicleSpec, WheelSpec, vehicle_suite, wheel_suite,
-};
+use teleop::hardware::conformance::{self, VehicleSpec, WheelSpec, vehicle_suite, wheel_suite};
 use teleop::hardware::{SimVehicle, SimWheel};
 
 type Link<S, C> = DeviceLink<S, MemInbox<S>, MemOutbox<C>, MemInbox<DeviceStatusSample>>;
