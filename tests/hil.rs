@@ -41,11 +41,12 @@ fn result(out: &std::path::Path, pc: &str, file: &str) -> Value {
 /// the trajectory a little more: measured 0.19 mrad (off) and 0.50 mrad
 /// (ptdpc) on an idle machine. A plant cycle delayed past the master's
 /// next step makes it a two-step delay now and then: with four such tests
-/// on two cores 6.0 mrad, under the whole CI suite 12.9 mrad. A pointwise
-/// bound is therefore the machine's load, not the model's: the trace's
-/// largest difference is printed, and what is asserted is the metrics
-/// within runtime_vs_sim's ±5 % (measured 0.1–1 %), every sample taken,
-/// and the safe state only where a starved plant missed its deadline.
+/// on two cores 6.0 mrad, under the whole CI suite 12.9 mrad. Against the
+/// in-process run the trace's largest difference is printed, and what is
+/// asserted is the metrics within runtime_vs_sim's ±5 % (measured 0.1–1 %),
+/// every sample taken, and the safe state only where a starved plant
+/// missed its deadline; the pointwise bound, the one-cycle delay exactly,
+/// is `a_wheel_plant_run_is_its_in_process_twin_bit_for_bit` below.
 #[test]
 fn a_hil_run_matches_the_in_process_run() {
     let _serial = one_at_a_time();
@@ -468,4 +469,96 @@ fn a_second_wheel_device_in_a_namespace_is_refused() {
     drop(first);
     drop(watcher);
     assert!(leftovers(&namespace).is_empty());
+}
+
+/// The one-step I/O delay, exactly: a run whose wheel is `telepass plant`
+/// and the same run with the wheel's model read one cycle late in process
+/// (`[hardware] wheel = "model_late"`: `teleop::hardware::OneCycleLate`)
+/// are one computation while every plant cycle lands between two master
+/// steps: the plant's cycle k senses the wheel moved under the torque it
+/// applied since cycle k-1, the master reads that state at step k+1, and
+/// the torque it writes there the plant applies from cycle k+1. Their
+/// master rows are then equal bit for bit. A plant cycle that came after
+/// the next master step (the plant woke more than 750 µs behind its 250 µs
+/// phase, or the master more than 250 µs late, or either missed a step)
+/// gives that step an older state, and from there the runs may part: a
+/// difference must come with such a cycle in the processes' own timing.
+#[test]
+fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
+    let _serial = one_at_a_time();
+    let dir = scratch("hil_twin");
+    let base = std::fs::read_to_string(det_config(&dir, 3.0, &[])).unwrap();
+    let write = |name: &str, wheel: &str| {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, format!("{base}\n[hardware]\nwheel = \"{wheel}\"\n")).unwrap();
+        path
+    };
+    let (twin_cfg, plant_cfg) = (write("twin", "model_late"), write("plant", "device"));
+    let twin_ns = ns("hil_twin_a");
+    let o = run_with(&twin_cfg, &dir.join("twin"), &twin_ns, "ptdpc", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The wheel as its own process, started first; the run waits for it.
+    let plant_ns = ns("hil_twin_b");
+    let plant = KillOnDrop(Some(
+        Command::new(bin())
+            .args(["plant", "--role", "wheel", "--namespace", &plant_ns])
+            .arg("--config")
+            .arg(&plant_cfg)
+            .arg("--result-dir")
+            .arg(dir.join("wheel"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ));
+    let o = run_with(&plant_cfg, &dir.join("hil"), &plant_ns, "ptdpc", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = plant.wait();
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let (h, a) = csv_rows(&dir.join("twin/ptdpc/master.csv"));
+    let (h2, b) = csv_rows(&dir.join("hil/ptdpc/master.csv"));
+    assert_eq!(h, h2);
+    assert!(
+        a.len() >= 2900 && b.len() >= 2900,
+        "{} / {} rows",
+        a.len(),
+        b.len()
+    );
+    let same = |p: &[f64], q: &[f64]| p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits());
+    let first_apart = a.iter().zip(&b).position(|(p, q)| !same(p, q));
+    // The plant's own account says whether a cycle came late: sensing →
+    // actuation is one period (1 ms) when each command was computed from
+    // the plant's previous state and reached it by its next cycle, two or
+    // more when not; a missed step skips one.
+    let wheel: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("wheel/wheel-0.json")).unwrap())
+            .unwrap();
+    let master = result(&dir.join("hil"), "ptdpc", "master-0.json");
+    let sense_to_actuate_max_us = wheel["plant"]["sense_to_actuate"]["percentiles_us"]["max"]
+        .as_f64()
+        .unwrap();
+    let missed = |r: &Value| r["loop_timing"]["missed_deadlines"].as_u64().unwrap();
+    let missed = missed(&wheel) + missed(&master);
+    let came_late = sense_to_actuate_max_us >= 1500.0 || missed > 0;
+    let n = a.len().min(b.len());
+    if let Some(k) = first_apart {
+        let cols: Vec<String> = h
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| a[k][*i].to_bits() != b[k][*i].to_bits())
+            .map(|(i, name)| format!("{name} {} vs {}", a[k][i], b[k][i]))
+            .collect();
+        eprintln!("first difference, row {k}: {}", cols.join(", "));
+    }
+    eprintln!(
+        "twin vs plant: rows 0..{} of {n} equal bit for bit; plant sensing → actuation max \
+         {sense_to_actuate_max_us} µs, {missed} missed steps",
+        first_apart.unwrap_or(n),
+    );
+    assert!(
+        first_apart.is_none() || came_late,
+        "the runs part at row {first_apart:?} though every plant cycle landed between two master \
+         steps (sensing → actuation at most {sense_to_actuate_max_us} µs, 0 missed)"
+    );
+    assert!(leftovers(&twin_ns).is_empty() && leftovers(&plant_ns).is_empty());
 }

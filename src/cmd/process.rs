@@ -164,6 +164,12 @@ where
             let wheel = runtime::device::iox_wheel(node, ns, timeout_s, peak_nm)?;
             Ok(teleop::MasterSide::with_hardware(wheel, exp, opts.pc)?)
         }),
+        (Role::Master, config::HardwareSource::ModelLate, _) => {
+            runtime::run_side(exp, opts, role, |_| {
+                let wheel = teleop::hardware::one_cycle_late_sim_wheel(exp)?;
+                Ok(teleop::MasterSide::with_hardware(wheel, exp, opts.pc)?)
+            })
+        }
         (Role::Slave, _, Device) => runtime::run_side(exp, opts, role, |node| {
             let vehicle = runtime::device::iox_vehicle(node, ns, timeout_s)?;
             Ok(teleop::SlaveSide::with_hardware(vehicle, exp, opts.pc)?)

@@ -560,9 +560,13 @@ pub enum HardwareSource {
     /// A device process on the device protocol (`{ns}/device/...`): a
     /// driver, or `telepass plant`.
     Device,
+    /// The wheel's model read one device cycle late, in the side's process:
+    /// the in-process twin of a run whose wheel is `telepass plant`
+    /// (`teleop::hardware::OneCycleLate`). The wheel's only.
+    ModelLate,
 }
 
-names::names!(HardwareSource { Model => "model", Device => "device" }, serde);
+names::names!(HardwareSource { Model => "model", Device => "device", ModelLate => "model_late" }, serde);
 
 /// `[scenario]`: which pair of devices the experiment runs.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

@@ -335,6 +335,21 @@ fn hardware(f: &File, ctx: &Ctx<'_>, scenario: crate::ScenarioKind) -> Result<()
         "hardware.vehicle_command_timeout_s",
         h.vehicle_command_timeout_s,
     )?;
+    if h.vehicle == crate::HardwareSource::ModelLate {
+        return Err(ctx.invalid(
+            "hardware.vehicle",
+            "\"model_late\" is the wheel's only (the in-process twin of a wheel plant); use \"model\" or \"device\"".to_string(),
+        ));
+    }
+    if h.wheel == crate::HardwareSource::ModelLate && scenario != crate::ScenarioKind::Vehicle {
+        return Err(ctx.invalid(
+            "hardware.wheel",
+            format!(
+                "\"model_late\" needs [scenario] kind = \"vehicle\" (got {:?}: its masses are models)",
+                scenario.name()
+            ),
+        ));
+    }
     if h.uses_devices() && scenario != crate::ScenarioKind::Vehicle {
         let key = if h.wheel == crate::HardwareSource::Device {
             "hardware.wheel"

@@ -153,6 +153,17 @@ pub fn runner(exp: &config::Experiment, part: &Part) -> Result<Box<dyn Step>, Re
         }
         return device_side(exp, part, step_s);
     }
+    if part.role == Role::Master && exp.hardware.wheel == config::HardwareSource::ModelLate {
+        let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
+        let wheel = teleop::hardware::one_cycle_late_sim_wheel(exp).map_err(dev_err)?;
+        let dev = MasterSide::with_hardware(wheel, exp, part.mode).map_err(dev_err)?;
+        return Ok(Box::new(DeviceRun {
+            dev,
+            label: part.label(),
+            step_s,
+            last_step: None,
+        }));
+    }
     teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s))
 }
 

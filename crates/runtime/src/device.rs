@@ -56,6 +56,7 @@ pub trait HardwareIo {
 }
 
 impl HardwareIo for teleop::hardware::SimWheel {}
+impl<W> HardwareIo for teleop::hardware::OneCycleLate<W> {}
 impl HardwareIo for teleop::hardware::SimVehicle {}
 impl HardwareIo for teleop::hardware::SimMass {}
 

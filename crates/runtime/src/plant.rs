@@ -94,10 +94,10 @@ impl PlantModel for WheelPlant {
     }
 
     fn at_rest(&self) -> WheelStateSample {
-        let s = self.wheel.wheel().state();
+        let r = self.wheel.at_rest();
         WheelStateSample {
-            x_rad: s.x_rad,
-            v_rad_s: s.v_rad_s,
+            x_rad: r.x_rad,
+            v_rad_s: r.v_rad_s,
             ..WheelStateSample::default()
         }
     }

@@ -20,9 +20,11 @@
 //!   non-finite ever comes back in a read.
 
 pub mod conformance;
+mod late;
 pub mod mass;
 mod sim;
 
+pub use late::{OneCycleLate, one_cycle_late_sim_wheel};
 pub use mass::{MassHardware, MassReading, SimMass};
 pub use sim::{SimVehicle, SimWheel};
 

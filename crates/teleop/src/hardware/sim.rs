@@ -35,6 +35,17 @@ impl SimWheel {
     pub fn wheel(&self) -> &Wheel {
         &self.wheel
     }
+
+    /// The wheel as it stands, without moving it or the hand: what a
+    /// device publishes before its first cycle (no rim torque sensed yet).
+    pub fn at_rest(&self) -> WheelReading {
+        let s = self.wheel.state();
+        WheelReading {
+            x_rad: s.x_rad,
+            v_rad_s: s.v_rad_s,
+            human_torque_nm: None,
+        }
+    }
 }
 
 impl WheelHardware for SimWheel {
