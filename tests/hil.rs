@@ -551,9 +551,10 @@ fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
         eprintln!("first difference, row {k}: {}", cols.join(", "));
     }
     eprintln!(
-        "twin vs plant: rows 0..{} of {n} equal bit for bit; plant sensing → actuation max \
-         {sense_to_actuate_max_us} µs, {missed} missed steps",
+        "twin vs plant: rows 0..{} of {n} equal bit for bit; plant sensing → actuation \
+         {}, {missed} missed steps",
         first_apart.unwrap_or(n),
+        wheel["plant"]["sense_to_actuate"]["percentiles_us"]
     );
     assert!(
         first_apart.is_none() || came_late,
