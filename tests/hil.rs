@@ -478,11 +478,16 @@ fn a_second_wheel_device_in_a_namespace_is_refused() {
 /// steps: the plant's cycle k senses the wheel moved under the torque it
 /// applied since cycle k-1, the master reads that state at step k+1, and
 /// the torque it writes there the plant applies from cycle k+1. Their
-/// master rows are then equal bit for bit. A plant cycle that came after
-/// the next master step (the plant woke more than 750 µs behind its 250 µs
-/// phase, or the master more than 250 µs late, or either missed a step)
-/// gives that step an older state, and from there the runs may part: a
-/// difference must come with such a cycle in the processes' own timing.
+/// master rows are then equal bit for bit. A cycle that came late (the
+/// plant's state after the next master step, the master's command after
+/// the plant's next cycle, or a missed step) gives a step an older state
+/// or torque, and from there the runs may part: a difference must come
+/// with such a cycle in the plant's own account (sensing → actuation of two
+/// periods, not one). A late cycle while the torque is still zero (before
+/// the first feedback) changes nothing, so one need not part them.
+/// Measured idle: 3000 of 3000 rows equal in three runs of five (one with
+/// no late cycle at all), parted at rows 1661 and 1060 after a missed step
+/// and a 1.98 ms sensing → actuation.
 #[test]
 fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
     let _serial = one_at_a_time();
