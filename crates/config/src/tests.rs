@@ -773,3 +773,26 @@ fn monitor_foxglove_is_an_address_or_an_error_at_its_line() {
     let msg = err("[monitor]\nfoxglve = \"1\"\n");
     assert!(msg.contains("foxglve"), "{msg}");
 }
+
+#[test]
+fn model_late_is_the_vehicle_scenarios_wheels_only() {
+    let late = parse("[hardware]\nwheel = \"model_late\"\n").unwrap();
+    assert_eq!(late.hardware.wheel, crate::HardwareSource::ModelLate);
+    assert!(
+        !late.hardware.uses_devices(),
+        "a model in the side's process"
+    );
+    let e = err("[hardware]\nvehicle = \"model_late\"\n");
+    assert!(
+        e.contains("x.toml") && e.contains("hardware.vehicle"),
+        "{e}"
+    );
+    assert!(e.contains("the wheel's only"), "{e}");
+    let e = err(
+        "[scenario]\nkind = \"two_mass_pd\"\n[rates]\nslave_hz = 1000.0\n[hardware]\nwheel = \"model_late\"\n",
+    );
+    assert!(
+        e.contains("hardware.wheel") && e.contains("needs [scenario]"),
+        "{e}"
+    );
+}
