@@ -86,6 +86,21 @@ struct DeviceRun<D> {
     last_step: Option<u64>,
 }
 
+impl<D> DeviceRun<D> {
+    fn new(dev: D, part: &Part, step_s: f64) -> Self {
+        Self {
+            dev,
+            label: part.label(),
+            step_s,
+            last_step: None,
+        }
+    }
+}
+
+fn dev_err(e: plant::PlantError) -> ReplayError {
+    ReplayError::Device(e.to_string())
+}
+
 impl<D> Step for DeviceRun<D>
 where
     D: Device,
@@ -142,29 +157,23 @@ pub fn runner(exp: &config::Experiment, part: &Part) -> Result<Box<dyn Step>, Re
         Role::Slave => (exp.hardware.vehicle, "vehicle"),
         _ => (config::HardwareSource::Model, ""),
     };
-    if hardware == config::HardwareSource::Device {
+    match (part.role, hardware) {
         // Its sensors were another process's samples: the readings its
         // rows hold stand in for them (`crate::recorded`).
-        if exp.scenario != config::ScenarioKind::Vehicle {
-            return Err(ReplayError::Device(format!(
+        (_, config::HardwareSource::Device) if exp.scenario != config::ScenarioKind::Vehicle => {
+            Err(ReplayError::Device(format!(
                 "{}: its {kind} was a device process, which only the vehicle scenario has",
                 part.label()
-            )));
+            )))
         }
-        return device_side(exp, part, step_s);
+        (_, config::HardwareSource::Device) => device_side(exp, part, step_s),
+        (Role::Master, config::HardwareSource::ModelLate) => {
+            let wheel = teleop::hardware::one_cycle_late_sim_wheel(exp).map_err(dev_err)?;
+            let dev = MasterSide::with_hardware(wheel, exp, part.mode).map_err(dev_err)?;
+            Ok(Box::new(DeviceRun::new(dev, part, step_s)))
+        }
+        _ => teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s)),
     }
-    if part.role == Role::Master && exp.hardware.wheel == config::HardwareSource::ModelLate {
-        let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
-        let wheel = teleop::hardware::one_cycle_late_sim_wheel(exp).map_err(dev_err)?;
-        let dev = MasterSide::with_hardware(wheel, exp, part.mode).map_err(dev_err)?;
-        return Ok(Box::new(DeviceRun {
-            dev,
-            label: part.label(),
-            step_s,
-            last_step: None,
-        }));
-    }
-    teleop::with_scenario!(exp.scenario, S => build::<S>(exp, part, step_s))
 }
 
 /// A side that drove a device process, its hardware fed the readings of
@@ -196,25 +205,13 @@ fn device_side(
     part: &Part,
     step_s: f64,
 ) -> Result<Box<dyn Step>, ReplayError> {
-    let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
-    let (pc, label) = (part.mode, part.label());
-    let run = |dev| DeviceRun {
-        dev,
-        label: label.clone(),
-        step_s,
-        last_step: None,
-    };
+    let pc = part.mode;
     match part.role {
         Role::Master => {
             let (hw, feed) = recorded(exp.wheel.motor_torque_limit_nm);
             let dev = MasterSide::with_hardware(hw, exp, pc).map_err(dev_err)?;
             Ok(Box::new(FromRows {
-                run: DeviceRun {
-                    dev,
-                    label,
-                    step_s,
-                    last_step: None,
-                },
+                run: DeviceRun::new(dev, part, step_s),
                 feed,
                 reading: wheel_reading,
             }))
@@ -223,7 +220,7 @@ fn device_side(
             let (hw, feed) = recorded(0.0);
             let dev = SlaveSide::with_hardware(hw, exp, pc).map_err(dev_err)?;
             Ok(Box::new(FromRows {
-                run: run(dev),
+                run: DeviceRun::new(dev, part, step_s),
                 feed,
                 reading: vehicle_reading,
             }))
@@ -238,25 +235,19 @@ fn build<S: Scenario>(
     part: &Part,
     step_s: f64,
 ) -> Result<Box<dyn Step>, ReplayError> {
-    fn boxed<D>(dev: D, label: String, step_s: f64) -> Box<dyn Step>
+    fn boxed<D>(dev: D, part: &Part, step_s: f64) -> Box<dyn Step>
     where
         D: Device + 'static,
         D::In: FromWire,
         <D::In as FromWire>::Wire: DeserializeOwned,
         D::Row: Serialize,
     {
-        Box::new(DeviceRun {
-            dev,
-            label,
-            step_s,
-            last_step: None,
-        })
+        Box::new(DeviceRun::new(dev, part, step_s))
     }
-    let dev_err = |e: plant::PlantError| ReplayError::Device(e.to_string());
-    let (pc, label) = (part.mode, part.label());
+    let pc = part.mode;
     match part.role {
-        Role::Master => Ok(boxed(S::master(exp, pc).map_err(dev_err)?, label, step_s)),
-        Role::Slave => Ok(boxed(S::slave(exp, pc).map_err(dev_err)?, label, step_s)),
+        Role::Master => Ok(boxed(S::master(exp, pc).map_err(dev_err)?, part, step_s)),
+        Role::Slave => Ok(boxed(S::slave(exp, pc).map_err(dev_err)?, part, step_s)),
         r => Err(ReplayError::Device(format!("{r} has no device to replay"))),
     }
 }
