@@ -102,11 +102,8 @@ impl WheelHardware for LabWheel {
     }
 
     fn write(&mut self, motor_torque_nm: f64, dt_s: f64) -> f64 {
-        let nm = if motor_torque_nm.is_finite() {
-            motor_torque_nm.clamp(-self.limit_nm, self.limit_nm)
-        } else {
-            0.0
-        };
+        // No torque for a non-finite command, the peak beyond it.
+        let nm = teleop::hardware::limited(motor_torque_nm, self.limit_nm);
         self.drive.command_torque(nm, dt_s);
         nm
     }

@@ -53,6 +53,14 @@ pub(crate) fn or_zero(value: f64) -> f64 {
     if value.is_finite() { value } else { 0.0 }
 }
 
+/// An actuator's command as it may act: a non-finite one counts as none
+/// (0), the rest clamped to ±`limit` (the motor's peak torque, the force
+/// limit). The one rule of every motor model and device link.
+#[inline]
+pub fn limited(value: f64, limit: f64) -> f64 {
+    or_zero(value).clamp(-limit, limit)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may unwrap (workspace rule)
 mod tests {

@@ -14,7 +14,7 @@ pub mod road;
 pub mod steering;
 pub mod wheel;
 
-pub use error::PlantError;
+pub use error::{PlantError, limited};
 pub use operator::{Operator, OperatorParams};
 pub use reference::{Reference, ReferenceParams, Waveform};
 pub use road::{LoadCell, RoadParams};

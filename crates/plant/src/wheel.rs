@@ -76,7 +76,7 @@ impl Wheel {
     pub fn step(&mut self, f_h_nm: f64, f_fb_nm: f64, dt_s: f64) -> (WheelState, f64) {
         let p = &self.params;
         let limit = p.motor_torque_limit_nm;
-        let motor_nm = or_zero(f_fb_nm).clamp(-limit, limit);
+        let motor_nm = crate::limited(f_fb_nm, limit);
         let dt_s = or_zero(dt_s);
         if dt_s <= 0.0 {
             return (self.state, motor_nm);

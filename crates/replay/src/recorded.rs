@@ -70,11 +70,7 @@ impl WheelHardware for Recorded<WheelReading> {
     /// As the device link writes: a finite torque clamped to the motor's
     /// peak, what the row records as applied.
     fn write(&mut self, motor_torque_nm: f64, _dt_s: f64) -> f64 {
-        if motor_torque_nm.is_finite() {
-            motor_torque_nm.clamp(-self.motor_limit_nm, self.motor_limit_nm)
-        } else {
-            0.0
-        }
+        plant::limited(motor_torque_nm, self.motor_limit_nm)
     }
 }
 

@@ -411,11 +411,7 @@ where
     #[inline]
     fn write(&mut self, motor_torque_nm: f64, _dt_s: f64) -> f64 {
         // The side validated it; a non-finite torque still goes out as none.
-        let torque = if motor_torque_nm.is_finite() {
-            motor_torque_nm.clamp(-self.motor_limit_nm, self.motor_limit_nm)
-        } else {
-            0.0
-        };
+        let torque = plant::limited(motor_torque_nm, self.motor_limit_nm);
         self.seq += 1;
         let (state_seq, state_stamp_ns) = self.echo();
         let c = WheelCommandSample {

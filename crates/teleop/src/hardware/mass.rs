@@ -164,13 +164,8 @@ impl MassHardware for SimMass {
 
     #[inline]
     fn write(&mut self, force_n: f64, dt_s: f64) -> f64 {
-        let limit = self.force_limit_n;
         // A non-finite force (a diverged state) never reaches the mass.
-        let f_applied = if force_n.is_finite() {
-            force_n.clamp(-limit, limit)
-        } else {
-            0.0
-        };
+        let f_applied = plant::limited(force_n, self.force_limit_n);
         let (x, v) = (self.x, self.v);
         // The sums in the order the scenarios always computed them.
         let net = match self.outside {

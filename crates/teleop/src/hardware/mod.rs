@@ -26,6 +26,8 @@ mod sim;
 
 pub use late::{OneCycleLate, one_cycle_late_sim_wheel};
 pub use mass::{MassHardware, MassReading, SimMass};
+/// The command rule of every implementation: non-finite is none, then the limit.
+pub use plant::limited;
 pub use sim::{SimVehicle, SimWheel};
 
 /// The rows' `watchdog` column is bits: bit 0 the link watchdog (the
