@@ -84,6 +84,10 @@ fn run(bin: &Path, config: &Path, out: &Path, namespace: &str, hil: bool) -> Res
         if stale > 0 {
             println!("  note: the master had {stale} stale device steps in this round");
         }
+        let out_of_step = w["plant"]["out_of_step"].as_u64().unwrap_or(0);
+        if out_of_step > 0 {
+            println!("  note: {out_of_step} wheel plant cycles out of lockstep with the master");
+        }
     }
     Ok(f)
 }

@@ -480,14 +480,11 @@ fn a_second_wheel_device_in_a_namespace_is_refused() {
 /// the torque it writes there the plant applies from cycle k+1. Their
 /// master rows are then equal bit for bit. A cycle that came late (the
 /// plant's state after the next master step, the master's command after
-/// the plant's next cycle, or a missed step) gives a step an older state
-/// or torque, and from there the runs may part: a difference must come
-/// with such a cycle in the plant's own account (sensing → actuation of two
-/// periods, not one). A late cycle while the torque is still zero (before
-/// the first feedback) changes nothing, so one need not part them.
-/// Measured idle: 3000 of 3000 rows equal in three runs of five (one with
-/// no late cycle at all), parted at rows 1661 and 1060 after a missed step
-/// and a 1.98 ms sensing → actuation.
+/// the plant's next cycle, or a missed step) gives a step an older or newer
+/// state, and from there the runs may part: no row before the first cycle
+/// the plant counts out of step may differ. A late cycle while the torque
+/// is still zero (before the first feedback) changes nothing, so one need
+/// not part them.
 #[test]
 fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
     let _serial = one_at_a_time();
@@ -531,20 +528,18 @@ fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
     );
     let same = |p: &[f64], q: &[f64]| p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits());
     let first_apart = a.iter().zip(&b).position(|(p, q)| !same(p, q));
-    // The plant's own account says whether a cycle came late: sensing →
-    // actuation is one period (1 ms) when each command was computed from
-    // the plant's previous state and reached it by its next cycle, two or
-    // more when not; a missed step skips one.
+    // The plant's own account says where the lockstep broke first: the
+    // first cycle (step index, the master's row) that did not take exactly
+    // one command computed from the state it published the cycle before.
+    // Cycle k out of step means master step k read a state one cycle newer
+    // (its command missed cycle k) or step k+1 one older (cycle k came
+    // after it): the rows before k are one computation.
     let wheel: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("wheel/wheel-0.json")).unwrap())
             .unwrap();
-    let master = result(&dir.join("hil"), "ptdpc", "master-0.json");
-    let sense_to_actuate_max_us = wheel["plant"]["sense_to_actuate"]["percentiles_us"]["max"]
-        .as_f64()
-        .unwrap();
-    let missed = |r: &Value| r["loop_timing"]["missed_deadlines"].as_u64().unwrap();
-    let missed = missed(&wheel) + missed(&master);
-    let came_late = sense_to_actuate_max_us >= 1500.0 || missed > 0;
+    let plant = &wheel["plant"];
+    let out_of_step = plant["out_of_step"].as_u64().unwrap();
+    let first_late = plant["first_out_of_step"].as_u64();
     let n = a.len().min(b.len());
     if let Some(k) = first_apart {
         let cols: Vec<String> = h
@@ -556,15 +551,21 @@ fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
         eprintln!("first difference, row {k}: {}", cols.join(", "));
     }
     eprintln!(
-        "twin vs plant: rows 0..{} of {n} equal bit for bit; plant sensing → actuation \
-         {}, {missed} missed steps",
+        "twin vs plant: rows 0..{} of {n} equal bit for bit; plant cycles out of step \
+         {out_of_step}, the first at step {first_late:?}; sensing → actuation {}",
         first_apart.unwrap_or(n),
-        wheel["plant"]["sense_to_actuate"]["percentiles_us"]
+        plant["sense_to_actuate"]["percentiles_us"]
     );
-    assert!(
-        first_apart.is_none() || came_late,
-        "the runs part at row {first_apart:?} though every plant cycle landed between two master \
-         steps (sensing → actuation at most {sense_to_actuate_max_us} µs, 0 missed)"
-    );
+    // A step either master missed shows as the rows' t_s apart (its row is
+    // the next step's): the in-process twin has no plant to count it.
+    let t_col = h.iter().position(|c| c == "t_s").unwrap();
+    let first_missed = a.iter().zip(&b).position(|(p, q)| p[t_col] != q[t_col]);
+    if let Some(k) = first_apart {
+        assert!(
+            first_late.is_some_and(|late| late as usize <= k) || first_missed == Some(k),
+            "the runs part at row {k} though the plant and the master were in lockstep until \
+             step {first_late:?} and no step was missed before it"
+        );
+    }
     assert!(leftovers(&twin_ns).is_empty() && leftovers(&plant_ns).is_empty());
 }

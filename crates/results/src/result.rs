@@ -237,6 +237,14 @@ pub struct PlantRecord {
     /// Cycles it spent safe while active.
     pub safe_cycles: u64,
     pub sense_to_actuate: HistDump,
+    /// Cycles while active whose command was not the one answering the
+    /// state it published the cycle before (none came, or two): the side
+    /// and the device were out of lockstep for a step. The first such
+    /// cycle's step index.
+    #[serde(default)]
+    pub out_of_step: u64,
+    #[serde(default)]
+    pub first_out_of_step: Option<u64>,
 }
 
 /// A finished recording.

@@ -266,6 +266,13 @@ pub struct Plant<M: PlantModel, I, O, St> {
     /// while waiting for the start measures the wait).
     loop_from_ns: u64,
     pub sense_to_actuate: Hist,
+    /// Valid commands taken in this cycle's drain, and the stamp of the
+    /// state the newest answers; the stamp of the state last published.
+    fresh: u32,
+    newest_answers_ns: u64,
+    published_ns: u64,
+    out_of_step: u64,
+    first_out_of_step: Option<u64>,
     states_sent: u64,
     commands_received: u64,
     requests: u64,
@@ -302,6 +309,11 @@ where
             pid: std::process::id(),
             loop_from_ns: u64::MAX,
             sense_to_actuate: Hist::new("sense_to_actuate", MAX_E2E_NS)?,
+            fresh: 0,
+            newest_answers_ns: 0,
+            published_ns: 0,
+            out_of_step: 0,
+            first_out_of_step: None,
             states_sent: 0,
             commands_received: 0,
             requests: 0,
@@ -359,6 +371,8 @@ where
                 _ => {}
             }
             self.newest = Some(c);
+            self.fresh = self.fresh.saturating_add(1);
+            self.newest_answers_ns = state_stamp;
             self.heard_ns = now_ns;
             if state_stamp >= self.loop_from_ns {
                 self.sense_to_actuate
@@ -394,6 +408,7 @@ where
             0
         };
         M::stamp(&mut s, self.state_seq, now_ns, flags);
+        self.published_ns = now_ns;
         if self.ports.state.publish(s) {
             self.states_sent += 1;
         }
@@ -421,6 +436,8 @@ where
             watchdog_trips: self.watchdog_trips,
             safe_cycles: self.safe_cycles,
             sense_to_actuate: HistDump::of(self.sense_to_actuate.cum()),
+            out_of_step: self.out_of_step,
+            first_out_of_step: self.first_out_of_step,
         }
     }
 }
@@ -451,9 +468,20 @@ where
     #[inline]
     fn on_wake<C: Clock>(&mut self, ctx: &mut Ctx<'_, C>) {
         let now = ctx.woke_ns;
+        self.fresh = 0;
         self.drain(now);
         if let Some(step) = ctx.step {
             let active = self.lifecycle == Lifecycle::Active;
+            // In step with its side: exactly one new command, computed from
+            // the state this plant published last cycle. None (the side's
+            // step came after this cycle, or was missed) or two (this cycle
+            // came after the side's next step) means a step of the side
+            // read a state a cycle older or newer than in lockstep.
+            let in_step = self.fresh == 1 && self.newest_answers_ns == self.published_ns;
+            if active && !in_step {
+                self.out_of_step += 1;
+                self.first_out_of_step.get_or_insert(step.index);
+            }
             let stale =
                 now.saturating_sub(self.heard_ns) > self.timeout_ns || self.newest.is_none();
             let safe = !active || stale;

@@ -198,3 +198,45 @@ fn it_leaves_finalized_at_rest() {
     assert_eq!(r.status.take_all().last().unwrap().lifecycle, 3);
     assert_eq!(r.plant.lifecycle(), Lifecycle::Finalized);
 }
+
+#[test]
+fn a_cycle_without_exactly_one_answer_to_its_last_state_is_out_of_step() {
+    let mut r = rig();
+    r.commands.publish(request(1, Lifecycle::Active));
+    r.plant.before_start(1_000);
+    let mut last = r.states.take_all()[0];
+    let answer = |last: &WheelStateSample, seq: u64| WheelCommandSample {
+        state_stamp_ns: last.stamp_ns,
+        ..torque(seq, seq, 0.1)
+    };
+    // Lockstep: each cycle takes one command, computed from the state the
+    // cycle before published.
+    for k in 1..=3 {
+        r.commands.publish(answer(&last, k));
+        cycle(&mut r.plant, k);
+        last = *r.states.take_all().last().unwrap();
+    }
+    assert_eq!(r.plant.record().out_of_step, 0);
+    // Cycle 4: no command came (the side's step was late).
+    cycle(&mut r.plant, 4);
+    last = *r.states.take_all().last().unwrap();
+    // Cycle 5: two commands, the second from an older state.
+    r.commands.publish(answer(&last, 5));
+    r.commands.publish(WheelCommandSample {
+        state_stamp_ns: last.stamp_ns - 1_000_000,
+        ..torque(6, 6, 0.1)
+    });
+    cycle(&mut r.plant, 5);
+    last = *r.states.take_all().last().unwrap();
+    // Cycle 6: one, but it answers a state two cycles old.
+    r.commands.publish(WheelCommandSample {
+        state_stamp_ns: last.stamp_ns - 1_000_000,
+        ..torque(7, 7, 0.1)
+    });
+    cycle(&mut r.plant, 6);
+    last = *r.states.take_all().last().unwrap();
+    r.commands.publish(answer(&last, 8));
+    cycle(&mut r.plant, 7);
+    let rec = r.plant.record();
+    assert_eq!((rec.out_of_step, rec.first_out_of_step), (3, Some(4)));
+}
