@@ -129,3 +129,77 @@ fn the_shim_on_the_master_host_delays_the_bridged_hops() {
     eprintln!("two hosts, shim on A: round trip p50 {p50:.0} µs");
     h.assert_clean();
 }
+
+/// The sending bridge held off the CPU (SIGSTOP for 1.5 s, inside the
+/// link's lease) while the shim on host A publishes its 1 kHz commands: the
+/// bridge's own iceoryx2 subscriber (512 samples) overflows, which iceoryx2
+/// does not report. Every sample `telepass account` finds lost in transit
+/// is then said by a bridge: in the sending bridge's backlog (its seq gap
+/// with a full queue behind it) or between the bridges, none unsaid.
+#[test]
+fn a_held_sending_bridge_says_what_its_backlog_lost() {
+    let h = Hosts::new("heldA");
+    let dir = scratch("heldA");
+    let duration_s = 6.0;
+    let config = bridged_config(&dir, duration_s, "shim = \"with_master\"", "");
+    let cfg = config.to_str().unwrap();
+    let namespace = ns("heldA");
+    let mut bridges = Bridges::start(&h, &namespace, cfg, &[], &dir, Duration::from_secs(30));
+    let (mut status, mut watch) = start_status(&h.a, &namespace, &dir.join("status-a.log"));
+    let (ra, rb) = (dir.join("a"), dir.join("b"));
+    let mut shim = spawn_side(&h.a, "shim", cfg, &namespace, &ra, &dir);
+    let mut slave = spawn_side(&h.b, "slave", cfg, &namespace, &rb, &dir);
+    let mut master = spawn_side(&h.a, "master", cfg, &namespace, &ra, &dir);
+    watch.wait_for("the master at 1500 cycles", Duration::from_secs(60), |l| {
+        beat(l).is_some_and(|v| v["role"] == "master" && v["cycle"].as_u64() >= Some(1500))
+    });
+    signal(&bridges.a, libc::SIGSTOP);
+    // The fault's length, not a synchronisation: three queues' worth.
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&bridges.a, libc::SIGCONT);
+    let timeout = Duration::from_secs_f64(duration_s + 30.0);
+    for (p, what) in [
+        (&mut master, "master"),
+        (&mut slave, "slave"),
+        (&mut shim, "shim"),
+    ] {
+        assert!(wait_exit(p, what, timeout).success(), "{what}");
+    }
+    bridges.interrupt();
+    interrupt(&mut status, "status");
+
+    let v = account(&config, &[&ra, &rb]);
+    assert_eq!(v["invariants_held"], true, "{v:#}");
+    let hv = hop(&v, "shim_to_slave");
+    let lost = hv["lost_in_transit"].as_u64().unwrap();
+    let logs = bridge_logs(&dir);
+    let between: u64 = logs
+        .iter()
+        .flat_map(|l| lost_between_bridges(l))
+        .filter(|(s, _)| s.ends_with("/shim_to_slave"))
+        .map(|(_, n)| n)
+        .sum();
+    let said: Vec<[u64; 2]> = logs
+        .iter()
+        .flat_map(|l| lost_in_backlog(l))
+        .filter(|(s, _)| s.ends_with("/shim_to_slave"))
+        .flat_map(|(_, r)| r)
+        .collect();
+    let lost_seqs = lost_seqs(&v, "shim_to_slave");
+    let in_backlog = overlap(&lost_seqs, &said);
+    eprintln!(
+        "held bridge A 1.5 s: shim_to_slave lost {lost} in transit, {in_backlog} said in A's \
+         backlog ({said:?}), {between} between the bridges"
+    );
+    // 1.5 s of 1 kHz commands against a queue of 512.
+    assert!(
+        in_backlog >= 500,
+        "{in_backlog} in the backlog: {said:?}, lost {lost_seqs:?}"
+    );
+    assert_eq!(
+        in_backlog + between,
+        lost,
+        "lost {lost_seqs:?}, said {said:?}"
+    );
+    h.assert_clean();
+}

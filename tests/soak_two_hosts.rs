@@ -15,10 +15,11 @@
 //!   crossing's frame counter, reported per service once a second), no
 //!   sample lost in transit outside the freeze, and on each hop no more
 //!   reported lost between the bridges than `telepass account` finds lost
-//!   in transit (those of the freeze are reported once frames flow again;
-//!   what the sending bridge's own iceoryx2 backlog drops while the frozen
-//!   peer holds its link is not seen by any bridge: the summary's
-//!   `lost_not_reported_by_bridges`);
+//!   in transit (those of the freeze are reported once frames flow again),
+//!   and every sample lost in transit said by a bridge: lost between the
+//!   bridges (gaps in the frame counter) or in the sending bridge's own
+//!   iceoryx2 backlog while the frozen peer held its link (gaps in the
+//!   hop's seqs with a full queue behind them, `bridge::backlog`);
 //! - each process's resident set at the end within
 //!   `supervise::soak::RSS_TOLERANCE_KIB` of its steady-state start (their
 //!   final snapshots), and each bridge's (`/proc/PID/status`) from the start
@@ -42,7 +43,6 @@ use testkit::hosts::*;
 use testkit::{now_ns, ns, preset, scratch, set};
 
 use std::path::{Path, PathBuf};
-use std::process::Child;
 use std::time::Duration;
 
 /// The soak's length (`supervise::parse_duration_s`: `600`, `10m`, ...).
@@ -95,28 +95,6 @@ fn state_after(lines: &mut Lines, role: &str, state: &str, after_ns: u64, within
         })
     });
     beat(&l).unwrap()["t_ns"].as_u64().unwrap()
-}
-
-/// The frames a bridge reported lost between the bridges, per service, in
-/// `text` (its stderr).
-fn lost_between_bridges(text: &str) -> Vec<(String, u64)> {
-    text.lines()
-        .filter_map(|l| {
-            let (n, rest) = l.strip_prefix("bridge: ")?.split_once(" frame(s) of ")?;
-            let (service, _) = rest.split_once(" lost between the bridges")?;
-            Some((service.to_string(), n.parse().ok()?))
-        })
-        .collect()
-}
-
-/// Both bridges' stderr so far (`bridge-a.log`, `bridge-b.log`).
-fn bridge_logs(dir: &Path) -> [String; 2] {
-    ["a", "b"].map(|h| std::fs::read_to_string(dir.join(format!("bridge-{h}.log"))).unwrap())
-}
-
-fn signal(child: &Child, sig: libc::c_int) {
-    // SAFETY: kill takes a pid and a signal number only.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
 }
 
 #[test]
@@ -457,29 +435,46 @@ fn two_host_soak_accounts_every_sample_through_a_one_sided_lease_expiry() {
     let inbox_drops = reported_drops(&dir);
     let logs = bridge_logs(&dir);
     let reported: Vec<(String, u64)> = logs.iter().flat_map(|l| lost_between_bridges(l)).collect();
+    let backlog: Vec<(String, Vec<[u64; 2]>)> =
+        logs.iter().flat_map(|l| lost_in_backlog(l)).collect();
     for (name, h) in hops.iter_mut() {
         let hop = protocol::Hop::ALL
             .into_iter()
             .find(|x| x.name() == name)
             .unwrap();
+        let of_hop = |s: &str| s.ends_with(&format!("/{}", hop.service()));
         let said: u64 = reported
             .iter()
-            .filter(|(s, _)| s.ends_with(&format!("/{}", hop.service())))
+            .filter(|(s, _)| of_hop(s))
             .map(|(_, n)| n)
             .sum();
         let lost = h["lost_in_transit"].as_u64().unwrap();
-        // The bridges never claim more than was lost. They can say less:
-        // while a frozen peer holds the sending bridge's link write, that
-        // bridge's iceoryx2 subscriber overflows and drops the oldest
-        // samples before they are stamped, which iceoryx2 0.10 does not
-        // report (seen: 496 of 4345 in one CI run). That can only happen
-        // inside the freeze: loss outside it must be 0 (checked below).
+        // The bridges never claim more than was lost between them.
         assert!(
             said <= lost,
             "{name}: the bridges reported {said} frame(s) lost between them, only {lost} were"
         );
+        // The rest was lost before the sending bridge stamped it: its own
+        // iceoryx2 subscriber overflowed while a send waited on the frozen
+        // peer (iceoryx2 0.10 does not report it; the bridge finds it from
+        // the hop's seqs, `bridge::backlog`). Its ranges may hold seqs the
+        // publisher never sent: only the published and lost count.
+        let lost_seqs: Vec<[u64; 2]> = lost_seqs(&v, name);
+        let said_ranges: Vec<[u64; 2]> = backlog
+            .iter()
+            .filter(|(s, _)| of_hop(s))
+            .flat_map(|(_, r)| r.iter().copied())
+            .collect();
+        let in_backlog = overlap(&lost_seqs, &said_ranges);
         h["lost_reported_by_bridges"] = said.into();
-        h["lost_not_reported_by_bridges"] = (lost - said).into();
+        h["lost_in_sending_backlog"] = in_backlog.into();
+        h["lost_not_reported_by_bridges"] = lost.saturating_sub(said + in_backlog).into();
+        assert_eq!(
+            said + in_backlog,
+            lost,
+            "{name}: {lost} lost in transit, {said} reported between the bridges and {in_backlog} \
+             in a sending bridge's backlog ({said_ranges:?}); lost: {lost_seqs:?}"
+        );
     }
 
     // Resident sets flat.

@@ -46,6 +46,7 @@ use zenoh::key_expr::OwnedKeyExpr;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::Locality;
 
+use crate::backlog::{Backlog, Overflowed};
 use crate::error::BridgeError;
 
 /// The link's service variant: its ports may be used from any thread.
@@ -69,6 +70,9 @@ pub(crate) struct Counters {
     /// Per service, frames of the peers' bridges that never arrived (gaps
     /// in their counters).
     lost: Mutex<BTreeMap<String, Arc<AtomicU64>>>,
+    /// Per service, the seq ranges a hop's own subscriber here may have
+    /// overwritten (`backlog`), and its queue length.
+    overflowed: Mutex<BTreeMap<String, Overflowed>>,
 }
 
 impl Counters {
@@ -92,6 +96,29 @@ impl Counters {
             .map(|(s, n)| (s.clone(), n.swap(0, Ordering::Relaxed)))
             .filter(|(_, n)| *n > 0)
             .collect()
+    }
+
+    fn overflowed(&self, service: &str, capacity: u64, first: u64, last: u64) {
+        let mut m = self
+            .overflowed
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        let o = m.entry(service.to_string()).or_default();
+        o.capacity = capacity;
+        match o.ranges.last_mut() {
+            Some(r) if r.1.saturating_add(1) == first => r.1 = last,
+            _ => o.ranges.push((first, last)),
+        }
+    }
+
+    /// The seq ranges per service since the last call, with the queue
+    /// length, those with any.
+    pub(crate) fn take_overflowed(&self) -> BTreeMap<String, Overflowed> {
+        let mut m = self
+            .overflowed
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        std::mem::take(&mut *m)
     }
 }
 
@@ -297,29 +324,57 @@ pub(crate) struct Outbound {
     own: UniqueNodeId,
     counters: Arc<Counters>,
     stamp: Stamp,
+    /// A hop's: its name and the watch on the seqs taken.
+    backlog: Option<(String, Backlog)>,
+    /// The subscriber's queue length.
+    capacity: u64,
+}
+
+impl Drop for Outbound {
+    /// What is still suspect is told as it stands (before the bridge's
+    /// last report).
+    fn drop(&mut self) {
+        if let Some((name, b)) = self.backlog.as_mut() {
+            let (c, cap) = (&self.counters, self.capacity);
+            b.flush(|x, y| c.overflowed(name, cap, x, y));
+        }
+    }
 }
 
 impl Outbound {
     /// Sends every pending local sample to the peers; how many it sent.
     pub(crate) fn drain(&mut self) -> usize {
         let mut sent = 0;
+        // Read once a drain, and only for a hop's backlog.
+        let mut now = None;
         loop {
             let bytes = match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     if sample.header().node_id() == self.own {
                         continue;
                     }
+                    let payload = payload_bytes(sample.payload());
+                    if let (Some((name, b)), Some(seq)) =
+                        (self.backlog.as_mut(), protocol::hop_seq(payload))
+                    {
+                        let (c, cap) = (&self.counters, self.capacity);
+                        let now = *now.get_or_insert_with(rt::now_ns);
+                        b.taken(seq, now, |x, y| c.overflowed(name, cap, x, y));
+                    }
                     // SAFETY: header_size is this service's user header size,
                     // from the descriptor the subscriber was opened with.
                     let header =
                         unsafe { user_header_bytes(sample.user_header(), self.header_size) };
-                    Frame {
-                        header,
-                        payload: payload_bytes(sample.payload()),
-                    }
-                    .to_bytes()
+                    Frame { header, payload }.to_bytes()
                 }
-                Ok(None) => return sent,
+                Ok(None) => {
+                    if let Some((name, b)) = self.backlog.as_mut() {
+                        let (c, cap) = (&self.counters, self.capacity);
+                        let now = now.unwrap_or_else(rt::now_ns);
+                        b.empty(now, |x, y| c.overflowed(name, cap, x, y));
+                    }
+                    return sent;
+                }
                 Err(_) => {
                     self.counters.receive_errors.fetch_add(1, Ordering::Relaxed);
                     return sent;
@@ -461,6 +516,9 @@ pub(crate) fn open(
         subscriber: None,
     };
     inbound.tend(session, counters)?;
+    let capacity = subscriber.buffer_size();
+    let backlog =
+        is_hop(d.name.as_str()).then(|| (d.name.as_str().to_string(), Backlog::new(capacity)));
     Ok((
         inbound,
         Outbound {
@@ -470,6 +528,8 @@ pub(crate) fn open(
             own: *node.id(),
             counters: counters.clone(),
             stamp: Stamp::new(session),
+            backlog,
+            capacity: capacity as u64,
         },
     ))
 }

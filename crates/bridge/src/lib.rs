@@ -47,6 +47,8 @@ macro_rules! say {
 }
 
 #[cfg(feature = "link")]
+mod backlog;
+#[cfg(feature = "link")]
 mod carrier;
 #[cfg(feature = "link")]
 mod changes;

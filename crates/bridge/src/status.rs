@@ -106,6 +106,17 @@ pub(crate) fn losses(c: &Counters) {
              gaps in the peer's frame counter"
         );
     }
+    for (service, o) in c.take_overflowed() {
+        let n: u64 = o.ranges.iter().map(|(a, b)| b - a + 1).sum();
+        let seqs: Vec<String> = o.ranges.iter().map(|(a, b)| format!("{a}..{b}")).collect();
+        eprintln!(
+            "bridge: up to {n} sample(s) of {service} lost in this bridge's backlog in the last \
+             second: seqs {} (its queue of {} overflowed while the data path waited; \
+             those its publisher never sent are among them)",
+            seqs.join(", "),
+            o.capacity
+        );
+    }
     let failed = c.receive_errors.swap(0, Ordering::Relaxed);
     if failed > 0 {
         eprintln!("bridge: {failed} local receive(s) failed in the last second");

@@ -62,7 +62,7 @@ pub use samples::{
 pub use services::{
     Direction, Hop, SERVICE_CONTROL, SERVICE_MASTER_TO_SHIM, SERVICE_MASTER_TO_SLAVE,
     SERVICE_SHIM_TO_MASTER, SERVICE_SHIM_TO_SLAVE, SERVICE_SLAVE_TO_MASTER, SERVICE_SLAVE_TO_SHIM,
-    SERVICE_STATS, SERVICE_STATUS, SERVICE_TELEMETRY, service_name, stays_on_host,
+    SERVICE_STATS, SERVICE_STATUS, SERVICE_TELEMETRY, hop_seq, service_name, stays_on_host,
 };
 pub use validate::{Limits, Reject, RejectCounts, Validator};
 pub use wire::{AnySample, Wire};

@@ -37,6 +37,17 @@ pub fn bridge_wake_service(service: &str) -> String {
     format!("bridge_wake/{service}")
 }
 
+/// The `seq` of a hop's sample from its payload's bytes (each hop's sample
+/// begins with it), for a process that carries hops as bytes (a bridge).
+pub fn hop_seq(payload: &[u8]) -> Option<u64> {
+    const _: () = assert!(
+        core::mem::offset_of!(crate::CommandSample, seq) == 0
+            && core::mem::offset_of!(crate::FeedbackSample, seq) == 0
+    );
+    let bytes: [u8; 8] = payload.get(..8)?.try_into().ok()?;
+    Some(u64::from_ne_bytes(bytes))
+}
+
 /// One directed leg of the data path: four through the shim, or two
 /// straight from side to side when there is no shim (then the real network,
 /// or shared memory on one host, is the link).

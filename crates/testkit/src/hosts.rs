@@ -665,3 +665,67 @@ fn leaf(dir: &Path, name: &str, ip: &str, by: &str) {
         ],
     );
 }
+
+/// The frames a bridge reported lost between the bridges, per service, in
+/// `text` (its stderr).
+pub fn lost_between_bridges(text: &str) -> Vec<(String, u64)> {
+    text.lines()
+        .filter_map(|l| {
+            let (n, rest) = l.strip_prefix("bridge: ")?.split_once(" frame(s) of ")?;
+            let (service, _) = rest.split_once(" lost between the bridges")?;
+            Some((service.to_string(), n.parse().ok()?))
+        })
+        .collect()
+}
+
+/// The lost seq ranges of hop `name` in `telepass account`'s verdict.
+pub fn lost_seqs(v: &serde_json::Value, name: &str) -> Vec<[u64; 2]> {
+    hop(v, name)["lost_seqs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|q| [q[0].as_u64().unwrap(), q[1].as_u64().unwrap()])
+        .collect()
+}
+
+/// The seq ranges a bridge said its own backlog may have lost, per service,
+/// in `text` (its stderr).
+pub fn lost_in_backlog(text: &str) -> Vec<(String, Vec<[u64; 2]>)> {
+    text.lines()
+        .filter_map(|l| {
+            let (_, rest) = l
+                .strip_prefix("bridge: up to ")?
+                .split_once(" sample(s) of ")?;
+            let (service, rest) = rest.split_once(" lost in this bridge's backlog")?;
+            let (_, seqs) = rest.split_once(": seqs ")?;
+            let (seqs, _) = seqs.split_once(" (")?;
+            let ranges = seqs
+                .split(", ")
+                .map(|r| {
+                    let (a, b) = r.split_once("..")?;
+                    Some([a.parse().ok()?, b.parse().ok()?])
+                })
+                .collect::<Option<Vec<_>>>()?;
+            Some((service.to_string(), ranges))
+        })
+        .collect()
+}
+
+/// How many seqs of `lost` (ranges) fall inside any of `said` (ranges).
+pub fn overlap(lost: &[[u64; 2]], said: &[[u64; 2]]) -> u64 {
+    lost.iter()
+        .flat_map(|l| said.iter().map(move |s| (l, s)))
+        .map(|(l, s)| (l[1].min(s[1]) + 1).saturating_sub(l[0].max(s[0])))
+        .sum()
+}
+
+/// Sends `sig` to `child`.
+pub fn signal(child: &Child, sig: libc::c_int) {
+    // SAFETY: kill takes a pid and a signal number only.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+/// Both bridges' stderr so far (`bridge-a.log`, `bridge-b.log`).
+pub fn bridge_logs(dir: &Path) -> [String; 2] {
+    ["a", "b"].map(|h| std::fs::read_to_string(dir.join(format!("bridge-{h}.log"))).unwrap())
+}
