@@ -5,7 +5,7 @@
 //! `target/telepass-bench/ipc_latency.json` plus one `.hlog` per path.
 //!
 //! `cargo bench --bench ipc_latency` (`-- --quick` for 10× fewer rounds).
-//! Each path runs in 5 blocks alternated with the others, merged.
+//! Each path runs in [`PASSES`] blocks alternated with the others, merged.
 //! `TELEPASS_IPC_PRIO=N` sets the SCHED_FIFO priority (default 80, 0 = none).
 //!
 //! The ping process (core 1) spawns its own binary again as the echo peer
@@ -42,8 +42,11 @@ const PRIO_ENV: &str = "TELEPASS_IPC_PRIO";
 const PING_CORE: usize = 1;
 const ECHO_CORE: usize = 0;
 const DEFAULT_PRIO: u8 = 80;
-/// Blocks per path, run alternately (each with a fresh echo and its own warm-up).
-const PASSES: usize = 5;
+/// Blocks per path, run alternately (each with a fresh echo and its own
+/// warm-up). With 5, a path's block saw a different second of the VM than
+/// its reference's: the lanes' p99 over the raw drain (the same work)
+/// went from ×0.77 to ×1.17 between runs; with 20, ×0.87 to ×1.11.
+const PASSES: usize = 20;
 /// Histogram ceiling: a reply slower than 1 s saturates (and is counted).
 const HIST_MAX_NS: u64 = 1_000_000_000;
 /// A peer silent this long is dead: fail the path instead of hanging.
