@@ -110,8 +110,8 @@ pub(crate) fn losses(c: &Counters) {
         let n: u64 = o.ranges.iter().map(|(a, b)| b - a + 1).sum();
         let seqs: Vec<String> = o.ranges.iter().map(|(a, b)| format!("{a}..{b}")).collect();
         eprintln!(
-            "bridge: up to {n} sample(s) of {service} lost in this bridge's backlog in the last \
-             second: seqs {} (its queue of {} overflowed while the data path waited; \
+            "bridge: up to {n} sample(s) of {service} lost in this bridge's backlog, settled in the \
+             last second: seqs {} (its queue of {} overflowed while the data path waited; \
              those its publisher never sent are among them)",
             seqs.join(", "),
             o.capacity

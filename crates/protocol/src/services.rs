@@ -176,6 +176,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_hops_seq_reads_from_its_bytes() {
+        let c = crate::CommandSample {
+            seq: 4242,
+            x_m_rad: 0.5,
+            ..Default::default()
+        };
+        let f = crate::FeedbackSample {
+            seq: 77,
+            ..Default::default()
+        };
+        // SAFETY: both are repr(C) with no padding (wire_struct asserts it).
+        let bytes = |p: *const u8, n| unsafe { core::slice::from_raw_parts(p, n) };
+        let cb = bytes((&raw const c).cast(), size_of_val(&c));
+        let fb = bytes((&raw const f).cast(), size_of_val(&f));
+        assert_eq!((hop_seq(cb), hop_seq(fb)), (Some(4242), Some(77)));
+        assert_eq!(hop_seq(&cb[..7]), None);
+    }
+
+    #[test]
     fn names_and_services_agree() {
         for hop in Hop::ALL {
             assert!(hop.service().ends_with(hop.name()));

@@ -271,6 +271,8 @@ pub struct Plant<M: PlantModel, I, O, St> {
     fresh: u32,
     newest_answers_ns: u64,
     published_ns: u64,
+    /// Cycles out of lockstep with the side (see `on_wake`), and the
+    /// first one's step index.
     out_of_step: u64,
     first_out_of_step: Option<u64>,
     states_sent: u64,
