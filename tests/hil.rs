@@ -414,8 +414,19 @@ fn a_hil_recording_replays_bit_for_bit() {
             .unwrap_or(0)
     };
     eprintln!("replay: {verdict}");
-    assert!(count(" master rows") >= 900, "{verdict}");
-    assert!(count(" slave rows") >= 4, "{verdict}");
+    // Every row the run wrote is replayed (a loaded machine misses steps:
+    // 742 of 1000 were written once beside stress-ng, a 32 ms stall).
+    let written = |role: &str| {
+        result(&out, "ptdpc", &format!("{role}-0.json"))["rows"]["written"]
+            .as_u64()
+            .unwrap()
+    };
+    assert_eq!(count(" master rows"), written("master"), "{verdict}");
+    assert_eq!(count(" slave rows"), written("slave"), "{verdict}");
+    assert!(
+        count(" master rows") >= 500 && count(" slave rows") >= 2,
+        "{verdict}"
+    );
     assert!(leftovers(&namespace).is_empty());
 }
 
@@ -520,8 +531,9 @@ fn a_wheel_plant_run_is_its_in_process_twin_bit_for_bit() {
     let (h, a) = csv_rows(&dir.join("twin/ptdpc/master.csv"));
     let (h2, b) = csv_rows(&dir.join("hil/ptdpc/master.csv"));
     assert_eq!(h, h2);
+    // 3 s at 1 kHz, less what a loaded machine made either master miss.
     assert!(
-        a.len() >= 2900 && b.len() >= 2900,
+        a.len() >= 1500 && b.len() >= 1500,
         "{} / {} rows",
         a.len(),
         b.len()
