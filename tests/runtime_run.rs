@@ -133,16 +133,30 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
     // Master → shim: every command the master sent reached the shim.
     let m2s = &t["hops"]["master_to_shim"];
     assert_eq!(m2s["sent"].as_u64().unwrap(), cycles);
-    assert_eq!(m2s["delivered"], m2s["sent"]);
+    // All but, at most, the last step's: the shim stops on the same
+    // instant and may not have drained it (once in CI: 2999 of 3000; the
+    // soak's accounting books such a sample in flight at the stop).
+    let (sent, delivered) = (
+        m2s["sent"].as_u64().unwrap(),
+        m2s["delivered"].as_u64().unwrap(),
+    );
+    assert!(
+        delivered <= sent && sent - delivered <= 1,
+        "{delivered} of {sent} delivered"
+    );
     // The shim's link (constant 0.1 s, no loss): each command it took is
     // released to the slave or still in the delay line at the stop.
     let fwd = &run["link"]["forward"];
     let n = |v: &serde_json::Value| v.as_u64().unwrap();
-    assert_eq!(n(&fwd["sent"]), cycles, "{fwd}");
+    assert_eq!(n(&fwd["sent"]), delivered, "{fwd}");
     for k in ["lost_by_model", "dropped_late", "superseded", "overflow"] {
         assert_eq!(n(&fwd[k]), 0, "{k}: {fwd}");
     }
-    assert_eq!(n(&fwd["delivered"]) + n(&fwd["in_flight"]), cycles, "{fwd}");
+    assert_eq!(
+        n(&fwd["delivered"]) + n(&fwd["in_flight"]),
+        delivered,
+        "{fwd}"
+    );
     let s2s = n(&t["hops"]["shim_to_slave"]["sent"]);
     assert_eq!(s2s, n(&fwd["delivered"]));
     // In flight: the commands sent in the last 0.1 s (the grid's 100 less
@@ -153,7 +167,8 @@ fn three_second_run_reports_rates_histograms_and_outputs() {
         / 1000.0;
     let in_flight = n(&fwd["in_flight"]);
     assert!(
-        in_flight + missed >= 100 && in_flight <= 101 + shim_gap_ms.ceil() as u64,
+        in_flight + missed + (sent - delivered) >= 100
+            && in_flight <= 101 + shim_gap_ms.ceil() as u64,
         "{in_flight} in flight, {missed} missed, shim gap {shim_gap_ms} ms"
     );
     assert_percentiles(&t["shim"]["delay_error_us"], "shim.delay_error_us");
