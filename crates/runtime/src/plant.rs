@@ -266,10 +266,9 @@ pub struct Plant<M: PlantModel, I, O, St> {
     /// while waiting for the start measures the wait).
     loop_from_ns: u64,
     pub sense_to_actuate: Hist,
-    /// Valid commands taken in this cycle's drain, and the stamp of the
-    /// state the newest answers; the stamp of the state last published.
+    /// Valid commands taken in this cycle's drain; the stamp of the state
+    /// last published.
     fresh: u32,
-    newest_answers_ns: u64,
     published_ns: u64,
     /// Cycles out of lockstep with the side (see `on_wake`), and the
     /// first one's step index.
@@ -312,7 +311,6 @@ where
             loop_from_ns: u64::MAX,
             sense_to_actuate: Hist::new("sense_to_actuate", MAX_E2E_NS)?,
             fresh: 0,
-            newest_answers_ns: 0,
             published_ns: 0,
             out_of_step: 0,
             first_out_of_step: None,
@@ -374,7 +372,6 @@ where
             }
             self.newest = Some(c);
             self.fresh = self.fresh.saturating_add(1);
-            self.newest_answers_ns = state_stamp;
             self.heard_ns = now_ns;
             if state_stamp >= self.loop_from_ns {
                 self.sense_to_actuate
@@ -479,7 +476,8 @@ where
             // step came after this cycle, or was missed) or two (this cycle
             // came after the side's next step) means a step of the side
             // read a state a cycle older or newer than in lockstep.
-            let in_step = self.fresh == 1 && self.newest_answers_ns == self.published_ns;
+            let answers = self.newest.as_ref().map(|c| M::header(c).2);
+            let in_step = self.fresh == 1 && answers == Some(self.published_ns);
             if active && !in_step {
                 self.out_of_step += 1;
                 self.first_out_of_step.get_or_insert(step.index);
